@@ -1,0 +1,210 @@
+"""Task specifications: one TOML file per registered task in ``tasks/``.
+
+A spec file may start with ``extends = "other.toml"``: its tables are merged key by key over the parent's
+(the variant files only state what differs). Every number that defines a task lives in these files; the
+simulators, curricula, tests and docs read it from a :class:`TaskSpec`.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+NAMESPACE = "barc_bench"
+
+
+def data_dir(name: str) -> Path:
+    """Folder ``assets`` or ``tasks``: inside the installed package, else at the source tree's top."""
+    here = Path(__file__).resolve().parent
+    for candidate in (here / name, here.parent / name):
+        if candidate.is_dir():
+            return candidate
+    raise FileNotFoundError(f"barc_bench data folder {name!r} not found next to {here}")
+
+
+class SpecError(ValueError):
+    """A task spec file is missing, malformed or has a bad key."""
+
+
+_NUM = (int, float)
+_LIST = list
+# Required keys and their types, per table; "kind"-specific tables are checked below.
+_COMMON: dict[str, dict[str, Any]] = {
+    "task": {"name": str, "version": int, "description": str, "kind": str, "asset": str, "tags": _LIST},
+    "time": {"control_dt": _NUM, "physics_dt": _NUM, "horizon": int},
+    "protocol": {
+        "seeds": _LIST,
+        "metric": str,
+        "solved_threshold": _NUM,
+        "max_outer_iters": int,
+        "max_frames": int,
+    },
+    "disturbance": {"kind": str},
+}
+_BY_KIND: dict[str, dict[str, dict[str, Any]]] = {
+    "car": {
+        "dynamics": {
+            "accel_limit": _NUM, "kappa_rate_limit": _NUM, "v_limit": _NUM, "kappa_limit": _NUM,
+            "wheelbase": _NUM, "chassis_mass": _NUM, "chassis_yaw_inertia": _NUM, "drive_gain": _NUM,
+            "lateral_gain": _NUM, "steer_kp": _NUM, "steer_kv": _NUM, "steer_inertia": _NUM,
+        },
+        "arena": {"half_width": _NUM},
+        "goal": {"pos_tol": _NUM, "v_tol": _NUM, "theta_tol": _NUM, "theta_range": _LIST, "v_range": _LIST},
+        "reward": {"success": _NUM},
+        "test_starts": {
+            "count": int, "seed": int, "angle_halfwidth": _NUM, "radius_max": _NUM, "box_half": _NUM,
+            "heading_halfwidth": _NUM,
+        },
+    },
+    "planar_quad": {
+        "dynamics": {
+            "mass": _NUM, "inertia": _NUM, "arm": _NUM, "gravity": _NUM, "drag_v": _NUM, "drag_phi": _NUM,
+            "thrust_to_weight": _NUM,
+        },
+        "arena": {"walls": _LIST, "body_radius": _NUM, "obstacles": _LIST},
+        "sensors": {"count": int, "max_range": _NUM},
+        "goal": {"region": _LIST},
+        "start": {"state": _LIST},
+        "reward": {"control_cost": _NUM, "goal_bonus": _NUM, "dense_goal_cost": _NUM},
+    },
+}
+_DISTURBANCES = {
+    "none": {},
+    "velocity_noise": {"mean": _NUM, "std": _NUM},
+    "control_noise": {"mean": _NUM, "std": _NUM},
+    "oversteer": {"kappa_rate_scale": _NUM},
+}
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """A validated task spec. ``spec["dynamics"]["mass"]`` reads a value; ``id`` is the gymnasium id."""
+
+    path: Path
+    data: dict[str, Any] = field(repr=False)
+
+    @property
+    def name(self) -> str:
+        return self.data["task"]["name"]
+
+    @property
+    def id(self) -> str:
+        return f"{NAMESPACE}/{self.name}-v{self.data['task']['version']}"
+
+    @property
+    def kind(self) -> str:
+        return self.data["task"]["kind"]
+
+    @property
+    def substeps(self) -> int:
+        t = self.data["time"]
+        return round(t["control_dt"] / t["physics_dt"])
+
+    def __getitem__(self, table: str) -> dict[str, Any]:
+        try:
+            return self.data[table]
+        except KeyError:
+            raise SpecError(f"{self.path.name}: no table [{table}]") from None
+
+    def get(self, table: str, default: Any = None) -> Any:
+        return self.data.get(table, default)
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
+
+
+def _read(path: Path, seen: tuple[Path, ...] = ()) -> dict[str, Any]:
+    if path in seen:
+        raise SpecError(f"{path.name}: 'extends' cycle through {', '.join(p.name for p in seen)}")
+    if not path.is_file():
+        raise SpecError(f"task spec {path} does not exist")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"{path.name}: not valid TOML: {exc}") from None
+    parent = raw.pop("extends", None)
+    if parent is None:
+        return raw
+    if not isinstance(parent, str):
+        raise SpecError(f"{path.name}: key 'extends' must be a file name string")
+    return _merge(_read(path.parent / parent, (*seen, path)), raw)
+
+
+def _check_table(where: str, table: str, data: dict, required: dict[str, Any]) -> None:
+    values = data.get(table)
+    if not isinstance(values, dict):
+        raise SpecError(f"{where}: missing table [{table}]")
+    for key, typ in required.items():
+        if key not in values:
+            raise SpecError(f"{where}: missing key '{table}.{key}'")
+        value = values[key]
+        if isinstance(value, bool) or not isinstance(value, typ):
+            raise SpecError(f"{where}: key '{table}.{key}' has the wrong type ({type(value).__name__})")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise SpecError(f"{where}: key '{table}.{key}' is not finite")
+
+
+def validate(path: Path, data: dict[str, Any]) -> TaskSpec:
+    """Check a merged spec; raise :class:`SpecError` naming the file and the bad key."""
+    where = path.name
+    for table, required in _COMMON.items():
+        _check_table(where, table, data, required)
+    kind = data["task"]["kind"]
+    if kind not in _BY_KIND:
+        raise SpecError(f"{where}: key 'task.kind' is {kind!r}; known kinds: {sorted(_BY_KIND)}")
+    for table, required in _BY_KIND[kind].items():
+        _check_table(where, table, data, required)
+    dist = data["disturbance"]["kind"]
+    if dist not in _DISTURBANCES:
+        raise SpecError(f"{where}: key 'disturbance.kind' is {dist!r}; known: {sorted(_DISTURBANCES)}")
+    _check_table(where, "disturbance", data, _DISTURBANCES[dist])
+    t = data["time"]
+    for key in ("control_dt", "physics_dt"):
+        if t[key] <= 0:
+            raise SpecError(f"{where}: key 'time.{key}' must be positive")
+    ratio = t["control_dt"] / t["physics_dt"]
+    if abs(ratio - round(ratio)) > 1e-9:
+        raise SpecError(f"{where}: key 'time.physics_dt' must divide 'time.control_dt'")
+    if t["horizon"] <= 0:
+        raise SpecError(f"{where}: key 'time.horizon' must be positive")
+    if not (0 < data["protocol"]["solved_threshold"] <= 1):
+        raise SpecError(f"{where}: key 'protocol.solved_threshold' must be in (0, 1]")
+    if kind == "car" and len(data["protocol"].get("goals", [])) != len(data["protocol"]["seeds"]):
+        raise SpecError(f"{where}: key 'protocol.goals' needs one (theta_g, v_g) per seed")
+    return TaskSpec(path=path, data=data)
+
+
+def load_spec_file(path: str | Path) -> TaskSpec:
+    """Load, merge (``extends``) and validate one spec file."""
+    path = Path(path).resolve()
+    return validate(path, _read(path))
+
+
+@cache
+def all_specs() -> dict[str, TaskSpec]:
+    """Every task spec in ``tasks/``, keyed by task name (e.g. ``"Car"``)."""
+    specs: dict[str, TaskSpec] = {}
+    for path in sorted(data_dir("tasks").glob("*.toml")):
+        spec = load_spec_file(path)
+        if spec.name in specs:
+            raise SpecError(f"{path.name}: task name {spec.name!r} also used by {specs[spec.name].path.name}")
+        specs[spec.name] = spec
+    return specs
+
+
+def load_spec(name_or_id: str) -> TaskSpec:
+    """Spec by task name (``"Car"``) or gymnasium id (``"barc_bench/Car-v0"``)."""
+    specs = all_specs()
+    for spec in specs.values():
+        if name_or_id in (spec.name, spec.id):
+            return spec
+    valid = ", ".join(s.id for s in specs.values())
+    raise KeyError(f"unknown task {name_or_id!r}; registered ids: {valid}")
