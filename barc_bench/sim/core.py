@@ -1,0 +1,86 @@
+"""Batched MuJoCo stepping: one model, the full physics state of N environments in one array.
+
+A control step holds the control constant for ``substeps`` MuJoCo steps; all N environments advance in
+one call of ``mujoco.rollout`` (C++, a persistent thread pool), which also returns every substep's state,
+so per-substep checks (e.g. collisions) need no Python loop over physics steps.
+"""
+
+from __future__ import annotations
+
+import os
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+def default_threads(num_envs: int) -> int:
+    """Worker threads for stepping: one per core, at most one per env (0 = the calling thread)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    threads = min(cores, num_envs)
+    return 0 if threads <= 1 else threads
+
+
+class BatchedPhysics:
+    """Full physics states ``(N, nstate)`` of N copies of one model, stepped together.
+
+    State layout (``mjSTATE_FULLPHYSICS``): ``[time, qpos, qvel, act]`` (no plugins here). The slices
+    ``qpos``, ``qvel``, ``act`` index the last axis of :attr:`state`.
+    """
+
+    def __init__(self, model: mujoco.MjModel, num_envs: int, substeps: int, nthread: int | None = None):
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        self.model = model
+        self.num_envs = num_envs
+        self.substeps = substeps
+        self.nthread = default_threads(num_envs) if nthread is None else nthread
+        self._datas = [mujoco.MjData(model) for _ in range(max(1, self.nthread))]
+        self._pool = rollout.Rollout(nthread=self.nthread)
+        self._models = [model] * num_envs  # skip_checks needs one model per rollout
+        nstate = mujoco.mj_stateSize(model, STATE_SPEC)
+        nq, nv, na = model.nq, model.nv, model.na
+        self.qpos = slice(1, 1 + nq)
+        self.qvel = slice(1 + nq, 1 + nq + nv)
+        self.act = slice(1 + nq + nv, 1 + nq + nv + na)
+        if 1 + nq + nv + na != nstate:
+            raise ValueError("model has plugin state; BatchedPhysics supports time, qpos, qvel, act only")
+        data = mujoco.MjData(model)
+        self.initial = np.empty(nstate)
+        mujoco.mj_getState(model, data, self.initial, STATE_SPEC)
+        self.state = np.tile(self.initial, (num_envs, 1))
+        self._out_state = np.empty((num_envs, substeps, nstate))
+        self._out_sensor = np.empty((num_envs, substeps, model.nsensordata))
+
+    def step(self, ctrl: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """Advance env ``rows`` (default all) by one control step holding ``ctrl`` (k, nu) constant.
+
+        Returns the substep states ``(k, substeps, nstate)``; the last one becomes the new state.
+        The returned array is a buffer reused by the next call: copy it to keep it.
+        """
+        state = self.state if rows is None else self.state[rows]
+        k = state.shape[0]
+        ctrl = np.repeat(np.asarray(ctrl, dtype=np.float64).reshape(k, 1, self.model.nu), self.substeps, axis=1)
+        out_s, out_d = self._out_state[:k], self._out_sensor[:k]
+        self._pool.rollout(
+            self._models[:k], self._datas, np.ascontiguousarray(state), ctrl, nstep=self.substeps, state=out_s, sensordata=out_d,
+            skip_checks=True,
+        )
+        if rows is None:
+            self.state[:] = out_s[:, -1]
+        else:
+            self.state[rows] = out_s[:, -1]
+        return out_s
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.close()
+            self._pool = None
+
+    def __del__(self):  # the pool's threads must not outlive the object
+        try:
+            self.close()
+        except Exception:
+            pass
