@@ -21,9 +21,9 @@
   <asset>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.92 0.92 0.92" rgb2="0.82 0.82 0.85" width="512" height="512"/>
     <material name="floor" texture="grid" texrepeat="10 10"/>
-    <material name="chassis" rgba="0.15 0.45 0.85 1"/>
+    <material name="chassis" rgba="0.9 0.35 0.1 1"/>
     <material name="wheel" rgba="0.1 0.1 0.1 1"/>
-    <material name="goal" rgba="0.1 0.8 0.2 0.6"/>
+    <material name="goal" rgba="0.1 0.75 0.2 0.8"/>
     <material name="arena" rgba="0.8 0.2 0.2 0.5"/>
   </asset>
   <worldbody>
@@ -37,7 +37,8 @@
     <camera name="goal_close" pos="0 -3.2 3.2" xyaxes="1 0 0 0 0.7071 0.7071" fovy="45"/>
     <body name="goal" mocap="true" pos="0 0 0.01">
       <geom name="goal_zone" type="cylinder" size="0.1 0.005" material="goal"/>
-      <geom name="goal_heading" type="box" pos="0.2 0 0" size="0.2 0.02 0.006" material="goal"/>
+      <geom name="goal_heading" type="box" pos="0.35 0 0" size="0.35 0.04 0.006" material="goal"/>
+      <geom name="goal_tip" type="box" pos="0.7 0 0" euler="0 0 0.785" size="0.1 0.1 0.006" material="goal"/>
     </body>
     <body name="chassis" pos="0 0 0.06">
       <joint name="x" type="slide" axis="1 0 0"/>
@@ -45,15 +46,15 @@
       <joint name="theta" type="hinge" axis="0 0 1"/>
       <inertial pos="0 0 0" mass="1" diaginertia="0.02 0.02 0.02"/>
       <site name="rear_axle" pos="0 0 0" size="0.02"/>
-      <geom name="chassis" type="box" pos="0.125 0 0.02" size="0.18 0.07 0.03" material="chassis" mass="0"/>
-      <geom name="rear_wheel_l" type="cylinder" pos="0 0.09 0" zaxis="0 1 0" size="0.05 0.015" material="wheel" mass="0"/>
-      <geom name="rear_wheel_r" type="cylinder" pos="0 -0.09 0" zaxis="0 1 0" size="0.05 0.015" material="wheel" mass="0"/>
+      <geom name="chassis" type="box" pos="0.125 0 0.03" size="0.3 0.14 0.05" material="chassis" mass="0"/>
+      <geom name="rear_wheel_l" type="cylinder" pos="0 0.17 0" zaxis="0 1 0" size="0.09 0.03" material="wheel" mass="0"/>
+      <geom name="rear_wheel_r" type="cylinder" pos="0 -0.17 0" zaxis="0 1 0" size="0.09 0.03" material="wheel" mass="0"/>
       <body name="front_axle" pos="0.25 0 0">
         <joint name="steer" type="hinge" axis="0 0 1" armature="0.001"/>
         <inertial pos="0 0 0" mass="0.01" diaginertia="1e-5 1e-5 1e-5"/>
         <site name="front_axle" pos="0 0 0" size="0.02"/>
-        <geom name="front_wheel_l" type="cylinder" pos="0 0.09 0" zaxis="0 1 0" size="0.05 0.015" material="wheel" mass="0"/>
-        <geom name="front_wheel_r" type="cylinder" pos="0 -0.09 0" zaxis="0 1 0" size="0.05 0.015" material="wheel" mass="0"/>
+        <geom name="front_wheel_l" type="cylinder" pos="0 0.17 0" zaxis="0 1 0" size="0.09 0.03" material="wheel" mass="0"/>
+        <geom name="front_wheel_r" type="cylinder" pos="0 -0.17 0" zaxis="0 1 0" size="0.09 0.03" material="wheel" mass="0"/>
       </body>
     </body>
   </worldbody>

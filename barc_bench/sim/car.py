@@ -88,13 +88,15 @@ class CarPhysics(BatchedPhysics):
         full[:, self.i_drive], full[:, self.i_steer] = v, delta
         self.state[rows] = full
 
-    def controls(self, a_v: np.ndarray, a_kappa: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
-        """Actuator controls (k, nu) that make the set-points follow vdot = a_v, kappadot = a_kappa.
+    def controls(self, u: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """Actuator controls (k, nu) for u = (a_v, a_kappa) (k, 2): set-points follow vdot = a_v,
+        kappadot = a_kappa.
 
         The steering integrator runs in angle space (delta = atan(wheelbase kappa)); its constant rate over
         the step is chosen so the set-point's kappa lands exactly on clip(kappa + a_kappa dt) at the step end.
         """
         s = self.state if rows is None else self.state[rows]
+        a_v, a_kappa = u[:, 0], u[:, 1]
         kappa_cmd = np.tan(s[:, self.i_steer]) / self.wheelbase
         kappa_next = np.clip(kappa_cmd + a_kappa * self.control_dt, -self.kappa_limit, self.kappa_limit)
         steer_rate = (np.arctan(self.wheelbase * kappa_next) - s[:, self.i_steer]) / self.control_dt

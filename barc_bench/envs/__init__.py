@@ -1,0 +1,1 @@
+"""Environments: gymnasium Env, native VectorEnv and TorchRL EnvBase over one batched simulator."""

@@ -1,0 +1,111 @@
+"""N environments of one task over one batched simulator: validation, disturbances, stepping, outcome.
+
+This is the shared engine of the gymnasium Env (N = 1), the native VectorEnv and the TorchRL env; it does
+no autoreset (the callers decide what happens when an episode ends).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from barc_bench.envs.car_task import CarTask
+from barc_bench.sim.disturbances import make_disturbance
+from barc_bench.spec import TaskSpec
+
+TASK_KINDS: dict[str, type] = {"car": CarTask}
+
+
+def register_kind(kind: str, task_class: type) -> None:
+    """Make a spec ``task.kind`` buildable (each task module registers itself)."""
+    TASK_KINDS[kind] = task_class
+
+
+def _task_class(spec: TaskSpec) -> type:
+    if spec.kind not in TASK_KINDS and spec.kind == "planar_quad":
+        import barc_bench.envs.quad_task  # noqa: F401  (registers the kind)
+    try:
+        return TASK_KINDS[spec.kind]
+    except KeyError:
+        raise ValueError(f"{spec.path.name}: no task implementation for kind {spec.kind!r}") from None
+
+
+class TaskSimulator:
+    """Physics, task and disturbance of ``num_envs`` environments; one RNG per environment."""
+
+    def __init__(self, spec: TaskSpec, num_envs: int, goal=None, nthread: int | None = None, **task_kwargs):
+        self.spec = spec
+        self.num_envs = num_envs
+        self.task = _task_class(spec)(spec, goal=goal, **task_kwargs)
+        self.physics = self.task.physics_class(spec, num_envs, nthread)
+        self.disturbance = make_disturbance(spec["disturbance"])
+        self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(num_envs)]
+        self.state_dim = len(self.task.state_names)
+        self.action_dim = self.task.action_space.shape[0]
+
+    # -- validation -------------------------------------------------------------------------------------
+    def check_states(self, states, count: int | None = None) -> np.ndarray:
+        """Validated (k, d) float64 curriculum states; ValueError names the bad component."""
+        s = np.asarray(states, dtype=np.float64)
+        if s.ndim == 1:
+            s = s[None]
+        names = self.task.state_names
+        if s.ndim != 2 or s.shape[1] != len(names):
+            raise ValueError(f"start state must have shape ({len(names)},) = {names}, got {np.shape(states)}")
+        if count is not None and s.shape[0] != count:
+            raise ValueError(f"expected {count} start states, got {s.shape[0]}")
+        lo, hi = self.task.state_low, self.task.state_high
+        for j, name in enumerate(names):
+            col = s[:, j]
+            if not np.all(np.isfinite(col)):
+                raise ValueError(f"start state component {name!r} is not finite: {col}")
+            bad = (col < lo[j]) | (col > hi[j])
+            if bad.any():
+                raise ValueError(
+                    f"start state component {name!r} = {col[bad][0]} outside [{lo[j]}, {hi[j]}]"
+                )
+        blocked = self.task.start_blocked(s)
+        if blocked.any():
+            raise ValueError(f"start state {s[blocked][0]} is not free: {self.task.blocked_reason}")
+        return s
+
+    def check_actions(self, actions, count: int) -> np.ndarray:
+        """Validated (count, m) float64 actions, clipped to the action space."""
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape not in ((count, self.action_dim),) and not (count == 1 and a.shape == (self.action_dim,)):
+            raise ValueError(f"action must have shape {(count, self.action_dim) if count > 1 else (self.action_dim,)}"
+                             f", got {a.shape}")
+        a = a.reshape(count, self.action_dim)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action contains NaN or inf: {a}")
+        space = self.task.action_space
+        return np.clip(a, space.low, space.high)
+
+    # -- state --------------------------------------------------------------------------------------------
+    def seed(self, rows: Sequence[int], seeds: Sequence[int | None]) -> None:
+        for row, seed in zip(rows, seeds, strict=True):
+            self.rngs[row] = np.random.default_rng(seed)
+
+    def set_states(self, rows: np.ndarray, states: np.ndarray) -> None:
+        """Place env ``rows`` at validated curriculum states."""
+        self.physics.set_curriculum_state(np.asarray(rows), self.check_states(states, len(rows)))
+
+    def curriculum_state(self) -> np.ndarray:
+        return self.physics.curriculum_state()
+
+    def observe(self, rows: np.ndarray | None = None) -> np.ndarray:
+        return self.task.observe(self.physics, rows)
+
+    # -- stepping -----------------------------------------------------------------------------------------
+    def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Advance every env one control step: (obs, reward, success, failure, terminated)."""
+        a = self.check_actions(actions, self.num_envs)
+        u = self.disturbance.controls(a, self.rngs)
+        token = self.disturbance.before_step(self.physics, None, self.rngs)
+        substeps = self.physics.step(self.physics.controls(u))
+        self.disturbance.after_step(self.physics, None, token)
+        cs = self.physics.curriculum_state()
+        reward, success, failure = self.task.outcome(cs, self.physics.curriculum_state(substeps), u)
+        obs = self.task.observe(self.physics, None)
+        return obs, reward, success, failure, success | failure

@@ -1,0 +1,97 @@
+"""The gymnasium Env of every registered task (one environment over the batched simulator, N = 1)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from barc_bench.envs.core import TaskSimulator
+from barc_bench.envs.render import StateRenderer
+from barc_bench.spec import load_spec
+
+
+class BarcEnv(gym.Env):
+    """A barc-bench task; the task's spec (``tasks/*.toml``) and its docstring define it.
+
+    ``reset(seed=..., options={"state": s})`` starts exactly at curriculum state ``s``; without a state it
+    draws one of the task's own starts (:meth:`default_starts`) with the env's RNG. ``step`` validates the
+    action (shape, NaN/inf raise ``ValueError``) and clips it to the action space. ``info`` carries
+    ``is_success`` and ``is_failure``; both end the episode (terminated); the step limit (registered as
+    ``max_episode_steps``) truncates. ``render_mode="rgb_array"`` renders offscreen.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        task: str,
+        goal: Any = None,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 480,
+        camera: str | None = None,
+        **task_kwargs: Any,
+    ):
+        self.spec_data = load_spec(task)
+        self.sim = TaskSimulator(self.spec_data, 1, goal=goal, nthread=0, **task_kwargs)
+        self.task = self.sim.task
+        self.action_space = self.task.action_space
+        self.observation_space = self.task.observation_space
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.spec_data["time"]["control_dt"])}
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.render_mode = render_mode
+        self._render_args = (width, height, camera)
+        self._renderer: StateRenderer | None = None
+        if camera is not None:
+            self._make_renderer()  # fail early on an unknown camera
+
+    def _make_renderer(self) -> StateRenderer:
+        if self._renderer is None:
+            self._renderer = StateRenderer(self.sim.physics.model, *self._render_args)
+            self.task.configure_renderer(self._renderer)
+        return self._renderer
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.sim.rngs[0] = self.np_random
+        options = options or {}
+        unknown = set(options) - {"state"}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}; supported: ['state']")
+        if "state" in options and options["state"] is not None:
+            state = options["state"]
+            if np.ndim(state) != 1:
+                raise ValueError(f"options['state'] must be one state of shape ({self.sim.state_dim},), "
+                                 f"got shape {np.shape(state)}")
+        else:
+            starts = self.task.default_starts()
+            state = starts[self.np_random.integers(len(starts))]
+        self.sim.set_states(np.array([0]), state)
+        return self.sim.observe()[0], {}
+
+    def step(self, action):
+        obs, reward, success, failure, terminated = self.sim.step(action)
+        info = {"is_success": bool(success[0]), "is_failure": bool(failure[0])}
+        return obs[0], float(reward[0]), bool(terminated[0]), False, info
+
+    def curriculum_state(self) -> np.ndarray:
+        """The current state in curriculum coordinates (float64, the task's ``state_names``)."""
+        return self.sim.curriculum_state()[0].copy()
+
+    def test_starts(self) -> np.ndarray:
+        """The task's deterministic evaluation starts (k, d)."""
+        return self.task.test_starts()
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        return self.task.render(self._make_renderer(), self.sim.physics.state[0])
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self.sim.physics.close()

@@ -1,0 +1,78 @@
+"""Model-mismatch disturbances of the high-fidelity simulators (design.md, Car model-mismatch variants).
+
+Each disturbance draws from the per-environment ``numpy.random.Generator`` (seeded by ``reset(seed=...)``),
+so N batched environments and N single environments with the same seeds see the same noise.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+
+class Disturbance:
+    """No disturbance: the nominal system."""
+
+    def controls(self, actions: np.ndarray, rngs: Sequence[np.random.Generator]) -> np.ndarray:
+        """Controls the system receives for commanded (clipped) ``actions`` (k, m)."""
+        return actions
+
+    def before_step(self, physics, rows: np.ndarray, rngs: Sequence[np.random.Generator]) -> object:
+        return None
+
+    def after_step(self, physics, rows: np.ndarray, token: object) -> None:
+        return None
+
+
+class ControlNoise(Disturbance):
+    """``d ~ N(mean, std)`` added to every control component each step (bias when mean != 0)."""
+
+    def __init__(self, mean: float, std: float):
+        self.mean, self.std = mean, std
+
+    def controls(self, actions, rngs):
+        noise = np.stack([rng.normal(self.mean, self.std, size=actions.shape[1]) for rng in rngs])
+        return actions + noise
+
+
+class Oversteer(Disturbance):
+    """The curvature-rate command (control 1) is multiplied by ``kappa_rate_scale``."""
+
+    def __init__(self, kappa_rate_scale: float):
+        self.scale = kappa_rate_scale
+
+    def controls(self, actions, rngs):
+        out = actions.copy()
+        out[:, 1] *= self.scale
+        return out
+
+
+class VelocityNoise(Disturbance):
+    """``d_v ~ N(mean, std)`` is added to the speed for one step's propagation and removed after it, so
+    it moves the car (x, y, theta) but is never observed in v."""
+
+    def __init__(self, mean: float, std: float):
+        self.mean, self.std = mean, std
+
+    def before_step(self, physics, rows, rngs):
+        dv = np.array([rng.normal(self.mean, self.std) for rng in rngs])
+        physics.shift_speed(rows, dv)
+        return dv
+
+    def after_step(self, physics, rows, token):
+        physics.shift_speed(rows, -token)
+
+
+def make_disturbance(table: dict) -> Disturbance:
+    """Build the disturbance of a spec's ``[disturbance]`` table."""
+    kind = table["kind"]
+    if kind == "none":
+        return Disturbance()
+    if kind == "control_noise":
+        return ControlNoise(table["mean"], table["std"])
+    if kind == "oversteer":
+        return Oversteer(table["kappa_rate_scale"])
+    if kind == "velocity_noise":
+        return VelocityNoise(table["mean"], table["std"])
+    raise ValueError(f"unknown disturbance kind {kind!r}")
