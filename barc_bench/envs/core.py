@@ -102,8 +102,9 @@ class TaskSimulator:
         """Advance every env one control step: (obs, reward, success, failure, terminated)."""
         a = self.check_actions(actions, self.num_envs)
         u = self.disturbance.controls(a, self.rngs)
+        ctrl = self.physics.controls(u)  # before the disturbance touches the state
         token = self.disturbance.before_step(self.physics, None, self.rngs)
-        substeps = self.physics.step(self.physics.controls(u))
+        substeps = self.physics.step(ctrl)
         self.disturbance.after_step(self.physics, None, token)
         cs = self.physics.curriculum_state()
         reward, success, failure = self.task.outcome(cs, self.physics.curriculum_state(substeps), u)

@@ -33,7 +33,10 @@ def build_car_model(spec: TaskSpec) -> mujoco.MjModel:
     drive = s.actuator("drive")
     drive.gainprm[0] = dyn["drive_gain"]
     drive.biasprm[:3] = [0.0, 0.0, -dyn["drive_gain"]]
-    drive.actrange = [-dyn["v_limit"], dyn["v_limit"]]
+    # The set-point limit |v| <= v_limit is met exactly by CarPhysics.controls; the activation range is a
+    # hard bound above it, widened where velocity noise shifts the set-point during a step.
+    margin = 10.0 * spec["disturbance"]["std"] if spec["disturbance"]["kind"] == "velocity_noise" else 0.0
+    drive.actrange = [-dyn["v_limit"] - margin, dyn["v_limit"] + margin]
     steer = s.actuator("steer")
     steer.gainprm[0] = dyn["steer_kp"]
     steer.biasprm[:3] = [0.0, -dyn["steer_kp"], 0.0]
@@ -62,6 +65,7 @@ class CarPhysics(BatchedPhysics):
         dyn = spec["dynamics"]
         self.wheelbase = dyn["wheelbase"]
         self.kappa_limit = dyn["kappa_limit"]
+        self.v_limit = dyn["v_limit"]
         self.control_dt = spec["time"]["control_dt"]
         q, v, a = self.qpos.start, self.qvel.start, self.act.start
         self.i_x, self.i_y, self.i_th, self.i_delta = q, q + 1, q + 2, q + 3
@@ -90,13 +94,16 @@ class CarPhysics(BatchedPhysics):
 
     def controls(self, u: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
         """Actuator controls (k, nu) for u = (a_v, a_kappa) (k, 2): set-points follow vdot = a_v,
-        kappadot = a_kappa.
+        kappadot = a_kappa, with both set-points held inside their limits.
 
-        The steering integrator runs in angle space (delta = atan(wheelbase kappa)); its constant rate over
-        the step is chosen so the set-point's kappa lands exactly on clip(kappa + a_kappa dt) at the step end.
+        The speed integrator's rate is cut where it would cross +-v_limit within the step. The steering
+        integrator runs in angle space (delta = atan(wheelbase kappa)); its constant rate over the step is
+        chosen so the set-point's kappa lands exactly on clip(kappa + a_kappa dt) at the step end.
         """
         s = self.state if rows is None else self.state[rows]
-        a_v, a_kappa = u[:, 0], u[:, 1]
+        a_kappa = u[:, 1]
+        v_cmd = s[:, self.i_drive]
+        a_v = (np.clip(v_cmd + u[:, 0] * self.control_dt, -self.v_limit, self.v_limit) - v_cmd) / self.control_dt
         kappa_cmd = np.tan(s[:, self.i_steer]) / self.wheelbase
         kappa_next = np.clip(kappa_cmd + a_kappa * self.control_dt, -self.kappa_limit, self.kappa_limit)
         steer_rate = (np.arctan(self.wheelbase * kappa_next) - s[:, self.i_steer]) / self.control_dt

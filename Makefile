@@ -1,0 +1,47 @@
+# barc-bench: two commands do all set-up on a fresh machine.
+#   make demo   creates .venv, installs everything, runs the main job (short BaRC run on the car)
+#   make test   creates/updates .venv and runs the test suite
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+# Debian packages for headless MuJoCo rendering (Mesa EGL); installed only where missing.
+GL_DEBS := libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0
+DEMO_OUT ?= runs/demo
+
+.PHONY: all setup demo test lint bench clean gl
+
+all: test
+
+gl:
+	@missing=""; for p in $(GL_DEBS); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing Debian packages for headless rendering:$$missing"; \
+	  if [ "$$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi; \
+	  $$SUDO apt-get update -q && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -q $$missing; \
+	fi
+
+$(STAMP): pyproject.toml
+	$(MAKE) gl
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/barc-bench demo --out $(DEMO_OUT)
+
+test: $(STAMP)
+	MUJOCO_GL=egl $(BIN)/python -m pytest -q -n 2 --dist loadfile
+
+lint: $(STAMP)
+	$(BIN)/ruff check barc_bench tests bench leaderboard
+
+bench: $(STAMP)
+	$(BIN)/python bench/throughput.py
+	$(BIN)/python bench/reach_speed.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,140 @@
+"""Registry-wide checks: one parametrised test per registered task id (built from tasks/*.toml)."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import barc_bench
+from barc_bench.spec import all_specs
+
+IDS = barc_bench.task_ids()
+
+
+def test_every_spec_is_registered():
+    assert sorted(IDS) == sorted(s.id for s in all_specs().values())
+    for env_id in IDS:
+        assert env_id in gym.registry
+        assert gym.registry[env_id].max_episode_steps == barc_bench.get_spec(env_id)["time"]["horizon"]
+
+
+def test_car_ids_exist():
+    for name in ("Car", "CarVelocityNoise", "CarControlBias", "CarOversteer", "CarControlNoise"):
+        assert f"barc_bench/{name}-v0" in IDS
+
+
+def test_unknown_id_lists_valid_ids():
+    with pytest.raises(KeyError) as err:
+        barc_bench.make("barc_bench/Nope-v0")
+    assert "barc_bench/Car-v0" in str(err.value) and "Nope" in str(err.value)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_check_env(env_id):
+    env = gym.make(env_id)
+    check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+def _rollout(env_id, seed, steps=40):
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    out = [obs]
+    for _ in range(steps):
+        obs, reward, term, trunc, info = env.step(env.action_space.sample())
+        out.append(np.append(obs, [reward, term, trunc]))
+        if term or trunc:
+            out.append(env.reset()[0])
+    env.close()
+    return np.concatenate(out)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_seeded_determinism(env_id):
+    a, b = _rollout(env_id, 3), _rollout(env_id, 3)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, _rollout(env_id, 4))
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_reset_to_state_round_trip(env_id):
+    env = gym.make(env_id)
+    start = env.unwrapped.test_starts()[0].copy()
+    rng = np.random.default_rng(0)
+    names = env.unwrapped.task.state_names
+    for _ in range(5):
+        s = start.copy()
+        # perturb every component inside the task's bounds (states near the start are free)
+        lo, hi = env.unwrapped.task.state_low, env.unwrapped.task.state_high
+        s = np.clip(s + rng.uniform(-0.05, 0.05, len(names)) * np.minimum(hi - lo, 10.0), lo, hi)
+        obs, _ = env.reset(seed=1, options={"state": s})
+        np.testing.assert_allclose(env.unwrapped.curriculum_state(), s, rtol=0, atol=1e-9)
+        assert env.unwrapped.curriculum_state().dtype == np.float64
+        assert env.observation_space.contains(obs)
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_spaces_contain_observations(env_id):
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=0)
+    env.action_space.seed(0)
+    for _ in range(100):
+        assert env.observation_space.contains(obs), obs
+        obs, _, term, trunc, info = env.step(env.action_space.sample())
+        assert set(info) >= {"is_success", "is_failure"}
+        if term or trunc:
+            obs, _ = env.reset()
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_render_rgb_array(env_id):
+    env = gym.make(env_id, render_mode="rgb_array", width=160, height=120)
+    env.reset(seed=0)
+    img = env.render()
+    assert img.shape == (120, 160, 3) and img.dtype == np.uint8
+    assert img.std() > 5  # not a blank frame
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_bad_inputs_raise(env_id):
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    m = env.action_space.shape[0]
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(m + 1))
+    with pytest.raises(ValueError, match="NaN"):
+        env.step(np.full(m, np.nan))
+    with pytest.raises(ValueError, match="inf"):
+        env.step(np.full(m, np.inf))
+    d = len(env.unwrapped.task.state_names)
+    with pytest.raises(ValueError, match="shape"):
+        env.reset(options={"state": np.zeros(d + 1)})
+    bad = env.unwrapped.test_starts()[0].copy()
+    bad[-1] = 1e6
+    with pytest.raises(ValueError, match=env.unwrapped.task.state_names[-1]):
+        env.reset(options={"state": bad})
+    bad[-1] = np.nan
+    with pytest.raises(ValueError, match="not finite"):
+        env.reset(options={"state": bad})
+    with pytest.raises(ValueError, match="unknown reset options"):
+        env.reset(options={"stat": bad})
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_time_limit_truncates(env_id):
+    env = gym.make(env_id)
+    horizon = barc_bench.get_spec(env_id)["time"]["horizon"]
+    # From a test start with zero action the system neither reaches the goal nor fails (the car stays at
+    # rest, the quad hovers), so the episode must end by truncation after exactly `horizon` steps.
+    env.reset(seed=0, options={"state": env.unwrapped.test_starts()[-1]})
+    steps, term, trunc = 0, False, False
+    while not (term or trunc):
+        _, _, term, trunc, _ = env.step(np.zeros(env.action_space.shape))
+        steps += 1
+    assert (steps, term, trunc) == (horizon, False, True)
+    env.close()
