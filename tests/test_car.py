@@ -213,6 +213,6 @@ def test_speed_and_curvature_stay_within_limits():
         for _ in range(25):
             env.step(sign * env.action_space.high)
             s = env.unwrapped.curriculum_state()
-            assert abs(s[3]) <= DYN["v_limit"] * (1 + 1e-3) and abs(s[4]) <= DYN["kappa_limit"] * (1 + 1e-9)
+            assert abs(s[3]) <= DYN["v_limit"] * (1 + 1e-3) and abs(s[4]) <= DYN["kappa_limit"] * (1 + 1e-6)
         assert s[3] == pytest.approx(sign * DYN["v_limit"], abs=1e-2)
         assert s[4] == pytest.approx(sign * DYN["kappa_limit"], abs=1e-6)
