@@ -68,7 +68,7 @@ _BY_KIND: dict[str, dict[str, dict[str, Any]]] = {
         "arena": {"walls": _LIST, "body_radius": _NUM, "obstacles": _LIST},
         "sensors": {"count": int, "max_range": _NUM},
         "goal": {"region": _LIST},
-        "start": {"state": _LIST},
+        "start": {"state": _LIST, "speed_bound": _NUM, "omega_bound": _NUM},
         "reward": {"control_cost": _NUM, "goal_bonus": _NUM, "dense_goal_cost": _NUM},
     },
 }

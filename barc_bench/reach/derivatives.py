@@ -30,8 +30,8 @@ def pad(values: Array, width: int, axis: int, periodic: bool) -> Array:
     k = k.reshape(shape)
     lo, lo_in = _take(values, 0, 1, axis), _take(values, 1, 2, axis)
     hi, hi_in = _take(values, n - 1, n, axis), _take(values, n - 2, n - 1, axis)
-    lo_slope = np.abs(lo - lo_in) * np.where(lo >= 0, 1, -1)
-    hi_slope = np.abs(hi - hi_in) * np.where(hi >= 0, 1, -1)
+    lo_slope = np.copysign(np.abs(lo - lo_in), lo)
+    hi_slope = np.copysign(np.abs(hi - hi_in), hi)
     below = lo + np.flip(k, axis) * lo_slope
     above = hi + k * hi_slope
     return np.concatenate([below, values, above], axis)
@@ -44,43 +44,82 @@ def first(values: Array, dx: float, axis: int, periodic: bool) -> tuple[Array, A
     return _take(d, 0, n, axis), _take(d, 1, n + 1, axis)
 
 
-def _smaller(a: Array, b: Array) -> Array:
-    return np.where(np.abs(a) <= np.abs(b), a, b)
-
-
 def eno2(values: Array, dx: float, axis: int, periodic: bool) -> tuple[Array, Array]:
-    """Second-order ENO: ``D^-V_i + dx/2 * c`` / ``D^+V_i - dx/2 * c``, ``c`` the smaller second difference."""
-    d = np.diff(pad(values, 2, axis, periodic), axis=axis) / dx  # d[j] = D^+ V at padded node j
-    dd = np.diff(d, axis=axis) / dx  # dd[j] = second difference centred at padded node j + 1
+    """Second-order ENO: ``D^-V_i + dx/2 * c_i`` and ``D^+V_i - dx/2 * c_{i+1/2}``.
+
+    ``c`` is the second derivative of smaller magnitude among the two candidate stencils; the right-biased
+    choice at node ``i`` is the left-biased choice at ``i + 1``, so it is made once per axis.
+    """
+    d = np.diff(pad(values, 2, axis, periodic), axis=axis)  # d[i + 2] = V_{i+1} - V_i
+    dd = np.diff(d, axis=axis)  # dd[i + 1] = V_{i+1} - 2 V_i + V_{i-1}
     n = values.shape[axis]
-    left = _take(d, 1, n + 1, axis) + 0.5 * dx * _smaller(_take(dd, 0, n, axis), _take(dd, 1, n + 1, axis))
-    right = _take(d, 2, n + 2, axis) - 0.5 * dx * _smaller(_take(dd, 1, n + 1, axis), _take(dd, 2, n + 2, axis))
+    a, b = _take(dd, 0, n + 1, axis), _take(dd, 1, n + 2, axis)
+    c = np.where(np.abs(a) <= np.abs(b), a, b)  # c[i]: choice between the stencils centred at i - 1 and i
+    c *= 0.5
+    left = _take(d, 1, n + 1, axis) + _take(c, 0, n, axis)
+    right = _take(d, 2, n + 2, axis) - _take(c, 1, n + 1, axis)
+    left /= dx
+    right /= dx
     return left, right
 
 
-def _weno(v1: Array, v2: Array, v3: Array, v4: Array, v5: Array) -> Array:
-    """Jiang-Peng WENO5 combination of the five differences ``v1..v5`` (Osher & Fedkiw eq. 3.28-3.39)."""
-    s1 = 13 / 12 * (v1 - 2 * v2 + v3) ** 2 + 0.25 * (v1 - 4 * v2 + 3 * v3) ** 2
-    s2 = 13 / 12 * (v2 - 2 * v3 + v4) ** 2 + 0.25 * (v2 - v4) ** 2
-    s3 = 13 / 12 * (v3 - 2 * v4 + v5) ** 2 + 0.25 * (3 * v3 - 4 * v4 + v5) ** 2
-    floor = 1e-99 if v1.dtype == np.float64 else 1e-15  # (s + eps)^-2 must stay finite in the dtype
-    eps = 1e-6 * np.maximum(np.maximum(np.maximum(v1 * v1, v2 * v2), np.maximum(v3 * v3, v4 * v4)), v5 * v5)
-    eps = eps + floor
-    a1 = 0.1 / (s1 + eps) ** 2
-    a2 = 0.6 / (s2 + eps) ** 2
-    a3 = 0.3 / (s3 + eps) ** 2
-    p1 = v1 / 3 - 7 / 6 * v2 + 11 / 6 * v3
-    p2 = -v2 / 6 + 5 / 6 * v3 + v4 / 3
-    p3 = v3 / 3 + 5 / 6 * v4 - v5 / 6
-    return (a1 * p1 + a2 * p2 + a3 * p3) / (a1 + a2 + a3)
-
-
 def weno5(values: Array, dx: float, axis: int, periodic: bool) -> tuple[Array, Array]:
-    """Fifth-order WENO one-sided derivatives from the differences ``D^+V`` of the 3-ghost padded array."""
-    d = np.diff(pad(values, 3, axis, periodic), axis=axis) / dx  # node i's D^-V is d[i + 2], D^+V is d[i + 3]
+    """Fifth-order WENO (Jiang & Peng 2000, eqs. 2.10-2.13) in the form "central + correction".
+
+    ``D^-V_i = c_i - Phi(e_{i-2}, e_{i-1}, e_i, e_{i+1})`` and ``D^+V_i = c_i + Phi(e_{i+2}, e_{i+1}, e_i, e_{i-1})``
+    with ``c_i`` the 4th-order central difference and ``e_j = V_{j+1} - 2 V_j + V_{j-1}``. The smoothness
+    indicators of both sides are shifts of one another, so each is computed once per axis.
+    """
     n = values.shape[axis]
-    v = [_take(d, k, k + n, axis) for k in range(6)]
-    return _weno(v[0], v[1], v[2], v[3], v[4]), _weno(v[5], v[4], v[3], v[2], v[1])
+    d = np.diff(pad(values, 3, axis, periodic), axis=axis)  # d[i + 3 + k] = V_{i+k+1} - V_{i+k}
+    e = np.diff(d, axis=axis)  # e[i + 2 + k] = second difference centred at node i + k
+
+    def s(a: Array, k: int, m: int = n) -> Array:
+        return _take(a, k, k + m, axis)
+
+    central = s(d, 2) + s(d, 3)
+    central *= 7
+    central -= s(d, 1)
+    central -= s(d, 4)
+    central /= 12
+    lo, hi = s(e, 0, n + 3), s(e, 1, n + 3)  # pairs (e_j, e_{j+1})
+    # Indicators IS_k / 3 (a common factor leaves the weights unchanged): 13/3 (a - b)^2 + (a - 3b)^2 etc.
+    common = lo - hi
+    common *= common
+    common *= 13 / 3
+    floor = 1e-99 if values.dtype == np.float64 else 1e-15  # (eps + IS)^-2 must stay finite in the dtype
+    common += 1e-6 / 3 * float(np.max(d * d)) + floor
+    u0, u1, u2 = lo - 3 * hi, lo + hi, 3 * lo - hi
+    for u in (u0, u1, u2):
+        u *= u
+        u += common
+        u *= u
+        np.reciprocal(u, out=u)
+    f = np.diff(e, n=2, axis=axis)  # f[j] = e_j - 2 e_{j+1} + e_{j+2}
+    # Phi = (w0 / 3) f_outer + ((w2 - 1/2) / 6) f_mid with w_k = alpha_k / sum alpha, alpha = (1, 6, 3) u.
+
+    def phi(a0: Array, a1: Array, a2: Array, f_outer: Array, f_mid: Array) -> Array:
+        total = 6 * a1
+        total += a0
+        a2 = 3 * a2
+        total += a2
+        out = a0 * f_outer
+        out *= 2
+        mid = a2 - 0.5 * total
+        mid *= f_mid
+        out += mid
+        out /= total
+        return out
+
+    left = phi(s(u0, 0), s(u1, 1), s(u2, 2), s(f, 0), s(f, 1))
+    left *= -1 / 6
+    left += central
+    right = phi(s(u2, 3), s(u1, 2), s(u0, 1), s(f, 2), s(f, 1))
+    right *= 1 / 6
+    right += central
+    left /= dx
+    right /= dx
+    return left, right
 
 
 SCHEMES = {"first": first, "eno2": eno2, "weno5": weno5}

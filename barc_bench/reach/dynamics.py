@@ -52,18 +52,26 @@ class Frozen:
     """
 
     f: list
-    blocks: list[tuple[list[list], np.ndarray, np.ndarray, float]]
+    blocks: list[tuple[list[list], list[float], list[float], float]]
 
 
-def freeze(dyn: ControlAffine, x: Coords) -> Frozen:
-    """Evaluate ``f`` and ``g`` once on ``x`` (the solver's grid never moves)."""
+def _cast(a: object, dtype: type) -> object:
+    return a.astype(dtype, copy=False) if isinstance(a, np.ndarray) else float(a)
+
+
+def freeze(dyn: ControlAffine, x: Coords, dtype: type = np.float64) -> Frozen:
+    """Evaluate ``f`` and ``g`` once on ``x`` (the solver's grid never moves), cast to ``dtype``."""
     ctrl_sign = -1.0 if dyn.mode == "reach" else 1.0
-    mid, half = np.add(dyn.u_lo, dyn.u_hi) / 2, np.subtract(dyn.u_hi, dyn.u_lo) / 2
-    blocks = [(dyn.g(x), mid, half, ctrl_sign)]
+    boxes = [(dyn.g, dyn.u_lo, dyn.u_hi, ctrl_sign)]
     if len(dyn.d_lo):
-        mid, half = np.add(dyn.d_lo, dyn.d_hi) / 2, np.subtract(dyn.d_hi, dyn.d_lo) / 2
-        blocks.append((dyn.g_d(x), mid, half, -ctrl_sign))
-    return Frozen(list(dyn.f(x)), blocks)
+        boxes.append((dyn.g_d, dyn.d_lo, dyn.d_hi, -ctrl_sign))
+    blocks = []
+    for g, lo, hi, sign in boxes:
+        mat = [[_cast(gij, dtype) for gij in row] for row in g(x)]
+        mid = [float(a + b) / 2 for a, b in zip(lo, hi, strict=True)]
+        half = [float(b - a) / 2 for a, b in zip(lo, hi, strict=True)]
+        blocks.append((mat, mid, half, sign))
+    return Frozen([_cast(fi, dtype) for fi in dyn.f(x)], blocks)
 
 
 def _is_zero(a: object) -> bool:

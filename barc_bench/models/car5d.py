@@ -1,0 +1,91 @@
+"""5-D car curriculum model (paper appendix eq. 5D_cdyn, with heading rate ``v * kappa`` as in the env).
+
+State ``(x, y, theta, v, kappa)`` in m, m, rad, m/s, 1/m; controls ``(a_v, a_kappa)`` in m/s^2, 1/(m s):
+
+    xdot = v cos theta,  ydot = v sin theta,  thetadot = v kappa,  vdot = a_v,  kappadot = a_kappa.
+
+Decomposition (x, theta), (y, theta), v, kappa: v and kappa are solved first; in the 2-D subsystems the speed
+``v`` and the heading rate ``w = v kappa`` are fictitious controls, bounded by the v-tube's range and by the
+interval product of the v and kappa ranges (within ``+-max|v| max|kappa|``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from barc_bench.models.base import CurriculumModel, Ranges, Subsystem, curriculum_settings, need, subsystem_grid
+from barc_bench.reach.dynamics import ControlAffine
+from barc_bench.spec import TaskSpec
+
+X, Y, THETA, V, KAPPA = range(5)
+
+
+def car_f(s: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Batch dynamics ``(N, 5), (N, 2) -> (N, 5)``."""
+    x_dot = s[:, V] * np.cos(s[:, THETA])
+    y_dot = s[:, V] * np.sin(s[:, THETA])
+    return np.stack([x_dot, y_dot, s[:, V] * s[:, KAPPA], a[:, 0], a[:, 1]], axis=1)
+
+
+def heading_rate_range(v: tuple[float, float], kappa: tuple[float, float]) -> tuple[float, float]:
+    """Range of ``v * kappa`` for ``v`` and ``kappa`` in independent intervals (interval product)."""
+    products = [a * b for a in v for b in kappa]
+    return min(products), max(products)
+
+
+def _planar(axis_fn: object) -> object:
+    def build(ranges: Ranges) -> ControlAffine:
+        w = heading_rate_range(ranges[V], ranges[KAPPA])
+        return ControlAffine(
+            f=lambda x: [0.0, 0.0],
+            g=lambda x: [[axis_fn(x[1]), 0.0], [0.0, 1.0]],
+            u_lo=[ranges[V][0], w[0]],
+            u_hi=[ranges[V][1], w[1]],
+        )
+
+    return build
+
+
+def _integrator(limit: float) -> object:
+    def build(ranges: Ranges) -> ControlAffine:
+        return ControlAffine(f=lambda x: [0.0], g=lambda x: [[1.0]], u_lo=[-limit], u_hi=[limit])
+
+    return build
+
+
+def build_car5d(spec: TaskSpec) -> CurriculumModel:
+    """The car model from ``spec``: ``[dynamics]`` limits, ``[arena]`` size and ``[curriculum]`` numbers."""
+    accel = float(need(spec, "dynamics.accel_limit"))
+    kappa_rate = float(need(spec, "dynamics.kappa_rate_limit"))
+    v_lim = float(need(spec, "dynamics.v_limit"))
+    k_lim = float(need(spec, "dynamics.kappa_limit"))
+    half = float(need(spec, "arena.half_width"))
+    names = ("x", "y", "theta", "v", "kappa")
+    settings = curriculum_settings(spec, names)
+    lo = np.array([-half, -half, -np.pi, -v_lim, -k_lim])
+    hi = np.array([half, half, np.pi, v_lim, k_lim])
+    periodic = (False, False, True, False, False)
+
+    def grid(name: str, dims: tuple[int, ...]):
+        return subsystem_grid(spec, name, dims, lo, hi, periodic)
+
+    subsystems = (
+        Subsystem("v", (V,), grid("v", (V,)), (), _integrator(accel)),
+        Subsystem("kappa", (KAPPA,), grid("kappa", (KAPPA,)), (), _integrator(kappa_rate)),
+        Subsystem("x_theta", (X, THETA), grid("x_theta", (X, THETA)), (V, KAPPA), _planar(np.cos)),
+        Subsystem("y_theta", (Y, THETA), grid("y_theta", (Y, THETA)), (V, KAPPA), _planar(np.sin)),
+    )
+    return CurriculumModel(
+        name="car5d",
+        spec=spec,
+        state_names=names,
+        control_names=("a_v", "a_kappa"),
+        state_lo=lo,
+        state_hi=hi,
+        periodic=periodic,
+        control_lo=np.array([-accel, -kappa_rate]),
+        control_hi=np.array([accel, kappa_rate]),
+        f=car_f,
+        subsystems=subsystems,
+        **settings,
+    )

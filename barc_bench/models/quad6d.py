@@ -1,0 +1,110 @@
+"""6-D planar quadrotor curriculum model (paper appendix eq. quad6D, with the env's drag signs).
+
+State ``(x, vx, y, vy, phi, omega)`` in m, m/s, m, m/s, rad, rad/s; controls: rotor thrusts ``(T1, T2)`` in N,
+each in ``[0, thrust_to_weight * m g / 2]`` (the env's action ``a_i`` in [-1, 1] maps to ``(1 + a_i) m g / 2``):
+
+    vxdot = -(Cd_v vx + (T1 + T2) sin phi) / m,   vydot = -g - Cd_v vy / m + (T1 + T2) cos phi / m,
+    phidot = omega,   omegadot = (-Cd_phi omega + l (T2 - T1)) / Iyy.
+
+Decomposition omega, (vx, phi), (vy, phi), x, y, solved in that order: the thrust sum and difference are
+real (independent) controls of each subsystem; omega bounds phidot in (vx, phi) and (vy, phi); the vx and
+vy ranges of those tubes bound xdot and ydot. phi is periodic with period 2 pi.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from barc_bench.models.base import (
+    CurriculumModel,
+    Ranges,
+    Subsystem,
+    curriculum_settings,
+    need,
+    state_range,
+    subsystem_grid,
+)
+from barc_bench.reach.dynamics import ControlAffine
+from barc_bench.spec import SpecError, TaskSpec
+
+X, VX, Y, VY, PHI, OMEGA = range(6)
+
+
+def build_quad6d(spec: TaskSpec) -> CurriculumModel:
+    """The quad model from ``spec``: ``[dynamics]`` physics, ``[arena]`` walls and ``[curriculum]`` numbers."""
+    m, inertia = float(need(spec, "dynamics.mass")), float(need(spec, "dynamics.inertia"))
+    arm, grav = float(need(spec, "dynamics.arm")), float(need(spec, "dynamics.gravity"))
+    cd_v, cd_phi = float(need(spec, "dynamics.drag_v")), float(need(spec, "dynamics.drag_phi"))
+    t_max = float(need(spec, "dynamics.thrust_to_weight")) * m * grav / 2
+    walls = need(spec, "arena.walls")
+    if not (isinstance(walls, list) and len(walls) == 4):
+        raise SpecError(f"{spec.path.name}: key 'arena.walls' must be [x_min, x_max, y_min, y_max]")
+    names = ("x", "vx", "y", "vy", "phi", "omega")
+    settings = curriculum_settings(spec, names)
+    (vx_lo, vx_hi), (vy_lo, vy_hi) = state_range(spec, "vx"), state_range(spec, "vy")
+    w_lo, w_hi = state_range(spec, "omega")
+    lo = np.array([walls[0], vx_lo, walls[2], vy_lo, -np.pi, w_lo], dtype=float)
+    hi = np.array([walls[1], vx_hi, walls[3], vy_hi, np.pi, w_hi], dtype=float)
+    periodic = (False, False, False, False, True, False)
+
+    def f(s: np.ndarray, a: np.ndarray) -> np.ndarray:
+        thrust = a[:, 0] + a[:, 1]
+        vx_dot = -(cd_v * s[:, VX] + thrust * np.sin(s[:, PHI])) / m
+        vy_dot = -grav - cd_v * s[:, VY] / m + thrust * np.cos(s[:, PHI]) / m
+        w_dot = (-cd_phi * s[:, OMEGA] + arm * (a[:, 1] - a[:, 0])) / inertia
+        return np.stack([s[:, VX], vx_dot, s[:, VY], vy_dot, s[:, OMEGA], w_dot], axis=1)
+
+    def omega(ranges: Ranges) -> ControlAffine:
+        # u = T2 - T1 in [-t_max, t_max]
+        return ControlAffine(
+            f=lambda x: [-cd_phi / inertia * x[0]], g=lambda x: [[arm / inertia]], u_lo=[-t_max], u_hi=[t_max]
+        )
+
+    def vx_phi(ranges: Ranges) -> ControlAffine:
+        # u = (T1 + T2, omega)
+        return ControlAffine(
+            f=lambda x: [-cd_v / m * x[0], 0.0],
+            g=lambda x: [[-np.sin(x[1]) / m, 0.0], [0.0, 1.0]],
+            u_lo=[0.0, ranges[OMEGA][0]],
+            u_hi=[2 * t_max, ranges[OMEGA][1]],
+        )
+
+    def vy_phi(ranges: Ranges) -> ControlAffine:
+        return ControlAffine(
+            f=lambda x: [-grav - cd_v / m * x[0], 0.0],
+            g=lambda x: [[np.cos(x[1]) / m, 0.0], [0.0, 1.0]],
+            u_lo=[0.0, ranges[OMEGA][0]],
+            u_hi=[2 * t_max, ranges[OMEGA][1]],
+        )
+
+    def position(speed: int):
+        def build(ranges: Ranges) -> ControlAffine:
+            lo, hi = ranges[speed]
+            return ControlAffine(f=lambda x: [0.0], g=lambda x: [[1.0]], u_lo=[lo], u_hi=[hi])
+
+        return build
+
+    def grid(name: str, dims: tuple[int, ...]):
+        return subsystem_grid(spec, name, dims, lo, hi, periodic)
+
+    subsystems = (
+        Subsystem("omega", (OMEGA,), grid("omega", (OMEGA,)), (), omega),
+        Subsystem("vx_phi", (VX, PHI), grid("vx_phi", (VX, PHI)), (OMEGA,), vx_phi),
+        Subsystem("vy_phi", (VY, PHI), grid("vy_phi", (VY, PHI)), (OMEGA,), vy_phi),
+        Subsystem("x", (X,), grid("x", (X,)), (VX,), position(VX)),
+        Subsystem("y", (Y,), grid("y", (Y,)), (VY,), position(VY)),
+    )
+    return CurriculumModel(
+        name="quad6d",
+        spec=spec,
+        state_names=names,
+        control_names=("T1", "T2"),
+        state_lo=lo,
+        state_hi=hi,
+        periodic=periodic,
+        control_lo=np.zeros(2),
+        control_hi=np.full(2, t_max),
+        f=f,
+        subsystems=subsystems,
+        **settings,
+    )

@@ -1,0 +1,164 @@
+"""MuJoCo realization of the planar quadrotor and its map to curriculum coordinates (x, vx, y, vy, phi, omega).
+
+Conventions: the paper's plane (x, y) is MuJoCo's (x, z), gravity along -z. x, y in m (the body centre),
+vx, vy in m/s; phi in rad, wrapped to [-pi, pi), positive turns the body x axis towards +y (the hinge axis is
+MuJoCo -y), so thrust tilts towards -x; omega = dphi/dt in rad/s. Controls a in [-1, 1]^2 give rotor thrusts
+T_i = (1 + a_i) m g / 2 (N); rotor 1 at body x = -l, rotor 2 at +l. Rangefinder k points along body angle
+2 pi k / count; a reading is the distance (m) to the nearest wall or obstacle, ``max_range`` on a miss.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from barc_bench.sim.car import wrap_angle
+from barc_bench.sim.core import STATE_SPEC, BatchedPhysics
+from barc_bench.spec import TaskSpec, data_dir
+
+STATE_NAMES = ("x", "vx", "y", "vy", "phi", "omega")
+_WALL_THICKNESS = 0.1  # m, walls are boxes just outside the arena: their inner faces are the walls
+_DEPTH = 0.3  # m, half-extent along MuJoCo y of walls and obstacles (visual only; rays stay at y = 0)
+
+
+def hover_thrust(spec: TaskSpec) -> float:
+    """Per-rotor thrust (N) at a = 0: half the weight."""
+    dyn = spec["dynamics"]
+    return dyn["mass"] * dyn["gravity"] / 2
+
+
+def max_thrust(spec: TaskSpec) -> float:
+    """Per-rotor thrust limit (N): thrust_to_weight m g / 2 (= m g, reached at a = 1, for the spec's 2)."""
+    dyn = spec["dynamics"]
+    return dyn["thrust_to_weight"] * dyn["mass"] * dyn["gravity"] / 2
+
+
+def thrusts(spec: TaskSpec, u: np.ndarray) -> np.ndarray:
+    """Rotor thrusts (N) the actuators apply for controls ``u`` (..., 2): ctrl- and force-range clipped."""
+    t = (1.0 + np.clip(u, -1.0, 1.0)) * hover_thrust(spec)
+    return np.clip(t, 0.0, max_thrust(spec))
+
+
+def _add_arena(s: mujoco.MjSpec, spec: TaskSpec) -> None:
+    """Walls, cylinder obstacles and the goal region (a site: drawn, never hit by rays) from the spec."""
+    x0, x1, y0, y1 = spec["arena"]["walls"]
+    w = _WALL_THICKNESS
+    cx, cy, hx, hy = (x0 + x1) / 2, (y0 + y1) / 2, (x1 - x0) / 2, (y1 - y0) / 2
+    walls = {
+        "wall_left": ([x0 - w / 2, 0, cy], [w / 2, _DEPTH, hy + w]),
+        "wall_right": ([x1 + w / 2, 0, cy], [w / 2, _DEPTH, hy + w]),
+        "wall_bottom": ([cx, 0, y0 - w / 2], [hx + w, _DEPTH, w / 2]),
+        "wall_top": ([cx, 0, y1 + w / 2], [hx + w, _DEPTH, w / 2]),
+    }
+    world = s.worldbody
+    for name, (pos, size) in walls.items():
+        world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=pos, size=size, material="wall")
+    axis_y = [math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0, 0.0]  # cylinder axis z -> -y
+    for i, (ox, oy, r) in enumerate(spec["arena"]["obstacles"]):
+        world.add_geom(
+            name=f"obstacle_{i}", type=mujoco.mjtGeom.mjGEOM_CYLINDER, pos=[ox, 0, oy], quat=axis_y,
+            size=[r, _DEPTH, 0], material="obstacle",
+        )
+    gx0, gx1, gy0, gy1 = spec["goal"]["region"]
+    world.add_site(
+        name="goal_region", type=mujoco.mjtGeom.mjGEOM_BOX, pos=[(gx0 + gx1) / 2, _DEPTH, (gy0 + gy1) / 2],
+        size=[(gx1 - gx0) / 2, 0.01, (gy1 - gy0) / 2], rgba=[0.1, 0.75, 0.2, 0.35],
+    )
+    # Side view of the whole arena: looks along +y, image x = world x, image up = world z.
+    fovy = 45.0
+    dist = (max(hx, hy) + 2 * w + 0.2) / math.tan(math.radians(fovy / 2))
+    world.add_camera(name="side", pos=[cx, -dist, cy], xyaxes=[1, 0, 0, 0, 0, 1], fovy=fovy)
+
+
+def _add_rangefinders(s: mujoco.MjSpec, spec: TaskSpec) -> None:
+    """One site per ray in the quad body, its z axis (the ray) at body angle 2 pi k / count in the plane."""
+    quad = s.body("quad")
+    count = spec["sensors"]["count"]
+    for k in range(count):
+        a = 2 * math.pi * k / count
+        site = quad.add_site(name=f"ray_{k}", size=[0.01, 0, 0], rgba=[1, 0.85, 0, 1])
+        site.alt.type = mujoco.mjtOrientation.mjORIENTATION_ZAXIS
+        site.alt.zaxis = [math.cos(a), 0.0, math.sin(a)]
+        s.add_sensor(
+            name=f"range_{k}", type=mujoco.mjtSensor.mjSENS_RANGEFINDER, objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=f"ray_{k}", cutoff=spec["sensors"]["max_range"],
+            intprm=[1 << int(mujoco.mjtRayDataField.mjRAYDATA_DIST), 0, 0],
+        )
+
+
+def build_quad_model(spec: TaskSpec) -> mujoco.MjModel:
+    """Compile ``assets/planar_quad.xml`` with every number and the arena taken from the task spec."""
+    dyn = spec["dynamics"]
+    s = mujoco.MjSpec.from_file(str(data_dir("assets") / spec["task"]["asset"]))
+    s.option.timestep = spec["time"]["physics_dt"]
+    s.option.gravity = [0.0, 0.0, -dyn["gravity"]]
+    quad = s.body("quad")
+    quad.mass = dyn["mass"]
+    quad.inertia = [dyn["inertia"]] * 3  # only the hinge axis (y) matters; equal values keep it valid
+    # Linear viscous drag = joint damping (the first of MuJoCo's damping coefficients; the others stay 0).
+    for joint, drag in (("x", dyn["drag_v"]), ("y", dyn["drag_v"]), ("phi", dyn["drag_phi"])):
+        s.joint(joint).damping = [drag, 0.0, 0.0]
+    arm = dyn["arm"]
+    s.geom("hull").size = [spec["arena"]["body_radius"], 0.01, 0]
+    s.geom("arm").size = [arm, 0.03, 0.02]
+    for i, sign in ((1, -1.0), (2, 1.0)):
+        s.site(f"rotor_{i}").pos = [sign * arm, 0, 0]
+        s.geom(f"rotor_{i}").pos = [sign * arm, 0, 0.04]
+        act = s.actuator(f"thrust_{i}")
+        act.gainprm[0] = hover_thrust(spec)
+        act.biasprm[:3] = [hover_thrust(spec), 0.0, 0.0]
+        act.forcerange = [0.0, max_thrust(spec)]
+    _add_arena(s, spec)
+    _add_rangefinders(s, spec)
+    return s.compile()
+
+
+class QuadPhysics(BatchedPhysics):
+    """N planar quadrotors; reads and writes curriculum states, maps actions to thrust controls.
+
+    ``mujoco.rollout`` reports sensors at each substep's pre-step state, so :meth:`ranges` evaluates the
+    rangefinders itself at the states asked for (kinematics + position-stage sensors only).
+    """
+
+    def __init__(self, spec: TaskSpec, num_envs: int, nthread: int | None = None):
+        super().__init__(build_quad_model(spec), num_envs, spec.substeps, nthread)
+        self.max_range = float(spec["sensors"]["max_range"])
+        self._sense = mujoco.MjData(self.model)
+        q, v = self.qpos.start, self.qvel.start
+        self.i_x, self.i_y, self.i_phi = q, q + 1, q + 2
+        self.i_vx, self.i_vy, self.i_w = v, v + 1, v + 2
+
+    def curriculum_state(self, state: np.ndarray | None = None) -> np.ndarray:
+        """(..., 6) float64 curriculum states (x, vx, y, vy, phi, omega) of full physics states."""
+        s = self.state if state is None else state
+        return np.stack(
+            [s[..., self.i_x], s[..., self.i_vx], s[..., self.i_y], s[..., self.i_vy], wrap_angle(s[..., self.i_phi]),
+             s[..., self.i_w]],
+            axis=-1,
+        )
+
+    def set_curriculum_state(self, rows: np.ndarray, cs: np.ndarray) -> None:
+        """Place env ``rows`` exactly at curriculum states ``cs`` (k, 6), time 0."""
+        cs = np.asarray(cs, dtype=np.float64)
+        full = np.tile(self.initial, (cs.shape[0], 1))
+        for j, i in enumerate((self.i_x, self.i_vx, self.i_y, self.i_vy, self.i_phi, self.i_w)):
+            full[:, i] = cs[:, j]
+        self.state[rows] = full
+
+    def controls(self, u: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """Actuator controls (k, 2): the actions themselves (gain and bias make T_i = (1 + a_i) m g / 2)."""
+        return np.asarray(u, dtype=np.float64).reshape(-1, self.model.nu)
+
+    def ranges(self, state: np.ndarray | None = None) -> np.ndarray:
+        """Rangefinder readings (k, count) in m at full physics states (k, nstate); a miss reads max_range."""
+        s = self.state if state is None else state
+        m, d = self.model, self._sense
+        out = np.empty((s.shape[0], m.nsensordata))
+        for i in range(s.shape[0]):
+            mujoco.mj_setState(m, d, s[i], STATE_SPEC)
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_sensorPos(m, d)
+            out[i] = d.sensordata
+        return np.where(out < 0, self.max_range, np.minimum(out, self.max_range))
