@@ -64,7 +64,10 @@ def test_rollout_autoresets_torchrl_style():
     env.close()
 
 
-@pytest.mark.parametrize("task_id", [CAR, "barc_bench/CarControlBias-v0", "barc_bench/CarVelocityNoise-v0"])
+EQUIV = [CAR, "barc_bench/CarControlBias-v0", "barc_bench/CarVelocityNoise-v0", "barc_bench/PlanarQuad-v0"]
+
+
+@pytest.mark.parametrize("task_id", [t for t in EQUIV if t in TASKS])
 def test_matches_single_envs(task_id):
     """Env i == a single gym.make env seeded seed + i, across TorchRL's partial resets."""
     n, seed, horizon = 3, 21, 4

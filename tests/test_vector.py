@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -185,3 +190,12 @@ def test_rejects_bad_input():
     with pytest.raises(ValueError, match="shape"):
         vec.step(np.zeros((3, 2)))
     vec.close()
+
+
+@pytest.mark.parametrize("task_id", [t for t in TASKS if t in ("barc_bench/Car-v0", "barc_bench/PlanarQuad-v0")])
+def test_memory_of_256_envs(task_id):
+    """N = 256 envs use under 200 MB beyond the interpreter (measured in a fresh one; typically a few MB)."""
+    script = Path(__file__).resolve().parents[1] / "bench" / "memory.py"
+    cmd = [sys.executable, str(script), "--json", "--tasks", task_id, "--num-envs", "256", "--steps", "20"]
+    result = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.splitlines()[-1])
+    assert result["stepped_mb"] < 200

@@ -58,7 +58,8 @@ class BarcVectorEnv(VectorEnv):
     """N environments of one barc-bench task stepped together; numpy arrays in and out.
 
     **Autoreset** (``metadata["autoreset_mode"]``): ``AutoresetMode.SAME_STEP`` by default. When env ``i``
-    terminates (``is_success`` or ``is_failure``) or is truncated (``max_episode_steps``, the spec horizon),
+    terminates (``is_success`` or ``is_failure``) or is truncated (``max_episode_steps``, the spec horizon;
+    as with gymnasium's ``TimeLimit`` both flags are set when the last allowed step also terminates),
     the same ``step`` call starts its next episode: ``obs[i]`` is the new episode's first observation, and
     the finished episode's last observation is ``infos["final_obs"][i]``. ``AutoresetMode.DISABLED``
     leaves finished envs alone until ``reset(options={"reset_mask": mask})``; stepping one before that
@@ -250,7 +251,7 @@ class BarcVectorEnv(VectorEnv):
         obs, reward, success, failure, terminated = self.sim.step(actions)
         self._steps += 1
         self._returns += reward
-        truncated = (self._steps >= self.max_episode_steps) & ~terminated
+        truncated = self._steps >= self.max_episode_steps  # like gymnasium's TimeLimit: may coincide with terminated
         done = terminated | truncated
         all_ = self._all
         infos: dict[str, Any] = {
