@@ -138,11 +138,12 @@ def main() -> None:
         print(f"measured {task_id}", flush=True)
     print()
     print(f"| task | (a) GymWrapper(SyncVectorEnv x{N_STOCK}) | (b) make_torchrl_env N={N_NATIVE} "
-          f"| (v) BarcVectorEnv N={N_NATIVE}, no policy | (c) mujoco.rollout N={N_NATIVE} | b/a | b/c |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
+          f"| (v) BarcVectorEnv N={N_NATIVE}, no policy | (c) mujoco.rollout N={N_NATIVE} | b/a | b/c | c/a |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for task_id, a, b, v, c in rows:
-        print(f"| {task_id} | {a:,.0f} | {b:,.0f} | {v:,.0f} | {c:,.0f} | {b / a:.1f} | {b / c:.2f} |")
-    print("\nframes/s = control steps of one env per second (targets: b/a >= 8, b/c >= 0.3)")
+        print(f"| {task_id} | {a:,.0f} | {b:,.0f} | {v:,.0f} | {c:,.0f} | {b / a:.1f} | {b / c:.2f} | {c / a:.1f} |")
+    print("\nframes/s = control steps of one env per second (targets: b/a >= 8, b/c >= 0.3); "
+          "c/a bounds what any env over this physics can gain over (a)")
 
 
 if __name__ == "__main__":
