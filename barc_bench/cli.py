@@ -40,11 +40,90 @@ def _tasks(p: argparse.ArgumentParser):
     return run
 
 
+def _json_arg(text: str) -> dict:
+    import json
+
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"not valid JSON: {exc}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError("must be a JSON object")
+    return value
+
+
+def _seeds_arg(text: str) -> list[int]:
+    """``0-4`` or ``0,2,5``."""
+    try:
+        if "-" in text:
+            lo, hi = text.split("-", 1)
+            return list(range(int(lo), int(hi) + 1))
+        return [int(s) for s in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seeds must look like 0-4 or 0,2,5, got {text!r}") from None
+
+
+def _add_run_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--max-iters", type=int, help="outer iterations at most (default: the task's protocol)")
+    p.add_argument("--max-frames", type=int, help="environment frames at most (default: the task's protocol)")
+    p.add_argument("--ppo", type=_json_arg, default={}, help='PPO config overrides as JSON, e.g. \'{"num_envs": 8}\'')
+    p.add_argument("--curriculum-config", type=_json_arg, default={},
+                   help='curriculum config overrides as JSON, e.g. \'{"ppo_iters": 5}\'')
+    p.add_argument("--threads", type=int, help="torch and MuJoCo threads (default: all cores)")
+    p.add_argument("--no-stop-when-solved", action="store_true", help="spend the whole budget even once solved")
+
+
+@command("train", "train one run: a curriculum (barc, random, none) around PPO on a task")
+def _train(p: argparse.ArgumentParser):
+    p.add_argument("--task", required=True, help="task id or name, e.g. barc_bench/Car-v0")
+    p.add_argument("--curriculum", required=True, choices=["barc", "random", "none"])
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help="run folder (config.json, log.jsonl, checkpoints)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out (starts it if absent)")
+    _add_run_args(p)
+
+    def run(args: argparse.Namespace) -> int:
+        from barc_bench.runner import Run, RunConfig
+
+        cfg = RunConfig(task=args.task, curriculum=args.curriculum, seed=args.seed, max_iters=args.max_iters,
+                        max_frames=args.max_frames, ppo=args.ppo, curriculum_config=args.curriculum_config,
+                        threads=args.threads, stop_when_solved=not args.no_stop_when_solved)
+        run = Run(args.out, cfg, resume=args.resume)
+        try:
+            rows = run.run()
+        finally:
+            run.close()
+        last = rows[-1] if rows else None
+        if last:
+            print(f"{args.out}: {len(rows)} iterations, {last['frames']} frames, test success "
+                  f"{last['test_success']:.3f}, solved: {run.solved_at}")
+        return 0
+
+    return run
+
+
+@command("sweep", "run many training runs locally (a process pool), each resumable")
+def _sweep(p: argparse.ArgumentParser):
+    p.add_argument("--tasks", nargs="+", required=True)
+    p.add_argument("--curricula", nargs="+", required=True, choices=["barc", "random", "none"])
+    p.add_argument("--seeds", type=_seeds_arg, default=[0])
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--out", default="runs", help="root folder: OUT/<task>/<curriculum>/seed<k>")
+    _add_run_args(p)
+
+    def run(args: argparse.Namespace) -> int:
+        from barc_bench.sweep import sweep
+
+        return sweep(args)
+
+    return run
+
+
 def _add_extra_commands() -> None:
     """Sub-commands implemented in other modules register themselves on import."""
     import importlib
 
-    for module in ("barc_bench.runner", "barc_bench.leaderboard_cli"):
+    for module in ("barc_bench.leaderboard_cli",):
         try:
             importlib.import_module(module)
         except ModuleNotFoundError as exc:

@@ -106,3 +106,7 @@ class CarTask:
         """Top-down frame with the goal pose drawn (green disc of radius pos_tol, heading bar)."""
         half = self.goal[0] / 2
         return renderer.render(state, mocap_quat=[np.cos(half), 0.0, 0.0, np.sin(half)])
+
+    def goal_state(self) -> np.ndarray:
+        """The curriculum's seed state s_g: at the origin with the goal heading and speed, kappa = 0."""
+        return np.array([0.0, 0.0, self.goal[0], self.goal[1], 0.0])

@@ -105,6 +105,14 @@ class QuadTask:
         """The task's own start (plain PPO trains from it): the test start."""
         return self.test_starts()
 
+    def goal_state(self) -> np.ndarray:
+        """The curriculum's seed state s_g: at rest, level, at the centre of the part of the goal region the
+        body disc can occupy without touching a wall."""
+        (x0, x1, y0, y1), (wx0, wx1, wy0, wy1), r = self.region, self.walls, self.radius
+        x = (max(x0, wx0 + r) + min(x1, wx1 - r)) / 2
+        y = (max(y0, wy0 + r) + min(y1, wy1 - r)) / 2
+        return np.array([x, 0.0, y, 0.0, 0.0, 0.0])
+
     def test_starts(self) -> np.ndarray:
         """The single start ``start.state`` (1, 6)."""
         return np.asarray(self.spec["start"]["state"], dtype=np.float64).reshape(1, len(STATE_NAMES))

@@ -1,0 +1,77 @@
+"""BaRC: backward reachability curriculum (paper Algorithm 1).
+
+starts <- {s_g}; every outer iteration: starts_set <- ExpandBackwards(starts, T); repeat
+{ rho <- N_new from starts_set + N_old from old_starts; TrainPolicy(rho, N_TP) -> success map;
+starts <- Select(success >= C_select); old_starts += starts; frac <- |starts| / |rho| } until frac >= C_pass.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from barc_bench.curricula.base import Curriculum, StageResult, from_tensor, sample_rows, select, to_tensor, valid_starts
+from barc_bench.models import from_spec
+from barc_bench.reach import expand_backwards
+from barc_bench.rl.success import SuccessMap
+
+
+@dataclass
+class BaRCConfig:
+    n_new: int = 200
+    """N_new: starts sampled from the BRS per round."""
+    n_old: int = 100
+    """N_old: starts replayed from old_starts per round (uniform, with replacement)."""
+    horizon: float | None = None
+    """T (s): BRS horizon per expansion; None takes the task's ``curriculum.horizon`` (0.1 s)."""
+    c_pass: float = 0.5
+    """C_pass: fraction of rho that must be selected to end the outer iteration."""
+    c_select: float = 0.5
+    """C_select: a start is selected when its training success rate is >= this."""
+    ppo_iters: int = 20
+    """N_TP: PPO iterations per TrainPolicy round."""
+    max_rounds: int = 10
+    """Rounds per outer iteration before it ends without passing (the paper loops until it passes)."""
+
+
+class BaRC(Curriculum):
+    name = "barc"
+
+    def __init__(self, spec, task, config: BaRCConfig, rng):
+        super().__init__(spec, task, config, rng)
+        self.model = from_spec(spec)
+        self.starts = np.atleast_2d(task.goal_state()).astype(np.float64)
+        self.old_starts = np.empty((0, self.starts.shape[1]))
+        self.brs = None
+        self.rho = None
+        self.rounds = 0
+
+    def begin_iteration(self) -> dict:
+        self.brs = expand_backwards(self.model, self.starts, self.config.horizon)
+        self.rounds = 0
+        lo, hi = self.brs.bounds
+        return {"brs_bounds": [lo.tolist(), hi.tolist()], "brs_from": len(self.starts)}
+
+    def propose(self) -> np.ndarray:
+        new = self.brs.sample(self.config.n_new, self.rng, reject=lambda s: ~valid_starts(self.task, s))
+        self.rho = np.concatenate([new, sample_rows(self.old_starts, self.config.n_old, self.rng)])
+        return self.rho
+
+    def update(self, success_map: SuccessMap) -> StageResult:
+        self.rounds += 1
+        selected = select(success_map, self.config.c_select)
+        frac = len(selected) / len(success_map.starts)
+        if len(selected):
+            self.starts = selected
+            self.old_starts = np.concatenate([self.old_starts, selected])
+        passed = frac >= self.config.c_pass
+        log = {"round": self.rounds, "frac_selected": frac, "passed": passed, "n_starts": len(self.starts),
+               "n_old_starts": len(self.old_starts)}
+        return StageResult(done=passed or self.rounds >= self.config.max_rounds, log=log)
+
+    def state_dict(self) -> dict:
+        return {"starts": to_tensor(self.starts), "old_starts": to_tensor(self.old_starts)}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.starts, self.old_starts = from_tensor(state["starts"]), from_tensor(state["old_starts"])

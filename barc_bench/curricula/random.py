@@ -1,0 +1,80 @@
+"""Random curriculum (Florensa et al. 2017, reverse curriculum generation): new starts are states visited by
+random-action rollouts of T_B steps from good starts on the task's own simulator; good starts are those
+whose training success rate lies in [R_min, R_max]; N_new new and N_old replayed starts per round."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from barc_bench.curricula.base import Curriculum, StageResult, from_tensor, sample_rows, select, to_tensor, valid_starts
+from barc_bench.envs.core import TaskSimulator
+from barc_bench.rl.success import SuccessMap
+
+
+@dataclass
+class RandomConfig:
+    n_new: int = 200
+    """N_new: new starts per round, drawn uniformly (with replacement) from the visited states."""
+    n_old: int = 100
+    """N_old: replayed old starts per round."""
+    brownian_steps: int = 10
+    """T_B: steps of uniform random actions per rollout (released BaRC code: 10; Florensa's maze: 50)."""
+    visited: int = 1000
+    """M: visited states to collect before sampling (released BaRC code: 1000; Florensa: 10000)."""
+    r_min: float = 0.1
+    """R_min: lowest success rate of a good start."""
+    r_max: float = 0.9
+    """R_max: highest success rate of a good start."""
+    ppo_iters: int = 20
+    """PPO iterations per round (one round per outer iteration: no pass condition)."""
+
+
+class RandomCurriculum(Curriculum):
+    name = "random"
+
+    def __init__(self, spec, task, config: RandomConfig, rng):
+        super().__init__(spec, task, config, rng)
+        self.starts = np.atleast_2d(task.goal_state()).astype(np.float64)
+        self.old_starts = np.empty((0, self.starts.shape[1]))
+        self._sim = None
+
+    def sample_nearby(self) -> np.ndarray:
+        """States visited by random-action rollouts from the good starts (failing rollouts stop there)."""
+        cfg = self.config
+        n = max(1, -(-cfg.visited // cfg.brownian_steps))
+        if self._sim is None or self._sim.num_envs != n:
+            self._sim = TaskSimulator(self.spec, n, goal=getattr(self.task, "goal", None))
+        # fresh noise seeds from the curriculum's RNG every call: a resumed run draws the same noise
+        self._sim.seed(range(n), self.rng.integers(2**63, size=n).tolist())
+        seeds = sample_rows(self.starts, n, self.rng)
+        self._sim.set_states(np.arange(n), seeds)
+        space = self.task.action_space
+        alive = np.ones(n, dtype=bool)
+        visited = [seeds]
+        for _ in range(cfg.brownian_steps):
+            _, _, _, failure, _ = self._sim.step(self.rng.uniform(space.low, space.high, size=(n, space.shape[0])))
+            alive &= ~failure
+            visited.append(self._sim.curriculum_state()[alive])
+        states = np.concatenate(visited)
+        return states[valid_starts(self.task, states)]
+
+    def propose(self) -> np.ndarray:
+        new = sample_rows(self.sample_nearby(), self.config.n_new, self.rng)
+        self.rho = np.concatenate([new, sample_rows(self.old_starts, self.config.n_old, self.rng)])
+        return self.rho
+
+    def update(self, success_map: SuccessMap) -> StageResult:
+        good = select(success_map, self.config.r_min, self.config.r_max)
+        if len(good):
+            self.starts = good
+            self.old_starts = np.concatenate([self.old_starts, good])
+        log = {"n_good": len(good), "n_starts": len(self.starts), "n_old_starts": len(self.old_starts)}
+        return StageResult(done=True, log=log)
+
+    def state_dict(self) -> dict:
+        return {"starts": to_tensor(self.starts), "old_starts": to_tensor(self.old_starts)}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.starts, self.old_starts = from_tensor(state["starts"]), from_tensor(state["old_starts"])

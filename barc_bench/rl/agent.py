@@ -1,0 +1,100 @@
+"""Policy and value networks: separate 2x64 tanh MLPs over running-normalized observations; Gaussian
+policy with a state-independent log-std; deterministic actions are the mean."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.modules import IndependentNormal, ProbabilisticActor, ValueOperator
+
+from barc_bench.rl.config import PPOConfig
+
+
+class RunningNorm(nn.Module):
+    """Running mean / variance of observations (parallel-batch update); output clipped to +-clip."""
+
+    def __init__(self, dim: int, clip: float):
+        super().__init__()
+        self.clip = clip
+        self.register_buffer("count", torch.tensor(1e-4, dtype=torch.float64))
+        self.register_buffer("mean", torch.zeros(dim, dtype=torch.float64))
+        self.register_buffer("var", torch.ones(dim, dtype=torch.float64))
+
+    @torch.no_grad()
+    def update(self, x: torch.Tensor) -> None:
+        x = x.reshape(-1, x.shape[-1]).to(torch.float64)
+        n, mean, var = x.shape[0], x.mean(0), x.var(0, unbiased=False)
+        total = self.count + n
+        delta = mean - self.mean
+        self.mean += delta * n / total
+        self.var.copy_((self.var * self.count + var * n + delta**2 * self.count * n / total) / total)
+        self.count.copy_(total)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        std = torch.sqrt(self.var).clamp_min(1e-8)
+        return ((x - self.mean.to(x.dtype)) / std.to(x.dtype)).clamp(-self.clip, self.clip)
+
+
+def mlp(sizes: list[int], out_scale: float) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for i in range(len(sizes) - 1):
+        lin = nn.Linear(sizes[i], sizes[i + 1])
+        last = i == len(sizes) - 2
+        nn.init.orthogonal_(lin.weight, out_scale if last else np.sqrt(2))
+        nn.init.zeros_(lin.bias)
+        layers += [lin] if last else [lin, nn.Tanh()]
+    return nn.Sequential(*layers)
+
+
+class GaussianHead(nn.Module):
+    """obs -> (loc, scale): MLP mean, scale = exp(log_std) independent of the state."""
+
+    def __init__(self, norm: RunningNorm, obs_dim: int, act_dim: int, cfg: PPOConfig):
+        super().__init__()
+        self.norm = norm
+        self.net = mlp([obs_dim, *cfg.hidden, act_dim], out_scale=0.01)
+        self.log_std = nn.Parameter(torch.full((act_dim,), float(cfg.init_log_std)))
+
+    def forward(self, obs: torch.Tensor):
+        loc = self.net(self.norm(obs))
+        return loc, self.log_std.exp().expand_as(loc)
+
+
+class ValueNet(nn.Module):
+    def __init__(self, norm: RunningNorm, obs_dim: int, cfg: PPOConfig):
+        super().__init__()
+        self.norm = norm
+        self.net = mlp([obs_dim, *cfg.hidden, 1], out_scale=1.0)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net(self.norm(obs))
+
+
+class Agent(nn.Module):
+    """The learner's networks; ``state_dict`` holds everything (tensors only) to restore it."""
+
+    def __init__(self, obs_dim: int, act_dim: int, cfg: PPOConfig):
+        super().__init__()
+        self.obs_dim, self.act_dim = obs_dim, act_dim
+        self.norm = RunningNorm(obs_dim, cfg.obs_clip)
+        self.head = GaussianHead(self.norm, obs_dim, act_dim, cfg)
+        self.value_net = ValueNet(self.norm, obs_dim, cfg)
+        self.actor = ProbabilisticActor(
+            TensorDictModule(self.head, in_keys=["observation"], out_keys=["loc", "scale"]),
+            in_keys=["loc", "scale"],
+            distribution_class=IndependentNormal,
+            return_log_prob=True,
+        )
+        self.critic = ValueOperator(self.value_net, in_keys=["observation"])
+
+    @torch.no_grad()
+    def act_deterministic(self, obs: np.ndarray) -> np.ndarray:
+        """Mean action for a batch of observations (numpy in and out)."""
+        loc, _ = self.head(torch.as_tensor(obs, dtype=torch.float32))
+        return loc.numpy().astype(np.float64)
+
+
+def build_agent(obs_dim: int, act_dim: int, cfg: PPOConfig) -> Agent:
+    return Agent(obs_dim, act_dim, cfg)

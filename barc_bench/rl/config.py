@@ -1,0 +1,61 @@
+"""PPO hyperparameters (defaults: the released BaRC code's baselines ppo1 settings, design.md)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+
+
+@dataclass
+class PPOConfig:
+    frames_per_iter: int = 2048
+    """Environment frames collected per PPO iteration (split across ``num_envs`` environments)."""
+    num_envs: int = 16
+    """Batched environments collecting in lock-step (frames_per_iter must be a multiple)."""
+    clip_epsilon: float = 0.2
+    """PPO ratio clip."""
+    epochs: int = 10
+    """Optimization epochs over each batch."""
+    minibatch_size: int = 64
+    """Frames per gradient step."""
+    lr: float = 3e-4
+    """Adam step size (constant schedule)."""
+    adam_eps: float = 1e-5
+    """Adam epsilon."""
+    gae_lambda: float = 0.95
+    """GAE lambda."""
+    gamma: float | None = None
+    """Discount; None takes the task's ``[ppo] gamma`` (0.998 car, 0.99 quad)."""
+    entropy_coeff: float = 0.0
+    """Entropy bonus weight."""
+    critic_coeff: float = 1.0
+    """Value-loss weight (unclipped squared error, as ppo1)."""
+    hidden: tuple[int, ...] = (64, 64)
+    """Hidden sizes of the separate tanh policy and value MLPs."""
+    init_log_std: float = 0.0
+    """Initial state-independent log standard deviation (std 1)."""
+    obs_clip: float = 5.0
+    """Normalized observations are clipped to [-obs_clip, obs_clip]."""
+    max_grad_norm: float | None = None
+    """Gradient-norm clip (ppo1 used none)."""
+
+    def __post_init__(self) -> None:
+        if self.frames_per_iter % self.num_envs:
+            raise ValueError(f"frames_per_iter={self.frames_per_iter} is not a multiple of num_envs={self.num_envs}")
+        if self.frames_per_iter % self.minibatch_size:
+            raise ValueError("frames_per_iter must be a multiple of minibatch_size")
+        self.hidden = tuple(self.hidden)
+
+    @property
+    def steps_per_iter(self) -> int:
+        return self.frames_per_iter // self.num_envs
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> PPOConfig:
+        names = {f.name for f in fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise ValueError(f"unknown PPO config keys {sorted(unknown)}")
+        return cls(**d)
