@@ -12,7 +12,7 @@ from typing import Any
 import torch
 
 
-class CheckpointError(RuntimeError):
+class CheckpointError(ValueError):
     """A checkpoint or policy file is missing, corrupt, or not one of ours."""
 
 
@@ -29,6 +29,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp makes files private
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -119,6 +119,52 @@ def _sweep(p: argparse.ArgumentParser):
     return run
 
 
+@command("demo", "the main job: a short BaRC run on the car, its learning curve, a leaderboard row and a video")
+def _demo(p: argparse.ArgumentParser):
+    p.add_argument("--out", default="runs/demo", help="folder for the run, figures, result row and video")
+    p.add_argument("--task", default="barc_bench/Car-v0")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-iters", type=int, default=3, help="outer iterations (short on purpose)")
+    p.add_argument("--ppo-iters", type=int, default=5, help="PPO iterations per TrainPolicy round (paper: 20)")
+    p.add_argument("--max-rounds", type=int, default=2, help="TrainPolicy rounds per outer iteration at most")
+    p.add_argument("--fresh", action="store_true", help="delete an earlier demo in --out first")
+
+    def run(args: argparse.Namespace) -> int:
+        import shutil
+        from pathlib import Path
+
+        from barc_bench.evaluation import evaluate_run
+        from barc_bench.plots import plot_run
+        from barc_bench.runner import Run, RunConfig
+        from barc_bench.video import render_video
+
+        out = Path(args.out)
+        run_dir = out / "run"
+        if args.fresh and out.exists():
+            shutil.rmtree(out)
+        cfg = RunConfig(task=args.task, curriculum="barc", seed=args.seed, max_iters=args.max_iters,
+                        curriculum_config={"ppo_iters": args.ppo_iters, "max_rounds": args.max_rounds})
+        print(f"demo: BaRC on {args.task}, seed {args.seed}, {args.max_iters} outer iterations of at most "
+              f"{args.max_rounds} x {args.ppo_iters} PPO iterations (a smoke-sized budget, not the paper's)")
+        run = Run(run_dir, cfg, resume=True)
+        try:
+            rows = run.run()
+        finally:
+            run.close()
+        curve = plot_run(run_dir, out / "curve.png")
+        record = evaluate_run(run_dir, results_dir=out / "results")
+        video = render_video(run_dir, out / "rollouts.mp4", starts=3)
+        last = rows[-1]
+        print(f"demo: {len(rows)} iterations, {last['frames']} frames, test success {last['test_success']:.3f}")
+        print(f"demo: learning curve {curve}")
+        print(f"demo: leaderboard row ({record['method']}, seed {record['seed']}, success "
+              f"{record['success_rate']:.3f}) in {out / 'results'}")
+        print(f"demo: video {video}")
+        return 0
+
+    return run
+
+
 def _add_extra_commands() -> None:
     """Sub-commands implemented in other modules register themselves on import."""
     import importlib

@@ -96,7 +96,8 @@ class Run:
             torch.set_num_threads(cfg.threads)
         self.goal = goal_for_seed(self.spec, cfg.seed)
         self.ppo_cfg = PPOConfig(**cfg.ppo)
-        self.trainer = Trainer(cfg.task, self.ppo_cfg, seed=cfg.seed, goal=self.goal)
+        nthread = None if not cfg.threads else (0 if cfg.threads == 1 else cfg.threads)
+        self.trainer = Trainer(cfg.task, self.ppo_cfg, seed=cfg.seed, goal=self.goal, nthread=nthread)
         self.task = self.trainer.env.vector_env.task
         self.rng = np.random.default_rng([cfg.seed, 2019])
         self.curriculum = make_curriculum(cfg.curriculum, self.spec, self.task, self.rng, cfg.curriculum_config)

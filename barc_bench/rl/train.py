@@ -26,12 +26,12 @@ from barc_bench.spec import load_spec
 class Trainer:
     """The learner: agent, PPO loss, optimizer and the batched env it collects from."""
 
-    def __init__(self, env_id: str, cfg: PPOConfig, seed: int, goal: Any = None):
+    def __init__(self, env_id: str, cfg: PPOConfig, seed: int, goal: Any = None, nthread: int | None = None):
         self.spec = load_spec(env_id)
         self.cfg = cfg
         self.gamma = cfg.gamma if cfg.gamma is not None else self.spec["ppo"]["gamma"]
         torch.manual_seed(seed)
-        self.env = make_torchrl_env(self.spec.id, num_envs=cfg.num_envs, seed=seed, goal=goal)
+        self.env = make_torchrl_env(self.spec.id, num_envs=cfg.num_envs, seed=seed, goal=goal, nthread=nthread)
         venv = self.env.vector_env
         self.agent = Agent(venv.single_observation_space.shape[0], venv.single_action_space.shape[0], cfg)
         self.loss = ClipPPOLoss(

@@ -1,0 +1,232 @@
+"""Leaderboard result records: schema, validation and JSONL files (``leaderboard/results/<task name>.jsonl``).
+
+One record is one evaluated run (one line, keys sorted). Files are append-only: :func:`append_record`
+validates the record, then appends the whole line with a single ``write`` and ``fsync``; existing lines are
+never rewritten. :func:`read_results` rejects a malformed line with the file name, line number and field.
+When a file holds several records for the same (task, method, seed), the last line wins (:func:`latest`).
+
+Record fields (schema ``barc-bench-result-v1``)::
+
+    schema               "barc-bench-result-v1"
+    task                 id of the task the policy was evaluated on (the leaderboard table it belongs to)
+    train_task           id of the task the run trained on (differs for baseline variants: PlanarQuadDense)
+    method               curriculum name (barc, random, none); "<curriculum>@<TrainTaskName>" when the run
+                         trained on a baseline variant of ``task`` (``none@PlanarQuadDense`` = PPO + smoothed reward)
+    curriculum           the run's curriculum (barc, random, none)
+    seed                 the run's seed
+    goal                 [theta_g, v_g] (car) or null (quad)
+    success_rate         fraction of the protocol's test starts that reached the goal (deterministic policy)
+    mean_return          mean undiscounted return over the test starts (of ``task``'s reward)
+    n_test_starts        number of test starts
+    solved               success_rate >= the protocol's solved threshold
+    evaluated_iteration  outer iteration (0-based) whose policy was evaluated
+    iterations_to_solve  outer iterations done when the run's log first reported solved (null: never)
+    frames_to_solve      environment frames at that point (null: never)
+    total_iterations     outer iterations in the run's log
+    total_frames         environment frames in the run's log
+    wall_time            seconds of training (the log's cumulative wall_time)
+    budget               {max_iters, max_frames, stop_when_solved, ppo_iters, protocol}; protocol is true when
+                         the run's budget is at least the task protocol's (max_outer_iters, max_frames)
+    policy_sha256        hash of the evaluated policy file
+    run_dir              the run folder as given to the evaluator
+    versions             {barc_bench, torch, torchrl, mujoco, gymnasium, numpy}
+    git_commit           commit of the source checkout ("-dirty" suffix: uncommitted changes; "unknown")
+    machine              {platform, cpu_count, cpu_model}
+    timestamp            UTC time of the evaluation, ISO 8601
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+SCHEMA = "barc-bench-result-v1"
+CURRICULA = ("barc", "random", "none")
+VERSION_KEYS = ("barc_bench", "torch", "torchrl", "mujoco", "gymnasium", "numpy")
+
+
+class ResultsError(ValueError):
+    """A result record or results file is malformed; the message names the file, line and field."""
+
+
+def _int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _num(v: Any) -> bool:
+    return (isinstance(v, int | float) and not isinstance(v, bool)) and math.isfinite(v)
+
+
+def _nonneg_int(v: Any) -> bool:
+    return _int(v) and v >= 0
+
+
+def _opt(check: Callable[[Any], bool]) -> Callable[[Any], bool]:
+    return lambda v: v is None or check(v)
+
+
+def _str(v: Any) -> bool:
+    return isinstance(v, str) and v != ""
+
+
+def _goal(v: Any) -> bool:
+    return v is None or (isinstance(v, list) and len(v) == 2 and all(_num(x) for x in v))
+
+
+def _keys(required: dict[str, Callable[[Any], bool]]) -> Callable[[Any], bool]:
+    return lambda v: isinstance(v, dict) and set(v) == set(required) and all(c(v[k]) for k, c in required.items())
+
+
+def _task_id(v: Any) -> bool:
+    from barc_bench.spec import load_spec
+
+    try:
+        return isinstance(v, str) and load_spec(v).id == v
+    except KeyError:
+        return False
+
+
+# field -> (check, what a valid value looks like)
+FIELDS: dict[str, tuple[Callable[[Any], bool], str]] = {
+    "schema": (lambda v: v == SCHEMA, f"the string {SCHEMA!r}"),
+    "task": (_task_id, "a registered task id such as 'barc_bench/Car-v0'"),
+    "train_task": (_task_id, "a registered task id"),
+    "method": (_str, "a non-empty string"),
+    "curriculum": (lambda v: v in CURRICULA, f"one of {list(CURRICULA)}"),
+    "seed": (_int, "an integer"),
+    "goal": (_goal, "null or [theta_g, v_g] (finite numbers)"),
+    "success_rate": (lambda v: _num(v) and 0 <= v <= 1, "a number in [0, 1]"),
+    "mean_return": (_num, "a finite number"),
+    "n_test_starts": (lambda v: _int(v) and v > 0, "a positive integer"),
+    "solved": (lambda v: isinstance(v, bool), "true or false"),
+    "evaluated_iteration": (_nonneg_int, "a non-negative integer"),
+    "iterations_to_solve": (_opt(lambda v: _int(v) and v > 0), "null or a positive integer"),
+    "frames_to_solve": (_opt(_nonneg_int), "null or a non-negative integer"),
+    "total_iterations": (lambda v: _int(v) and v > 0, "a positive integer"),
+    "total_frames": (_nonneg_int, "a non-negative integer"),
+    "wall_time": (lambda v: _num(v) and v >= 0, "a non-negative number of seconds"),
+    "budget": (_keys({"max_iters": _nonneg_int, "max_frames": _nonneg_int,
+                      "stop_when_solved": lambda v: isinstance(v, bool), "ppo_iters": _opt(_nonneg_int),
+                      "protocol": lambda v: isinstance(v, bool)}),
+               "an object {max_iters, max_frames, stop_when_solved, ppo_iters, protocol}"),
+    "policy_sha256": (lambda v: isinstance(v, str) and len(v) == 64 and all(c in "0123456789abcdef" for c in v),
+                      "64 lowercase hex digits"),
+    "run_dir": (_str, "a non-empty string"),
+    "versions": (_keys({k: _str for k in VERSION_KEYS}), f"an object of version strings {list(VERSION_KEYS)}"),
+    "git_commit": (_str, "a commit hash, optionally with '-dirty', or 'unknown'"),
+    "machine": (_keys({"platform": _str, "cpu_count": lambda v: _int(v) and v > 0, "cpu_model": _str}),
+                "an object {platform, cpu_count, cpu_model}"),
+    "timestamp": (_str, "an ISO 8601 time string"),
+}
+
+
+def validate_record(record: Any, where: str = "record") -> dict[str, Any]:
+    """Return ``record`` if it follows the schema; else :class:`ResultsError` naming ``where`` and the field."""
+    if not isinstance(record, dict):
+        raise ResultsError(f"{where}: a result record must be a JSON object, got {type(record).__name__}")
+    missing = [k for k in FIELDS if k not in record]
+    if missing:
+        raise ResultsError(f"{where}: missing field {missing[0]!r}")
+    unknown = sorted(set(record) - set(FIELDS))
+    if unknown:
+        raise ResultsError(f"{where}: unknown field {unknown[0]!r} (schema {SCHEMA})")
+    for key, (check, expected) in FIELDS.items():
+        if not check(record[key]):
+            raise ResultsError(f"{where}: field {key!r} must be {expected}, got {record[key]!r}")
+    if record["curriculum"] != record["method"].split("@")[0]:
+        raise ResultsError(f"{where}: field 'method' {record['method']!r} does not start with the curriculum "
+                           f"{record['curriculum']!r}")
+    return record
+
+
+def results_path(results_dir: str | Path, task: str) -> Path:
+    """``results_dir/<task name>.jsonl`` for a task id or name."""
+    from barc_bench.spec import load_spec
+
+    return Path(results_dir) / f"{load_spec(task).name}.jsonl"
+
+
+def encode(record: dict[str, Any]) -> bytes:
+    """One JSON line, keys sorted, no NaN."""
+    return (json.dumps(record, sort_keys=True, allow_nan=False, separators=(", ", ": ")) + "\n").encode()
+
+
+def read_results(path: str | Path) -> list[dict[str, Any]]:
+    """Every record of one results file, validated; blank lines are skipped. A record whose task is not the
+    file's task (``<task name>.jsonl``) is rejected too."""
+    from barc_bench.spec import load_spec
+
+    path = Path(path)
+    records = []
+    with open(path, "rb") as f:
+        data = f.read()
+    if data and not data.endswith(b"\n"):
+        last = data.count(b"\n") + 1
+        raise ResultsError(f"{path.name}:{last}: incomplete last line (no newline)")
+    for lineno, raw in enumerate(data.split(b"\n")[:-1] if data else [], start=1):
+        where = f"{path.name}:{lineno}"
+        if not raw.strip():
+            continue
+        try:
+            record = json.loads(raw.decode("utf-8"), parse_constant=_reject_constant)
+        except (UnicodeDecodeError, json.JSONDecodeError, ValueError) as exc:
+            raise ResultsError(f"{where}: not a JSON object line ({exc})") from None
+        validate_record(record, where)
+        if load_spec(record["task"]).name != path.stem:
+            raise ResultsError(f"{where}: field 'task' is {record['task']!r}, but this file holds {path.stem}")
+        records.append(record)
+    return records
+
+
+def _reject_constant(name: str):
+    raise ValueError(f"{name} is not allowed")
+
+
+def read_all(results_dir: str | Path) -> dict[str, list[dict[str, Any]]]:
+    """Records of every ``*.jsonl`` file in ``results_dir``, by task name (file stem), sorted by name."""
+    results_dir = Path(results_dir)
+    if not results_dir.is_dir():
+        return {}
+    return {p.stem: read_results(p) for p in sorted(results_dir.glob("*.jsonl"))}
+
+
+def latest(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One record per (task, method, seed): the last one in file order (the most recently appended)."""
+    keep: dict[tuple, dict[str, Any]] = {}
+    for r in records:
+        keep[(r["task"], r["method"], r["seed"])] = r
+    return [keep[k] for k in sorted(keep)]
+
+
+def append_record(results_dir: str | Path, record: dict[str, Any]) -> Path:
+    """Validate ``record`` and the existing file, then append one line atomically; returns the file.
+
+    Nothing is written when anything is invalid. The line goes out in one ``os.write`` on an ``O_APPEND``
+    descriptor followed by ``fsync``, so a reader never sees part of a record next to other writers' lines.
+    """
+    validate_record(record)
+    path = results_path(results_dir, record["task"])
+    line = encode(record)
+    if path.exists():
+        read_results(path)  # refuse to append to a file that is already broken
+    path.parent.mkdir(parents=True, exist_ok=True)
+    created = not path.exists()
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        written = os.write(fd, line)
+        if written != len(line):
+            raise OSError(f"{path}: short write ({written} of {len(line)} bytes)")
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+    if created:
+        dfd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dfd)
+        finally:
+            os.close(dfd)
+    return path

@@ -1,0 +1,105 @@
+"""The runner: log rows, atomic checkpoints, SIGKILL + resume gives the same rows, clear errors."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from barc_bench.checkpoint import CheckpointError
+from barc_bench.runner import Run, RunConfig, strip_timing
+
+TINY_PPO = {"num_envs": 4, "frames_per_iter": 128, "epochs": 1, "minibatch_size": 64}
+TINY_CUR = {"ppo_iters": 1, "max_rounds": 2, "n_new": 20, "n_old": 10}
+ARGS = ["--task", "barc_bench/Car-v0", "--curriculum", "barc", "--seed", "3", "--threads", "1",
+        "--ppo", json.dumps(TINY_PPO), "--curriculum-config", json.dumps(TINY_CUR)]
+
+
+def _train(out, iters, *extra):
+    cmd = [sys.executable, "-m", "barc_bench.cli", "train", *ARGS, "--out", str(out), "--max-iters", str(iters),
+           "--no-stop-when-solved", *extra]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+
+
+def _rows(out):
+    return [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+
+
+def test_sigkill_and_resume_reproduce_the_same_rows(tmp_path):
+    full = tmp_path / "full"
+    res = _train(full, 4)
+    assert res.returncode == 0, res.stderr
+    expected = [strip_timing(r) for r in _rows(full)]
+    assert [r["iteration"] for r in expected] == [0, 1, 2, 3]
+
+    killed = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "barc_bench.cli", "train", *ARGS, "--out", str(killed), "--max-iters", "4",
+           "--no-stop-when-solved"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 200
+    while time.time() < deadline and proc.poll() is None:
+        if (killed / "log.jsonl").exists() and len(_rows(killed)) >= 2:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "run finished before it could be killed"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert 2 <= len(_rows(killed)) < 4
+    res = _train(killed, 4, "--resume")
+    assert res.returncode == 0, res.stderr
+    assert [strip_timing(r) for r in _rows(killed)] == expected
+
+
+def test_log_rows_have_the_documented_fields(tmp_path):
+    run = Run(tmp_path / "r", RunConfig(task="barc_bench/Car-v0", curriculum="barc", seed=0, max_iters=1,
+                                        ppo=TINY_PPO, curriculum_config=TINY_CUR))
+    rows = run.run(progress=False)
+    run.close()
+    row = rows[0]
+    for key in ("iteration", "frames", "wall_time", "test_success", "test_return", "train_episode_return",
+                "n_starts", "n_old_starts", "brs_bounds", "rounds"):
+        assert key in row
+    assert set(row["time"]) == {"total", "simulation", "learning", "curriculum", "evaluation"}
+    assert row["frames"] == row["rounds"] * TINY_CUR["ppo_iters"] * TINY_PPO["frames_per_iter"]
+    lo, hi = row["brs_bounds"]
+    assert len(lo) == len(hi) == 5
+    assert (tmp_path / "r" / "policies" / "iter_0000.pt").is_file()
+    cfg = json.loads((tmp_path / "r" / "config.json").read_text())
+    assert cfg["run"]["seed"] == 0 and cfg["goal"] is not None and cfg["gamma"] == 0.998
+
+
+def test_existing_run_needs_resume_and_matching_config(tmp_path):
+    out = tmp_path / "r"
+    cfg = RunConfig(task="barc_bench/Car-v0", curriculum="none", seed=0, max_iters=1, ppo=TINY_PPO,
+                    curriculum_config={"ppo_iters": 1})
+    Run(out, cfg).run(progress=False)
+    with pytest.raises(ValueError, match="--resume"):
+        Run(out, cfg)
+    with pytest.raises(ValueError, match="seed"):
+        Run(out, RunConfig(task="barc_bench/Car-v0", curriculum="none", seed=1), resume=True)
+
+
+def test_corrupt_checkpoint_is_reported(tmp_path):
+    out = tmp_path / "r"
+    cfg = RunConfig(task="barc_bench/Car-v0", curriculum="none", seed=0, max_iters=1, ppo=TINY_PPO,
+                    curriculum_config={"ppo_iters": 1})
+    Run(out, cfg).run(progress=False)
+    log_before = (out / "log.jsonl").read_bytes()
+    (out / "checkpoint.pt").write_bytes(b"\x00garbage" * 10)
+    with pytest.raises(CheckpointError, match="corrupt"):
+        Run(out, cfg, resume=True)
+    assert (out / "log.jsonl").read_bytes() == log_before  # nothing already written is lost
+    res = subprocess.run([sys.executable, "-m", "barc_bench.cli", "train", "--task", "barc_bench/Car-v0",
+                          "--curriculum", "none", "--seed", "0", "--out", str(out), "--resume"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode != 0 and "checkpoint.pt" in res.stderr and "corrupt" in res.stderr
+
+
+def test_unknown_task_and_curriculum(tmp_path):
+    with pytest.raises(KeyError, match="registered ids"):
+        Run(tmp_path / "a", RunConfig(task="barc_bench/Nope-v0", curriculum="barc", seed=0))
+    with pytest.raises(ValueError, match="unknown curriculum"):
+        Run(tmp_path / "b", RunConfig(task="barc_bench/Car-v0", curriculum="magic", seed=0))
