@@ -1,0 +1,119 @@
+"""Curricula: BaRC (Algorithm 1), random (Florensa et al.), none; selection rules and state round trips."""
+
+import numpy as np
+import pytest
+
+import barc_bench
+from barc_bench.curricula import make_curriculum
+from barc_bench.curricula.base import valid_starts
+from barc_bench.rl.success import SuccessMap
+
+
+def _task(name):
+    return barc_bench.make(f"barc_bench/{name}-v0").unwrapped.task
+
+
+def _fake_map(starts, rates, episodes=4):
+    smap = SuccessMap(starts)
+    smap.episodes[:] = episodes
+    smap.successes[:] = np.round(np.asarray(rates) * episodes).astype(int)
+    return smap
+
+
+@pytest.mark.parametrize("name", ["Car", "PlanarQuad"])
+def test_barc_first_stage_samples_valid_starts_near_the_goal(name):
+    spec, task = barc_bench.load_spec(name), _task(name)
+    cur = make_curriculum("barc", spec, task, np.random.default_rng(0))
+    info = cur.begin_iteration()
+    rho = cur.propose()
+    assert rho.shape == (cur.config.n_new, len(task.state_names))  # no old starts yet
+    assert valid_starts(task, rho).all()
+    assert cur.brs.contains(rho).all()
+    lo, hi = info["brs_bounds"]
+    assert np.all(np.asarray(lo) <= task.goal_state() + 1e-9) and np.all(task.goal_state() <= np.asarray(hi) + 1e-9)
+
+
+def test_barc_select_pass_and_replay():
+    spec, task = barc_bench.load_spec("Car"), _task("Car")
+    cur = make_curriculum("barc", spec, task, np.random.default_rng(1), {"max_rounds": 3})
+    cur.begin_iteration()
+    rho = cur.propose()
+    rates = np.zeros(len(rho))
+    rates[:40] = 1.0  # 40 of 200 >= C_select: frac 0.2 < C_pass
+    res = cur.update(_fake_map(rho, rates))
+    assert not res.done and res.log["frac_selected"] == pytest.approx(0.2)
+    np.testing.assert_array_equal(cur.starts, rho[:40])
+    assert len(cur.old_starts) == 40
+    rho2 = cur.propose()
+    assert len(rho2) == cur.config.n_new + cur.config.n_old
+    # the replayed part comes from old_starts
+    assert all(any(np.array_equal(r, o) for o in cur.old_starts) for r in rho2[cur.config.n_new:])
+    res = cur.update(_fake_map(rho2, np.full(len(rho2), 0.5)))  # all at exactly C_select: selected
+    assert res.done and res.log["passed"]
+    # the next stage expands from the selected starts: a bigger set than from the goal alone
+    info = cur.begin_iteration()
+    assert info["brs_from"] == len(rho2)
+
+
+def test_barc_gives_up_after_max_rounds_and_keeps_starts():
+    spec, task = barc_bench.load_spec("Car"), _task("Car")
+    cur = make_curriculum("barc", spec, task, np.random.default_rng(2), {"max_rounds": 2})
+    cur.begin_iteration()
+    goal = cur.starts.copy()
+    for k in range(2):
+        rho = cur.propose()
+        res = cur.update(_fake_map(rho, np.zeros(len(rho))))
+    assert res.done and not res.log["passed"]
+    np.testing.assert_array_equal(cur.starts, goal)  # nothing selected: expand from the same starts again
+
+
+def test_curriculum_state_round_trip():
+    spec, task = barc_bench.load_spec("Car"), _task("Car")
+    a = make_curriculum("barc", spec, task, np.random.default_rng(3))
+    a.begin_iteration()
+    rho = a.propose()
+    a.update(_fake_map(rho, np.ones(len(rho))))
+    b = make_curriculum("barc", spec, task, np.random.default_rng(3))
+    b.load_state_dict(a.state_dict())
+    np.testing.assert_array_equal(a.starts, b.starts)
+    np.testing.assert_array_equal(a.old_starts, b.old_starts)
+
+
+def test_random_curriculum_selects_intermediate_difficulty():
+    spec, task = barc_bench.load_spec("Car"), _task("Car")
+    cur = make_curriculum("random", spec, task, np.random.default_rng(4))
+    rho = cur.propose()
+    assert rho.shape == (cur.config.n_new, 5) and valid_starts(task, rho).all()
+    # random rollouts from the goal stay within T_B steps of motion of it
+    reach = cur.config.brownian_steps * spec["time"]["control_dt"] * spec["dynamics"]["v_limit"]
+    assert np.all(np.hypot(rho[:, 0], rho[:, 1]) <= reach + 1e-9)
+    smap = _fake_map(rho, np.linspace(0, 1, len(rho)), episodes=100)
+    res = cur.update(smap)
+    assert res.done
+    good = cur.starts
+    rates = smap.success_rate
+    kept = (rates >= cur.config.r_min) & (rates <= cur.config.r_max)
+    assert 0 < kept.sum() < len(rho)
+    np.testing.assert_array_equal(good, rho[kept])
+
+
+def test_random_curriculum_quad_drops_colliding_states():
+    spec, task = barc_bench.load_spec("PlanarQuad"), _task("PlanarQuad")
+    cur = make_curriculum("random", spec, task, np.random.default_rng(5), {"brownian_steps": 20})
+    states = cur.sample_nearby()
+    assert len(states) > 0 and not task.start_blocked(states).any()
+
+
+def test_none_trains_from_task_starts():
+    spec, task = barc_bench.load_spec("PlanarQuad"), _task("PlanarQuad")
+    cur = make_curriculum("none", spec, task, np.random.default_rng(0))
+    np.testing.assert_array_equal(cur.propose(), task.test_starts())
+    assert cur.update(_fake_map(task.test_starts(), [0.0])).done
+
+
+def test_unknown_curriculum_and_config_key():
+    spec, task = barc_bench.load_spec("Car"), _task("Car")
+    with pytest.raises(ValueError, match="unknown curriculum"):
+        make_curriculum("magic", spec, task, np.random.default_rng(0))
+    with pytest.raises(TypeError):
+        make_curriculum("barc", spec, task, np.random.default_rng(0), {"n_neww": 3})
