@@ -165,6 +165,89 @@ def _demo(p: argparse.ArgumentParser):
     return run
 
 
+@command("evaluate", "evaluate a run's policy on its task's protocol and append a leaderboard record")
+def _evaluate(p: argparse.ArgumentParser):
+    p.add_argument("run_dir", metavar="RUN_DIR", help="run folder (config.json, log.jsonl, policies/)")
+    p.add_argument("--iteration", type=int, help="outer iteration whose policy to evaluate (default: the last)")
+    p.add_argument("--results-dir", help="folder of <task name>.jsonl files (default: leaderboard/results)")
+
+    def run(args: argparse.Namespace) -> int:
+        from barc_bench.evaluation import default_results_dir, evaluate_run
+        from barc_bench.results import results_path
+
+        rec = evaluate_run(args.run_dir, iteration=args.iteration, results_dir=args.results_dir)
+        path = results_path(args.results_dir or default_results_dir(), rec["task"])
+        print(f"{rec['task']} {rec['method']} seed {rec['seed']} iteration {rec['evaluated_iteration']}: success "
+              f"{rec['success_rate']:.3f}, return {rec['mean_return']:.2f} over {rec['n_test_starts']} test starts "
+              f"-> {path}")
+        return 0
+
+    return run
+
+
+@command("leaderboard", "rebuild the leaderboard page from the result records")
+def _leaderboard(p: argparse.ArgumentParser):
+    p.add_argument("--results-dir", help="folder of <task name>.jsonl files (default: leaderboard/results)")
+    p.add_argument("--out", help="page to write (default: leaderboard/README.md)")
+
+    def run(args: argparse.Namespace) -> int:
+        from barc_bench.evaluation import default_results_dir
+        from barc_bench.leaderboard import write_leaderboard
+
+        results = args.results_dir or default_results_dir()
+        out = write_leaderboard(results, args.out or default_results_dir().parent / "README.md")
+        print(f"leaderboard: {out}")
+        return 0
+
+    return run
+
+
+@command("video", "render deterministic rollouts of a run's policy to an mp4 (offscreen MuJoCo)")
+def _video(p: argparse.ArgumentParser):
+    p.add_argument("run_dir", metavar="RUN_DIR")
+    p.add_argument("--out", required=True, help="video file, e.g. rollouts.mp4")
+    p.add_argument("--starts", type=int, default=3, help="first K test starts (the quad has one)")
+    p.add_argument("--iteration", type=int, help="outer iteration whose policy to roll out (default: the last)")
+    p.add_argument("--width", type=int, default=480)
+    p.add_argument("--height", type=int, default=480)
+    p.add_argument("--max-steps", type=int, help="control steps per rollout at most (default: the horizon)")
+    p.add_argument("--camera", help="camera name (default: the model's first camera)")
+
+    def run(args: argparse.Namespace) -> int:
+        from barc_bench.video import render_video
+
+        out = render_video(args.run_dir, args.out, starts=args.starts, iteration=args.iteration, width=args.width,
+                           height=args.height, max_steps=args.max_steps, camera=args.camera)
+        print(f"video: {out}")
+        return 0
+
+    return run
+
+
+@command("plot", "learning curves of runs (mean and bootstrap CI over seeds per method), or a task's BRS figure")
+def _plot(p: argparse.ArgumentParser):
+    p.add_argument("runs", nargs="*", metavar="RUNS",
+                   help="sweep root(s) (ROOT/<task>/<curriculum>/seed<k>) or run folders")
+    p.add_argument("--out", default="leaderboard/figures", help="folder for the PNGs")
+    p.add_argument("--brs", metavar="TASK", action="append", default=[],
+                   help="also draw the BRS evolution figure of TASK's curriculum model (repeatable)")
+    p.add_argument("--horizons", type=float, nargs="+", default=[0.5, 1.0, 2.0], help="BRS horizons (s)")
+
+    def run(args: argparse.Namespace) -> int:
+        from barc_bench.plots import plot_runs, plot_task_brs
+
+        if not args.runs and not args.brs:
+            print("barc-bench plot: give run folders and/or --brs TASK", file=sys.stderr)
+            return 2
+        written = plot_runs(args.runs, args.out) if args.runs else []
+        written += [plot_task_brs(task, args.out, args.horizons) for task in args.brs]
+        for path in written:
+            print(f"figure: {path}")
+        return 0
+
+    return run
+
+
 def _add_extra_commands() -> None:
     """Sub-commands implemented in other modules register themselves on import."""
     import importlib

@@ -105,6 +105,7 @@ class Run:
         self.iteration = 0
         self.wall_time = 0.0
         self.solved_at: dict[str, Any] | None = None
+        self.verbose = False
         if resume and (self.out / "checkpoint.pt").is_file():
             self._restore()
         elif not cfg_path.is_file():
@@ -164,9 +165,10 @@ class Run:
         return (self.iteration >= cfg.max_iters or self.trainer.frames >= cfg.max_frames
                 or (cfg.stop_when_solved and self.solved_at is not None))
 
-    def run(self, progress: bool | None = None) -> list[dict[str, Any]]:
+    def run(self, progress: bool | None = None, verbose: bool = True) -> list[dict[str, Any]]:
         """Outer iterations until the budget is spent or the task is solved; returns the log rows."""
         progress = sys.stderr.isatty() if progress is None else progress
+        self.verbose = not progress and verbose
         bar = None
         if progress:
             from tqdm import tqdm
@@ -205,6 +207,11 @@ class Run:
             t_curr += time.perf_counter() - t0
             rounds.append({**result.log, "rho": len(rho), "train_episodes": smap.total_episodes,
                            "train_success": float(np.nansum(smap.successes) / max(smap.total_episodes, 1))})
+            if self.verbose:
+                r = rounds[-1]
+                print(f"  iteration {self.iteration} round {len(rounds)}: {r['train_episodes']} episodes, "
+                      f"success {r['train_success']:.2f}, frames {self.trainer.frames}"
+                      + (f", selected {r['frac_selected']:.2f}" if "frac_selected" in r else ""), flush=True)
             if result.done:
                 break
         t0 = time.perf_counter()

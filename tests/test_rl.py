@@ -17,13 +17,29 @@ def trainer():
     tr.close()
 
 
+@pytest.fixture
+def quiet(trainer):
+    """A near-deterministic policy (std e^-12, mean ~0): the episode outcomes below do not depend on noise."""
+    import copy
+
+    saved = copy.deepcopy(trainer.agent.state_dict())
+    optim = copy.deepcopy(trainer.optim.state_dict())
+    trainer.agent.head.log_std.data.fill_(-12.0)
+    for p in trainer.agent.head.net[-1].parameters():
+        p.data.zero_()
+    yield trainer
+    trainer.agent.load_state_dict(saved)
+    trainer.optim.load_state_dict(optim)
+
+
 def _goal_start(task):
     return task.goal_state()
 
 
-def test_episodes_attributed_to_their_starts(trainer):
+def test_episodes_attributed_to_their_starts(quiet):
     """Starts at the goal succeed at the first step (the car rolls v_g dt < pos_tol); starts at the arena's
     edge driving out fail at the first step. Every frame ends an episode; attribution must separate them."""
+    trainer = quiet
     task = trainer.env.vector_env.task
     goal = _goal_start(task)
     hw = SPEC["arena"]["half_width"]
@@ -37,7 +53,8 @@ def test_episodes_attributed_to_their_starts(trainer):
     np.testing.assert_allclose(smap.returns, smap.successes * SPEC["reward"]["success"])
 
 
-def test_all_goal_starts_count_every_frame(trainer):
+def test_all_goal_starts_count_every_frame(quiet):
+    trainer = quiet
     goal = _goal_start(trainer.env.vector_env.task)
     smap = trainer.train_policy(goal[None], 1)
     assert smap.total_episodes == SMALL["frames_per_iter"]  # each step ends a (successful) episode
@@ -64,11 +81,14 @@ def test_evaluate_deterministic_and_per_start():
 
 
 def test_ppo_update_changes_policy_and_counts_frames(trainer):
+    import torch
+
     before = {k: v.clone() for k, v in trainer.agent.state_dict().items()}
     frames = trainer.frames
     trainer.train_policy(trainer.env.vector_env.task.test_starts()[:10], 1)
     assert trainer.frames == frames + SMALL["frames_per_iter"]
     after = trainer.agent.state_dict()
+    assert all(torch.isfinite(v).all() for v in after.values())
     assert any(not np.allclose(before[k].numpy(), after[k].numpy()) for k in before if before[k].is_floating_point())
     # the observation normalizer absorbed the batch
     assert after["norm.count"] > before["norm.count"]
@@ -79,3 +99,19 @@ def test_ppo_config_validation():
         PPOConfig(frames_per_iter=100, num_envs=16)
     with pytest.raises(ValueError, match="unknown PPO config keys"):
         PPOConfig.from_dict({"lr": 1e-3, "learning_rate": 1})
+
+
+def test_training_actions_are_sampled_and_log_probs_match(trainer):
+    """Collection must explore: two calls of the actor on the same observations give different actions,
+    whose stored log-probabilities are those of the policy's Gaussian."""
+    import torch
+
+    td = trainer.env.reset()
+    a, b = trainer.agent.actor(td.clone()), trainer.agent.actor(td.clone())
+    assert not torch.allclose(a["action"], b["action"])
+    dist = torch.distributions.Normal(a["loc"], a["scale"])
+    logp = dist.log_prob(a["action"]).sum(-1)
+    key = next(k for k in a.keys() if isinstance(k, str) and k.endswith("log_prob"))
+    torch.testing.assert_close(a[key], logp)
+    mean = trainer.agent.act_deterministic(td["observation"].numpy())
+    np.testing.assert_allclose(mean, a["loc"].detach().numpy(), rtol=1e-6, atol=1e-7)

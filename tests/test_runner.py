@@ -56,7 +56,7 @@ def test_sigkill_and_resume_reproduce_the_same_rows(tmp_path):
 def test_log_rows_have_the_documented_fields(tmp_path):
     run = Run(tmp_path / "r", RunConfig(task="barc_bench/Car-v0", curriculum="barc", seed=0, max_iters=1,
                                         ppo=TINY_PPO, curriculum_config=TINY_CUR))
-    rows = run.run(progress=False)
+    rows = run.run(progress=False, verbose=False)
     run.close()
     row = rows[0]
     for key in ("iteration", "frames", "wall_time", "test_success", "test_return", "train_episode_return",
@@ -75,7 +75,7 @@ def test_existing_run_needs_resume_and_matching_config(tmp_path):
     out = tmp_path / "r"
     cfg = RunConfig(task="barc_bench/Car-v0", curriculum="none", seed=0, max_iters=1, ppo=TINY_PPO,
                     curriculum_config={"ppo_iters": 1})
-    Run(out, cfg).run(progress=False)
+    Run(out, cfg).run(progress=False, verbose=False)
     with pytest.raises(ValueError, match="--resume"):
         Run(out, cfg)
     with pytest.raises(ValueError, match="seed"):
@@ -86,7 +86,7 @@ def test_corrupt_checkpoint_is_reported(tmp_path):
     out = tmp_path / "r"
     cfg = RunConfig(task="barc_bench/Car-v0", curriculum="none", seed=0, max_iters=1, ppo=TINY_PPO,
                     curriculum_config={"ppo_iters": 1})
-    Run(out, cfg).run(progress=False)
+    Run(out, cfg).run(progress=False, verbose=False)
     log_before = (out / "log.jsonl").read_bytes()
     (out / "checkpoint.pt").write_bytes(b"\x00garbage" * 10)
     with pytest.raises(CheckpointError, match="corrupt"):

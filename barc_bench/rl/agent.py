@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from tensordict.nn import TensorDictModule
+from tensordict.nn import InteractionType, TensorDictModule
 from torch import nn
 from torchrl.modules import IndependentNormal, ProbabilisticActor, ValueOperator
 
@@ -86,6 +86,9 @@ class Agent(nn.Module):
             in_keys=["loc", "scale"],
             distribution_class=IndependentNormal,
             return_log_prob=True,
+            # TorchRL's default is the distribution's mean: training must sample (evaluation uses the mean
+            # explicitly through act_deterministic)
+            default_interaction_type=InteractionType.RANDOM,
         )
         self.critic = ValueOperator(self.value_net, in_keys=["observation"])
 
