@@ -154,7 +154,7 @@ def build_page(records_by_file: dict[str, list[dict[str, Any]]]) -> str:
         lines.append("")
     agg = aggregate(by_task)
     if agg:
-        lines += ["## All tasks", "",
+        lines += ["## All tasks (bootstrap stratified by task)", "",
                   "Success rate over every run of a method on every task it has results for; the bootstrap",
                   "resamples runs within each task separately (stratified, as rliable).", ""]
         lines += _table(agg)
