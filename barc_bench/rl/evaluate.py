@@ -32,7 +32,8 @@ def evaluate(policy, spec: TaskSpec, starts: np.ndarray, goal=None, seed: int = 
     depend on batching. Steps after an episode ends are not counted.
     """
     starts = np.asarray(starts, dtype=np.float64)
-    out = [_evaluate_batch(policy, spec, starts[i : i + max_batch], goal, seed + i) for i in range(0, len(starts), max_batch)]
+    batches = range(0, len(starts), max_batch)
+    out = [_evaluate_batch(policy, spec, starts[i : i + max_batch], goal, seed + i) for i in batches]
     return EvalResult(*(np.concatenate([getattr(r, f) for r in out]) for f in ("success", "returns", "lengths")))
 
 
