@@ -60,7 +60,7 @@ def test_barc_gives_up_after_max_rounds_and_keeps_starts():
     cur = make_curriculum("barc", spec, task, np.random.default_rng(2), {"max_rounds": 2})
     cur.begin_iteration()
     goal = cur.starts.copy()
-    for k in range(2):
+    for _ in range(2):
         rho = cur.propose()
         res = cur.update(_fake_map(rho, np.zeros(len(rho))))
     assert res.done and not res.log["passed"]
