@@ -231,7 +231,8 @@ def _plot(p: argparse.ArgumentParser):
     p.add_argument("--out", default="leaderboard/figures", help="folder for the PNGs")
     p.add_argument("--brs", metavar="TASK", action="append", default=[],
                    help="also draw the BRS evolution figure of TASK's curriculum model (repeatable)")
-    p.add_argument("--horizons", type=float, nargs="+", default=[0.5, 1.0, 2.0], help="BRS horizons (s)")
+    p.add_argument("--horizons", type=float, nargs="+", default=[0.5, 1.0, 2.0],
+                   help="BRS horizons in s (the quad's sets grow fast: try 0.1 0.2 0.4)")
 
     def run(args: argparse.Namespace) -> int:
         from barc_bench.plots import plot_runs, plot_task_brs

@@ -1,0 +1,64 @@
+"""Rollout videos: offscreen rendering of a tiny run's deterministic policy, read back with mediapy."""
+
+from pathlib import Path
+
+import mediapy
+import numpy as np
+import pytest
+
+import barc_bench  # noqa: F401
+from barc_bench.cli import main
+from barc_bench.evaluation import load_policy, protocol_starts
+from barc_bench.rl.evaluate import evaluate
+from barc_bench.runner import Run, RunConfig
+from barc_bench.video import render_video, set_ffmpeg
+
+SIZE = 96
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory) -> dict[str, Path]:
+    root = tmp_path_factory.mktemp("runs")
+    out = {}
+    for name, task in (("car", "barc_bench/Car-v0"), ("quad", "barc_bench/PlanarQuad-v0")):
+        run = Run(root / name, RunConfig(task=task, curriculum="none", seed=0, max_iters=1,
+                                         ppo={"num_envs": 4, "frames_per_iter": 256, "epochs": 1},
+                                         curriculum_config={"ppo_iters": 1}))
+        run.run(progress=False, verbose=False)
+        run.close()
+        out[name] = root / name
+    return out
+
+
+def _expected_frames(run_dir: Path, k: int, max_steps: int, pause: int) -> int:
+    """Start frame + one per step of each rollout (from the protocol's own evaluation), pauses between."""
+    policy = load_policy(run_dir)
+    starts, _ = protocol_starts(policy.spec, policy.goal)
+    lengths = evaluate(policy.act, policy.spec, starts[:k], goal=policy.goal, seed=0).lengths
+    return int(np.minimum(lengths, max_steps).sum()) + len(lengths) + pause * (len(lengths) - 1)
+
+
+def _read(path: Path):
+    set_ffmpeg()
+    return mediapy.read_video(path)
+
+
+def test_car_video_frames_and_size(runs, tmp_path):
+    out = render_video(runs["car"], tmp_path / "car.mp4", starts=2, width=SIZE, height=SIZE, max_steps=8, pause=3)
+    video = _read(out)
+    assert video.shape == (_expected_frames(runs["car"], 2, 8, 3), SIZE, SIZE, 3)
+    assert video.metadata.fps == pytest.approx(10.0)
+    assert video.std() > 5  # not a blank frame
+
+
+def test_quad_video_has_its_single_start(runs, tmp_path):
+    out = tmp_path / "quad.mp4"
+    assert main(["video", str(runs["quad"]), "--out", str(out), "--starts", "3", "--width", str(SIZE),
+                 "--height", str(SIZE), "--max-steps", "200"]) == 0
+    video = _read(out)
+    assert video.shape == (_expected_frames(runs["quad"], 3, 200, 5), SIZE, SIZE, 3)
+
+
+def test_odd_size_rejected(runs, tmp_path):
+    with pytest.raises(ValueError, match="even"):
+        render_video(runs["quad"], tmp_path / "x.mp4", width=95, height=96)
