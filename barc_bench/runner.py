@@ -194,6 +194,7 @@ class Run:
         stage = self.curriculum.begin_iteration()
         t_curr = time.perf_counter() - t0
         rounds, episodes, returns = [], 0, 0.0
+        self._t_stage_eval = 0.0
         iters = self.curriculum.config.ppo_iters
         while True:
             t0 = time.perf_counter()
@@ -203,7 +204,7 @@ class Run:
             episodes += smap.total_episodes
             returns += float(smap.returns.sum())
             t0 = time.perf_counter()
-            result = self.curriculum.update(smap)
+            result = self.curriculum.update(smap, self._evaluate_starts)
             t_curr += time.perf_counter() - t0
             rounds.append({**result.log, "rho": len(rho), "train_episodes": smap.total_episodes,
                            "train_success": float(np.nansum(smap.successes) / max(smap.total_episodes, 1))})
@@ -211,7 +212,8 @@ class Run:
                 r = rounds[-1]
                 print(f"  iteration {self.iteration} round {len(rounds)}: {r['train_episodes']} episodes, "
                       f"success {r['train_success']:.2f}, frames {self.trainer.frames}"
-                      + (f", selected {r['frac_selected']:.2f}" if "frac_selected" in r else ""), flush=True)
+                      + (f", selected {r['frac_selected']:.2f}" if "frac_selected" in r else "")
+                      + (f", evaluate {r['frac_successful']:.2f}" if "frac_successful" in r else ""), flush=True)
             if result.done:
                 break
         t0 = time.perf_counter()
@@ -241,8 +243,9 @@ class Run:
                 "total": total,
                 "simulation": self.trainer.timings["simulation"] - sim0,
                 "learning": self.trainer.timings["learning"] - learn0,
-                "curriculum": t_curr,  # reachability + BRS sampling for BaRC, random rollouts for random
-                "evaluation": t_eval,
+                # reachability + BRS sampling + selection for BaRC, random rollouts for random
+                "curriculum": t_curr - self._t_stage_eval,
+                "evaluation": t_eval + self._t_stage_eval,  # test starts + BaRC's Evaluate(rho)
             },
         }
         self.iteration += 1
@@ -254,6 +257,14 @@ class Run:
                          "agent": agent.state_dict()}, kind="policy")
         checkpoint.save(self.out / "checkpoint.pt", self._state(), kind="run")
         return row
+
+    def _evaluate_starts(self, starts: np.ndarray) -> np.ndarray:
+        """The paper's Evaluate: does the current (deterministic) policy reach the goal from each start?"""
+        t0 = time.perf_counter()
+        success = evaluate(self.trainer.agent.act_deterministic, self.spec, starts, goal=self.goal,
+                           seed=self.config.seed).success
+        self._t_stage_eval += time.perf_counter() - t0
+        return success
 
     def _append_row(self, row: dict[str, Any]) -> None:
         import os

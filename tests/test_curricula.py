@@ -39,17 +39,26 @@ def test_barc_select_pass_and_replay():
     cur.begin_iteration()
     rho = cur.propose()
     rates = np.zeros(len(rho))
-    rates[:40] = 1.0  # 40 of 200 >= C_select: frac 0.2 < C_pass
-    res = cur.update(_fake_map(rho, rates))
+    rates[:40] = 1.0  # 40 of 200 >= C_select
+    reach = np.arange(len(rho)) < 90  # Evaluate: the policy reaches the goal from 45 % of rho < C_pass
+    res = cur.update(_fake_map(rho, rates), lambda s: reach[: len(s)])
     assert not res.done and res.log["frac_selected"] == pytest.approx(0.2)
+    assert res.log["frac_successful"] == pytest.approx(0.45)
     np.testing.assert_array_equal(cur.starts, rho[:40])
     assert len(cur.old_starts) == 40
     rho2 = cur.propose()
     assert len(rho2) == cur.config.n_new + cur.config.n_old
     # the replayed part comes from old_starts
     assert all(any(np.array_equal(r, o) for o in cur.old_starts) for r in rho2[cur.config.n_new:])
-    res = cur.update(_fake_map(rho2, np.full(len(rho2), 0.5)))  # all at exactly C_select: selected
+    evaluated = []
+
+    def evaluate(starts):
+        evaluated.append(starts)
+        return np.arange(len(starts)) < len(starts) // 2  # exactly C_pass = 0.5: passes
+
+    res = cur.update(_fake_map(rho2, np.full(len(rho2), 0.5)), evaluate)  # all at exactly C_select: selected
     assert res.done and res.log["passed"]
+    np.testing.assert_array_equal(evaluated[0], rho2)  # Evaluate runs on this round's rho
     # the next stage expands from the selected starts: a bigger set than from the goal alone
     info = cur.begin_iteration()
     assert info["brs_from"] == len(rho2)
@@ -62,7 +71,7 @@ def test_barc_gives_up_after_max_rounds_and_keeps_starts():
     goal = cur.starts.copy()
     for _ in range(2):
         rho = cur.propose()
-        res = cur.update(_fake_map(rho, np.zeros(len(rho))))
+        res = cur.update(_fake_map(rho, np.zeros(len(rho))), lambda s: np.zeros(len(s), dtype=bool))
     assert res.done and not res.log["passed"]
     np.testing.assert_array_equal(cur.starts, goal)  # nothing selected: expand from the same starts again
 
@@ -72,7 +81,7 @@ def test_curriculum_state_round_trip():
     a = make_curriculum("barc", spec, task, np.random.default_rng(3))
     a.begin_iteration()
     rho = a.propose()
-    a.update(_fake_map(rho, np.ones(len(rho))))
+    a.update(_fake_map(rho, np.ones(len(rho))), lambda s: np.ones(len(s), dtype=bool))
     b = make_curriculum("barc", spec, task, np.random.default_rng(3))
     b.load_state_dict(a.state_dict())
     np.testing.assert_array_equal(a.starts, b.starts)
@@ -109,6 +118,14 @@ def test_none_trains_from_task_starts():
     cur = make_curriculum("none", spec, task, np.random.default_rng(0))
     np.testing.assert_array_equal(cur.propose(), task.test_starts())
     assert cur.update(_fake_map(task.test_starts(), [0.0])).done
+
+
+def test_barc_needs_evaluate():
+    spec, task = barc_bench.load_spec("Car"), _task("Car")
+    cur = make_curriculum("barc", spec, task, np.random.default_rng(0))
+    cur.begin_iteration()
+    with pytest.raises(ValueError, match="Evaluate"):
+        cur.update(_fake_map(cur.propose(), [1.0] * cur.config.n_new))
 
 
 def test_unknown_curriculum_and_config_key():

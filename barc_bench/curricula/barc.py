@@ -2,7 +2,11 @@
 
 starts <- {s_g}; every outer iteration: starts_set <- ExpandBackwards(starts, T); repeat
 { rho <- N_new from starts_set + N_old from old_starts; TrainPolicy(rho, N_TP) -> success map;
-starts <- Select(success >= C_select); old_starts += starts; frac <- |starts| / |rho| } until frac >= C_pass.
+starts <- Select(success >= C_select); old_starts += starts; frac <- Evaluate(rho, pi) } until frac >= C_pass.
+
+Evaluate is the fraction of rho from which the current policy (deterministic, mean actions) reaches the goal,
+as the paper's Algorithm 1 says; the released code used |selected| / |rho| from the training episodes
+instead, which counts every start without a finished training episode as a failure.
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ class BaRCConfig:
     horizon: float | None = None
     """T (s): BRS horizon per expansion; None takes the task's ``curriculum.horizon`` (0.1 s)."""
     c_pass: float = 0.5
-    """C_pass: fraction of rho that must be selected to end the outer iteration."""
+    """C_pass: fraction of rho from which the policy reaches the goal needed to end the outer iteration."""
     c_select: float = 0.5
     """C_select: a start is selected when its training success rate is >= this."""
     ppo_iters: int = 20
@@ -58,16 +62,18 @@ class BaRC(Curriculum):
         self.rho = np.concatenate([new, sample_rows(self.old_starts, self.config.n_old, self.rng)])
         return self.rho
 
-    def update(self, success_map: SuccessMap) -> StageResult:
+    def update(self, success_map: SuccessMap, evaluate=None) -> StageResult:
+        if evaluate is None:
+            raise ValueError("BaRC.update needs evaluate(starts) -> success per start (the paper's Evaluate)")
         self.rounds += 1
         selected = select(success_map, self.config.c_select)
-        frac = len(selected) / len(success_map.starts)
         if len(selected):
             self.starts = selected
             self.old_starts = np.concatenate([self.old_starts, selected])
+        frac = float(np.mean(evaluate(success_map.starts)))
         passed = frac >= self.config.c_pass
-        log = {"round": self.rounds, "frac_selected": frac, "passed": passed, "n_starts": len(self.starts),
-               "n_old_starts": len(self.old_starts)}
+        log = {"round": self.rounds, "frac_successful": frac, "frac_selected": len(selected) / len(success_map.starts),
+               "passed": passed, "n_starts": len(self.starts), "n_old_starts": len(self.old_starts)}
         return StageResult(done=passed or self.rounds >= self.config.max_rounds, log=log)
 
     def state_dict(self) -> dict:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,7 +22,9 @@ class StageResult:
 
 class Curriculum:
     """Protocol: per outer iteration ``begin_iteration()``, then rounds of ``propose()`` (rho) ->
-    TrainPolicy -> ``update(success_map)`` until ``StageResult.done``. State is saved as tensors/lists."""
+    TrainPolicy -> ``update(success_map, evaluate)`` until ``StageResult.done``. ``evaluate(starts)`` rolls
+    the current policy out deterministically from each start and returns a bool per start (the paper's
+    Evaluate). State is saved as tensors/lists."""
 
     name = "base"
 
@@ -34,7 +37,8 @@ class Curriculum:
     def propose(self) -> np.ndarray:
         raise NotImplementedError
 
-    def update(self, success_map: SuccessMap) -> StageResult:
+    def update(self, success_map: SuccessMap, evaluate: Callable[[np.ndarray], np.ndarray] | None = None
+               ) -> StageResult:
         raise NotImplementedError
 
     def state_dict(self) -> dict[str, Any]:

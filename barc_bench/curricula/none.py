@@ -20,5 +20,5 @@ class NoCurriculum(Curriculum):
     def propose(self):
         return self.task.default_starts()
 
-    def update(self, success_map: SuccessMap) -> StageResult:
+    def update(self, success_map: SuccessMap, evaluate=None) -> StageResult:
         return StageResult(done=True, log={"n_starts": len(success_map.starts), "n_old_starts": 0})

@@ -65,7 +65,7 @@ class RandomCurriculum(Curriculum):
         self.rho = np.concatenate([new, sample_rows(self.old_starts, self.config.n_old, self.rng)])
         return self.rho
 
-    def update(self, success_map: SuccessMap) -> StageResult:
+    def update(self, success_map: SuccessMap, evaluate=None) -> StageResult:
         good = select(success_map, self.config.r_min, self.config.r_max)
         if len(good):
             self.starts = good

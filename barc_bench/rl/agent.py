@@ -49,17 +49,23 @@ def mlp(sizes: list[int], out_scale: float) -> nn.Sequential:
 
 
 class GaussianHead(nn.Module):
-    """obs -> (loc, scale): MLP mean, scale = exp(log_std) independent of the state."""
+    """obs -> (loc, scale): MLP mean, scale = exp(log_std) independent of the state.
+
+    With ``normalized_actions`` the Gaussian lives in units of the action box: loc = centre + half * mlp,
+    scale = half * exp(log_std) (``act_centre``, ``act_half`` buffers from the action space), so std 1 means one
+    half-width for every action component whatever its physical bound."""
 
     def __init__(self, norm: RunningNorm, obs_dim: int, act_dim: int, cfg: PPOConfig):
         super().__init__()
         self.norm = norm
         self.net = mlp([obs_dim, *cfg.hidden, act_dim], out_scale=0.01)
         self.log_std = nn.Parameter(torch.full((act_dim,), float(cfg.init_log_std)))
+        self.register_buffer("act_centre", torch.zeros(act_dim))
+        self.register_buffer("act_half", torch.ones(act_dim))
 
     def forward(self, obs: torch.Tensor):
-        loc = self.net(self.norm(obs))
-        return loc, self.log_std.exp().expand_as(loc)
+        loc = self.act_centre + self.act_half * self.net(self.norm(obs))
+        return loc, (self.act_half * self.log_std.exp()).expand_as(loc)
 
 
 class ValueNet(nn.Module):
@@ -75,11 +81,15 @@ class ValueNet(nn.Module):
 class Agent(nn.Module):
     """The learner's networks; ``state_dict`` holds everything (tensors only) to restore it."""
 
-    def __init__(self, obs_dim: int, act_dim: int, cfg: PPOConfig):
+    def __init__(self, obs_dim: int, act_dim: int, cfg: PPOConfig, action_low=None, action_high=None):
         super().__init__()
         self.obs_dim, self.act_dim = obs_dim, act_dim
         self.norm = RunningNorm(obs_dim, cfg.obs_clip)
         self.head = GaussianHead(self.norm, obs_dim, act_dim, cfg)
+        if cfg.normalized_actions and action_low is not None:
+            low, high = (torch.as_tensor(np.asarray(b, dtype=np.float32)) for b in (action_low, action_high))
+            self.head.act_centre.copy_((high + low) / 2)
+            self.head.act_half.copy_((high - low) / 2)
         self.value_net = ValueNet(self.norm, obs_dim, cfg)
         self.actor = ProbabilisticActor(
             TensorDictModule(self.head, in_keys=["observation"], out_keys=["loc", "scale"]),
@@ -99,5 +109,5 @@ class Agent(nn.Module):
         return loc.numpy().astype(np.float64)
 
 
-def build_agent(obs_dim: int, act_dim: int, cfg: PPOConfig) -> Agent:
-    return Agent(obs_dim, act_dim, cfg)
+def build_agent(obs_dim: int, act_dim: int, cfg: PPOConfig, action_low=None, action_high=None) -> Agent:
+    return Agent(obs_dim, act_dim, cfg, action_low, action_high)

@@ -33,6 +33,9 @@ class PPOConfig:
     """Hidden sizes of the separate tanh policy and value MLPs."""
     init_log_std: float = 0.0
     """Initial state-independent log standard deviation (std 1)."""
+    normalized_actions: bool = True
+    """Gaussian in units of the action box's half-widths (std 1 = one half-width per component); False: in
+    physical units as the released code (std 1 m/s^2 and 1 1/(m s) for the car, whose kappa-rate bound is 0.5)."""
     obs_clip: float = 5.0
     """Normalized observations are clipped to [-obs_clip, obs_clip]."""
     max_grad_norm: float | None = None

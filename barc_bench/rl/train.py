@@ -33,7 +33,8 @@ class Trainer:
         torch.manual_seed(seed)
         self.env = make_torchrl_env(self.spec.id, num_envs=cfg.num_envs, seed=seed, goal=goal, nthread=nthread)
         venv = self.env.vector_env
-        self.agent = Agent(venv.single_observation_space.shape[0], venv.single_action_space.shape[0], cfg)
+        space = venv.single_action_space
+        self.agent = Agent(venv.single_observation_space.shape[0], space.shape[0], cfg, space.low, space.high)
         self.loss = ClipPPOLoss(
             self.agent.actor,
             self.agent.critic,
