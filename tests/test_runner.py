@@ -103,3 +103,22 @@ def test_unknown_task_and_curriculum(tmp_path):
         Run(tmp_path / "a", RunConfig(task="barc_bench/Nope-v0", curriculum="barc", seed=0))
     with pytest.raises(ValueError, match="unknown curriculum"):
         Run(tmp_path / "b", RunConfig(task="barc_bench/Car-v0", curriculum="magic", seed=0))
+
+
+def test_sweep_runs_every_combination_and_resumes(tmp_path):
+    def sweep(iters):
+        cmd = [sys.executable, "-m", "barc_bench.cli", "sweep", "--tasks", "barc_bench/Car-v0", "--curricula",
+               "none", "random", "--seeds", "0-1", "--workers", "2", "--out", str(tmp_path), "--max-iters",
+               str(iters), "--ppo", json.dumps(TINY_PPO), "--curriculum-config", json.dumps({"ppo_iters": 1})]
+        return subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+
+    res = sweep(1)
+    assert res.returncode == 0, res.stdout + res.stderr
+    dirs = sorted(tmp_path.glob("Car/*/seed*"))
+    assert [d.relative_to(tmp_path).as_posix() for d in dirs] == [
+        "Car/none/seed0", "Car/none/seed1", "Car/random/seed0", "Car/random/seed1"]
+    assert all(len(_rows(d)) == 1 for d in dirs)
+    # a second sweep with a larger budget continues each run instead of starting over
+    res = sweep(2)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert all([r["iteration"] for r in _rows(d)] == [0, 1] for d in dirs)
