@@ -108,7 +108,8 @@ class Run:
         self.verbose = False
         if resume and (self.out / "checkpoint.pt").is_file():
             self._restore()
-        elif not cfg_path.is_file():
+        else:
+            self._truncate_log(0)  # a run killed before its first checkpoint starts over cleanly
             self.out.mkdir(parents=True, exist_ok=True)
             checkpoint.atomic_write_json(cfg_path, {
                 "run": asdict(cfg), "ppo": self.ppo_cfg.to_dict(),

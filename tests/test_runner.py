@@ -122,3 +122,13 @@ def test_sweep_runs_every_combination_and_resumes(tmp_path):
     res = sweep(2)
     assert res.returncode == 0, res.stdout + res.stderr
     assert all([r["iteration"] for r in _rows(d)] == [0, 1] for d in dirs)
+
+
+def test_resume_before_first_checkpoint_starts_over(tmp_path):
+    out = tmp_path / "r"
+    cfg = RunConfig(task="barc_bench/Car-v0", curriculum="none", seed=0, max_iters=1, ppo=TINY_PPO,
+                    curriculum_config={"ppo_iters": 1})
+    expected = [strip_timing(r) for r in Run(out, cfg).run(progress=False, verbose=False)]
+    (out / "checkpoint.pt").unlink()  # as if killed after the row was written, before the checkpoint
+    rows = Run(out, cfg, resume=True).run(progress=False, verbose=False)
+    assert [strip_timing(r) for r in rows] == expected
