@@ -33,9 +33,10 @@ class PPOConfig:
     """Hidden sizes of the separate tanh policy and value MLPs."""
     init_log_std: float = 0.0
     """Initial state-independent log standard deviation (std 1)."""
-    normalized_actions: bool = True
-    """Gaussian in units of the action box's half-widths (std 1 = one half-width per component); False: in
-    physical units as the released code (std 1 m/s^2 and 1 1/(m s) for the car, whose kappa-rate bound is 0.5)."""
+    normalized_actions: bool = False
+    """True: Gaussian in units of the action box's half-widths (std 1 = one half-width per component). False
+    (default, as the released code): in the action's physical units (car: std 1 m/s^2 and 1 1/(m s)). On the
+    car, True doubled the speed noise and left PPO stuck near the goal (README, Results)."""
     obs_clip: float = 5.0
     """Normalized observations are clipped to [-obs_clip, obs_clip]."""
     max_grad_norm: float | None = None
