@@ -6,29 +6,26 @@ no autoreset (the callers decide what happens when an episode ends).
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Sequence
 
 import numpy as np
 
-from barc_bench.envs.car_task import CarTask
 from barc_bench.sim.disturbances import make_disturbance
 from barc_bench.spec import TaskSpec
 
-TASK_KINDS: dict[str, type] = {"car": CarTask}
-
-
-def register_kind(kind: str, task_class: type) -> None:
-    """Make a spec ``task.kind`` buildable (each task module registers itself)."""
-    TASK_KINDS[kind] = task_class
+# spec ``task.kind`` -> the task class implementing it (imported on first use)
+TASK_KINDS: dict[str, str] = {
+    "car": "barc_bench.envs.car_task:CarTask",
+    "planar_quad": "barc_bench.envs.quad_task:QuadTask",
+}
 
 
 def _task_class(spec: TaskSpec) -> type:
-    if spec.kind not in TASK_KINDS and spec.kind == "planar_quad":
-        import barc_bench.envs.quad_task  # noqa: F401  (registers the kind)
-    try:
-        return TASK_KINDS[spec.kind]
-    except KeyError:
-        raise ValueError(f"{spec.path.name}: no task implementation for kind {spec.kind!r}") from None
+    if spec.kind not in TASK_KINDS:
+        raise ValueError(f"{spec.path.name}: no task implementation for kind {spec.kind!r}")
+    module, name = TASK_KINDS[spec.kind].split(":")
+    return getattr(importlib.import_module(module), name)
 
 
 class TaskSimulator:

@@ -9,7 +9,6 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from barc_bench.envs.core import register_kind
 from barc_bench.sim.quad import STATE_NAMES, QuadPhysics, max_thrust, thrusts
 from barc_bench.spec import TaskSpec
 
@@ -126,5 +125,3 @@ class QuadTask:
         """Side view of the arena: walls, obstacles, goal region (green), the quad and its rays."""
         return renderer.render(state)
 
-
-register_kind("planar_quad", QuadTask)
