@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from barc_bench.curricula.base import Curriculum, StageResult, from_tensor, sample_rows, select, to_tensor, valid_starts
+from barc_bench.curricula.base import GrowingCurriculum, StageResult, select, valid_starts
 from barc_bench.models import from_spec
 from barc_bench.reach import expand_backwards
 from barc_bench.rl.success import SuccessMap
@@ -39,14 +39,12 @@ class BaRCConfig:
     """Rounds per outer iteration before it ends without passing (the paper loops until it passes)."""
 
 
-class BaRC(Curriculum):
+class BaRC(GrowingCurriculum):
     name = "barc"
 
     def __init__(self, spec, task, config: BaRCConfig, rng):
         super().__init__(spec, task, config, rng)
         self.model = from_spec(spec)
-        self.starts = np.atleast_2d(task.goal_state()).astype(np.float64)
-        self.old_starts = np.empty((0, self.starts.shape[1]))
         self.brs = None
         self.rho = None
         self.rounds = 0
@@ -59,25 +57,16 @@ class BaRC(Curriculum):
 
     def propose(self) -> np.ndarray:
         new = self.brs.sample(self.config.n_new, self.rng, reject=lambda s: ~valid_starts(self.task, s))
-        self.rho = np.concatenate([new, sample_rows(self.old_starts, self.config.n_old, self.rng)])
-        return self.rho
+        return self.with_replay(new)
 
     def update(self, success_map: SuccessMap, evaluate=None) -> StageResult:
         if evaluate is None:
             raise ValueError("BaRC.update needs evaluate(starts) -> success per start (the paper's Evaluate)")
         self.rounds += 1
         selected = select(success_map, self.config.c_select)
-        if len(selected):
-            self.starts = selected
-            self.old_starts = np.concatenate([self.old_starts, selected])
+        self.keep(selected)
         frac = float(np.mean(evaluate(success_map.starts)))
         passed = frac >= self.config.c_pass
         log = {"round": self.rounds, "frac_successful": frac, "frac_selected": len(selected) / len(success_map.starts),
                "passed": passed, "n_starts": len(self.starts), "n_old_starts": len(self.old_starts)}
         return StageResult(done=passed or self.rounds >= self.config.max_rounds, log=log)
-
-    def state_dict(self) -> dict:
-        return {"starts": to_tensor(self.starts), "old_starts": to_tensor(self.old_starts)}
-
-    def load_state_dict(self, state: dict) -> None:
-        self.starts, self.old_starts = from_tensor(state["starts"]), from_tensor(state["old_starts"])

@@ -48,6 +48,33 @@ class Curriculum:
         return None
 
 
+class GrowingCurriculum(Curriculum):
+    """Shared state of BaRC and the random curriculum: ``starts`` (seeded with the task's goal state s_g)
+    from which new starts are generated, and the ``old_starts`` replay buffer."""
+
+    def __init__(self, spec, task, config, rng: np.random.Generator):
+        super().__init__(spec, task, config, rng)
+        self.starts = np.atleast_2d(task.goal_state()).astype(np.float64)
+        self.old_starts = np.empty((0, self.starts.shape[1]))
+
+    def with_replay(self, new: np.ndarray) -> np.ndarray:
+        """rho: the new starts plus ``config.n_old`` replayed old starts (uniform, with replacement)."""
+        self.rho = np.concatenate([new, sample_rows(self.old_starts, self.config.n_old, self.rng)])
+        return self.rho
+
+    def keep(self, selected: np.ndarray) -> None:
+        """Selected starts become the next seeds and join the replay buffer (no selection: keep the seeds)."""
+        if len(selected):
+            self.starts = selected
+            self.old_starts = np.concatenate([self.old_starts, selected])
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"starts": to_tensor(self.starts), "old_starts": to_tensor(self.old_starts)}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.starts, self.old_starts = from_tensor(state["starts"]), from_tensor(state["old_starts"])
+
+
 def valid_starts(task, states: np.ndarray) -> np.ndarray:
     """Mask of states a reset accepts: finite, inside the task's state bounds, not blocked (collisions)."""
     states = np.asarray(states, dtype=np.float64)

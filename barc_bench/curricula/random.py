@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from barc_bench.curricula.base import Curriculum, StageResult, from_tensor, sample_rows, select, to_tensor, valid_starts
+from barc_bench.curricula.base import GrowingCurriculum, StageResult, sample_rows, select, valid_starts
 from barc_bench.envs.core import TaskSimulator
 from barc_bench.rl.success import SuccessMap
 
@@ -31,13 +31,11 @@ class RandomConfig:
     """PPO iterations per round (one round per outer iteration: no pass condition)."""
 
 
-class RandomCurriculum(Curriculum):
+class RandomCurriculum(GrowingCurriculum):
     name = "random"
 
     def __init__(self, spec, task, config: RandomConfig, rng):
         super().__init__(spec, task, config, rng)
-        self.starts = np.atleast_2d(task.goal_state()).astype(np.float64)
-        self.old_starts = np.empty((0, self.starts.shape[1]))
         self._sim = None
 
     def sample_nearby(self) -> np.ndarray:
@@ -61,20 +59,10 @@ class RandomCurriculum(Curriculum):
         return states[valid_starts(self.task, states)]
 
     def propose(self) -> np.ndarray:
-        new = sample_rows(self.sample_nearby(), self.config.n_new, self.rng)
-        self.rho = np.concatenate([new, sample_rows(self.old_starts, self.config.n_old, self.rng)])
-        return self.rho
+        return self.with_replay(sample_rows(self.sample_nearby(), self.config.n_new, self.rng))
 
     def update(self, success_map: SuccessMap, evaluate=None) -> StageResult:
         good = select(success_map, self.config.r_min, self.config.r_max)
-        if len(good):
-            self.starts = good
-            self.old_starts = np.concatenate([self.old_starts, good])
+        self.keep(good)
         log = {"n_good": len(good), "n_starts": len(self.starts), "n_old_starts": len(self.old_starts)}
         return StageResult(done=True, log=log)
-
-    def state_dict(self) -> dict:
-        return {"starts": to_tensor(self.starts), "old_starts": to_tensor(self.old_starts)}
-
-    def load_state_dict(self, state: dict) -> None:
-        self.starts, self.old_starts = from_tensor(state["starts"]), from_tensor(state["old_starts"])
