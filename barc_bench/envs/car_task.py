@@ -47,8 +47,7 @@ class CarTask:
 
     def observe(self, physics: CarPhysics, rows: np.ndarray | None = None) -> np.ndarray:
         """Observations of env ``rows`` (default all) at the current state."""
-        cs = physics.curriculum_state()
-        return self.observation(cs if rows is None else cs[rows])
+        return self.observation(physics.curriculum_state(physics.state if rows is None else physics.state[rows]))
 
     def observation(self, cs: np.ndarray) -> np.ndarray:
         """[x, y, cos theta, sin theta, v, kappa]."""
