@@ -77,26 +77,32 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
 def _train(p: argparse.ArgumentParser):
     p.add_argument("--task", required=True, help="task id or name, e.g. barc_bench/Car-v0")
     p.add_argument("--curriculum", required=True, choices=["barc", "random", "none"])
-    p.add_argument("--seed", type=int, default=0)
+    seeds = p.add_mutually_exclusive_group()
+    seeds.add_argument("--seed", type=int, help="one seed: --out is its run folder (default: seed 0)")
+    seeds.add_argument("--seeds", type=_seeds_arg,
+                       help="a population trained together, e.g. 0-4: --out holds one run folder seed<k> per seed")
     p.add_argument("--out", required=True, help="run folder (config.json, log.jsonl, checkpoints)")
-    p.add_argument("--resume", action="store_true", help="continue the run in --out (starts it if absent)")
+    p.add_argument("--resume", action="store_true", help="continue the run(s) in --out (starts them if absent)")
     _add_run_args(p)
 
     def run(args: argparse.Namespace) -> int:
-        from barc_bench.runner import Run, RunConfig
+        from barc_bench.runner import Population, RunConfig, population_dirs
 
-        cfg = RunConfig(task=args.task, curriculum=args.curriculum, seed=args.seed, max_iters=args.max_iters,
-                        max_frames=args.max_frames, ppo=args.ppo, curriculum_config=args.curriculum_config,
-                        threads=args.threads, stop_when_solved=not args.no_stop_when_solved)
-        run = Run(args.out, cfg, resume=args.resume)
+        seeds = args.seeds if args.seeds is not None else [0 if args.seed is None else args.seed]
+        outs = population_dirs(args.out, seeds) if args.seeds is not None else [args.out]
+        cfgs = [RunConfig(task=args.task, curriculum=args.curriculum, seed=s, max_iters=args.max_iters,
+                          max_frames=args.max_frames, ppo=args.ppo, curriculum_config=args.curriculum_config,
+                          threads=args.threads, stop_when_solved=not args.no_stop_when_solved) for s in seeds]
+        population = Population(outs, cfgs, resume=args.resume)
         try:
-            rows = run.run()
+            logs = population.run()
         finally:
-            run.close()
-        last = rows[-1] if rows else None
-        if last:
-            print(f"{args.out}: {len(rows)} iterations, {last['frames']} frames, test success "
-                  f"{last['test_success']:.3f}, solved: {run.solved_at}")
+            population.close()
+        for out, member, rows in zip(outs, population.members, logs, strict=True):
+            if rows:
+                last = rows[-1]
+                print(f"{out}: {len(rows)} iterations, {last['frames']} frames, test success "
+                      f"{last['test_success']:.3f}, solved: {member.solved_at}")
         return 0
 
     return run

@@ -1,13 +1,26 @@
-"""The experiment runner: outer iterations of a curriculum around TrainPolicy, with a log row and an atomic
-checkpoint per outer iteration; a killed run resumes where it stopped and writes the same rows.
+"""The experiment runner: outer iterations of a curriculum around TrainPolicy for a population of seeds
+trained together, each seed in its own run folder with a log row and an atomic checkpoint per outer
+iteration; a killed population resumes where each seed stopped and writes the same rows.
 
-Run folder: ``config.json`` (everything that defines the run), ``log.jsonl`` (one row per outer
-iteration), ``checkpoint.pt`` (latest full state), ``policies/iter_NNNN.pt`` (policy after each iteration).
+Run folder (one per seed): ``config.json`` (everything that defines the run), ``log.jsonl`` (one row per
+outer iteration), ``checkpoint.pt`` (latest full state of that seed), ``policies/iter_NNNN.pt`` (policy
+after each iteration).
+
+A population advances in lock-step *rounds*: every seed that is still training proposes its rho, one
+batched TrainPolicy trains them all, Evaluate(rho) runs batched for the seeds whose curriculum asks for it,
+and each seed's curriculum decides alone whether its outer iteration ends (a seed that passes its stage
+expands its BRS next round while another retrains). Seeds whose outer iteration ended in the same round
+are evaluated on their test starts together. A seed that is solved or out of budget stops costing anything.
+Nothing a seed computes depends on the others, so its log rows (timings aside) are those it writes alone.
+
+Timings: in a population, work shared by several seeds (a round of TrainPolicy, a batched evaluation) is
+split evenly between them in each seed's ``time`` split and ``wall_time``.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -21,11 +34,12 @@ from barc_bench import checkpoint
 from barc_bench.curricula import CURRICULA, make_curriculum
 from barc_bench.protocol import goal_for_seed, is_solved
 from barc_bench.rl.config import PPOConfig
-from barc_bench.rl.evaluate import evaluate
-from barc_bench.rl.train import Trainer
+from barc_bench.rl.evaluate import evaluate_population
+from barc_bench.rl.train import PopulationTrainer
 from barc_bench.spec import load_spec
 
 TIMING_KEYS = ("wall_time", "time")  # log fields that legitimately differ between identical runs
+SHARED_KEYS = ("task", "curriculum", "ppo", "curriculum_config", "threads")  # equal within a population
 
 
 @dataclass
@@ -66,15 +80,20 @@ def _set_rng_state(g: np.random.Generator, state: dict) -> None:
     g.bit_generator.state = state
 
 
-class Run:
-    """One training run in a folder."""
+class Member:
+    """One seed of a population: its run folder, config, curriculum, progress and log."""
 
-    def __init__(self, out: str | Path, config: RunConfig | None = None, resume: bool = False):
+    def __init__(self, out: str | Path, config: RunConfig | None, resume: bool):
         self.out = Path(out)
         cfg_path = self.out / "config.json"
+        if self.out.exists() and not self.out.is_dir():
+            raise ValueError(f"{self.out}: not a folder")
         if resume and cfg_path.is_file():
-            stored = json.loads(cfg_path.read_text())
-            stored_cfg = RunConfig(**stored["run"])
+            try:
+                stored = json.loads(cfg_path.read_text())
+                stored_cfg = RunConfig(**stored["run"])
+            except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as exc:
+                raise ValueError(f"{cfg_path}: malformed run config ({type(exc).__name__}: {exc})") from None
             if config is not None:
                 mine = config.resolved()
                 for key in ("task", "curriculum", "seed"):
@@ -90,63 +109,21 @@ class Run:
             if (self.out / "log.jsonl").exists() or (self.out / "checkpoint.pt").exists():
                 raise ValueError(f"{self.out} already holds a run; pass --resume to continue it")
             self.config = config.resolved()
-        cfg = self.config
-        self.spec = load_spec(cfg.task)
-        if cfg.threads:
-            torch.set_num_threads(cfg.threads)
-        self.goal = goal_for_seed(self.spec, cfg.seed)
-        self.ppo_cfg = PPOConfig(**cfg.ppo)
-        nthread = None if not cfg.threads else (0 if cfg.threads == 1 else cfg.threads)
-        self.trainer = Trainer(cfg.task, self.ppo_cfg, seed=cfg.seed, goal=self.goal, nthread=nthread)
-        self.task = self.trainer.env.vector_env.task
-        self.rng = np.random.default_rng([cfg.seed, 2019])
-        self.curriculum = make_curriculum(cfg.curriculum, self.spec, self.task, self.rng, cfg.curriculum_config)
-        self.test_starts = self.task.test_starts()
+        self.resume = resume
+        self.spec = load_spec(self.config.task)
+        self.goal = goal_for_seed(self.spec, self.config.seed)
         self.iteration = 0
         self.wall_time = 0.0
         self.solved_at: dict[str, Any] | None = None
-        self.verbose = False
-        if resume and (self.out / "checkpoint.pt").is_file():
-            self._restore()
-        else:
-            self._truncate_log(0)  # a run killed before its first checkpoint starts over cleanly
-            self.out.mkdir(parents=True, exist_ok=True)
-            checkpoint.atomic_write_json(cfg_path, {
-                "run": asdict(cfg), "ppo": self.ppo_cfg.to_dict(),
-                "curriculum": asdict(self.curriculum.config), "goal": self.goal,
-                "gamma": self.trainer.gamma, "spec_file": self.spec.path.name,
-            })
+        self.curriculum = None  # set by Population (needs the trainer's task)
+        self.rng = np.random.default_rng([self.config.seed, 2019])
+        self.open: dict[str, Any] | None = None  # the outer iteration in progress
 
-    # -- state --------------------------------------------------------------------------------------------
-    def _state(self) -> dict[str, Any]:
-        venv = self.trainer.env.vector_env
-        return {
-            "iteration": self.iteration, "wall_time": self.wall_time, "solved_at": self.solved_at,
-            "trainer": self.trainer.state_dict(), "curriculum": self.curriculum.state_dict(),
-            "rng": {"curriculum": _rng_state(self.rng), "torch": torch.get_rng_state(),
-                    "envs": [_rng_state(g) for g in venv.sim.rngs],
-                    "pending_seeds": list(self.trainer.env._pending_seeds)},
-        }
+    def rows(self) -> list[dict[str, Any]]:
+        log = self.out / "log.jsonl"
+        return [json.loads(line) for line in log.read_text().splitlines() if line.strip()] if log.exists() else []
 
-    def _restore(self) -> None:
-        path = self.out / "checkpoint.pt"
-        state = checkpoint.load(path, "run", required=("iteration", "trainer", "curriculum", "rng"))
-        try:
-            self.trainer.load_state_dict(state["trainer"])
-            self.curriculum.load_state_dict(state["curriculum"])
-            _set_rng_state(self.rng, state["rng"]["curriculum"])
-            torch.set_rng_state(state["rng"]["torch"])
-            for g, s in zip(self.trainer.env.vector_env.sim.rngs, state["rng"]["envs"], strict=True):
-                _set_rng_state(g, s)
-            self.trainer.env._pending_seeds = list(state["rng"]["pending_seeds"])
-        except (KeyError, ValueError, RuntimeError, TypeError) as exc:
-            raise checkpoint.CheckpointError(f"{path}: checkpoint does not fit this run ({exc})") from None
-        self.iteration = int(state["iteration"])
-        self.wall_time = float(state["wall_time"])
-        self.solved_at = state["solved_at"]
-        self._truncate_log(self.iteration)
-
-    def _truncate_log(self, keep: int) -> None:
+    def truncate_log(self, keep: int) -> None:
         """Drop log rows past the checkpoint (written by an iteration whose checkpoint never landed)."""
         log = self.out / "log.jsonl"
         if not log.exists():
@@ -156,127 +133,281 @@ class Run:
         if len(kept) != len(rows):
             checkpoint.atomic_write_bytes(log, "".join(r + "\n" for r in kept).encode())
 
-    def rows(self) -> list[dict[str, Any]]:
-        log = self.out / "log.jsonl"
-        return [json.loads(line) for line in log.read_text().splitlines() if line.strip()] if log.exists() else []
+    def append_row(self, row: dict[str, Any]) -> None:
+        with open(self.out / "log.jsonl", "a") as f:
+            f.write(json.dumps(row, sort_keys=True) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+
+
+class Population:
+    """Seeds of one (task, curriculum, PPO config) trained together; ``outs[j]`` is seed j's run folder.
+
+    ``configs`` (one per folder, differing in ``seed`` and budgets only) start or extend runs; with
+    ``resume`` a folder that holds a run continues it (``configs`` may then be None)."""
+
+    def __init__(self, outs: list[str | Path], configs: list[RunConfig] | None = None, resume: bool = False):
+        if configs is not None and len(configs) != len(outs):
+            raise ValueError(f"{len(outs)} run folders but {len(configs)} configs")
+        if len({Path(o).resolve() for o in outs}) != len(outs):
+            raise ValueError(f"run folders must differ: {[str(o) for o in outs]}")
+        self.members = [Member(o, None if configs is None else configs[j], resume) for j, o in enumerate(outs)]
+        first = self.members[0].config
+        for m in self.members[1:]:
+            for key in SHARED_KEYS:
+                if getattr(m.config, key) != getattr(first, key):
+                    raise ValueError(f"a population shares {key}: {m.out} has {getattr(m.config, key)!r}, "
+                                     f"{self.members[0].out} has {getattr(first, key)!r}")
+        seeds = [m.config.seed for m in self.members]
+        if len(set(seeds)) != len(seeds):
+            raise ValueError(f"seeds of a population must differ, got {seeds}")
+        self.spec = self.members[0].spec
+        if first.threads:
+            torch.set_num_threads(first.threads)
+        self.ppo_cfg = PPOConfig.from_dict(first.ppo)
+        nthread = None if not first.threads else (0 if first.threads == 1 else first.threads)
+        self.trainer = PopulationTrainer(self.spec, self.ppo_cfg, seeds, [m.goal for m in self.members], nthread)
+        for j, m in enumerate(self.members):
+            m.curriculum = make_curriculum(first.curriculum, self.spec, self.trainer.tasks[j], m.rng,
+                                           first.curriculum_config)
+            m.test_starts = self.trainer.tasks[j].test_starts()
+            if m.resume and (m.out / "checkpoint.pt").is_file():
+                self._restore(j)
+            else:
+                m.truncate_log(0)  # a run killed before its first checkpoint starts over cleanly
+                m.out.mkdir(parents=True, exist_ok=True)
+                checkpoint.atomic_write_json(m.out / "config.json", {
+                    "run": asdict(m.config), "ppo": self.ppo_cfg.to_dict(),
+                    "curriculum": asdict(m.curriculum.config), "goal": m.goal,
+                    "gamma": self.trainer.gamma, "spec_file": self.spec.path.name,
+                })
+        self.verbose = False
+
+    # -- state --------------------------------------------------------------------------------------------
+    def _state(self, j: int) -> dict[str, Any]:
+        m = self.members[j]
+        return {
+            "iteration": m.iteration, "wall_time": m.wall_time, "solved_at": m.solved_at,
+            "identity": {"task": m.config.task, "curriculum": m.config.curriculum, "seed": m.config.seed},
+            "trainer": self.trainer.member_state(j), "curriculum": m.curriculum.state_dict(),
+            "rng": {"curriculum": _rng_state(m.rng)},
+        }
+
+    def _restore(self, j: int) -> None:
+        m = self.members[j]
+        path = m.out / "checkpoint.pt"
+        state = checkpoint.load(path, "run", required=("iteration", "trainer", "curriculum", "rng"))
+        try:
+            ident = state.get("identity", {})
+            for key in ("task", "curriculum", "seed"):
+                if key in ident and ident[key] != getattr(m.config, key):
+                    raise ValueError(f"checkpoint has {key}={ident[key]!r}, the run {getattr(m.config, key)!r}")
+            self.trainer.load_member_state(j, state["trainer"])
+            m.curriculum.load_state_dict(state["curriculum"])
+            _set_rng_state(m.rng, state["rng"]["curriculum"])
+        except (KeyError, ValueError, RuntimeError, TypeError) as exc:
+            raise checkpoint.CheckpointError(f"{path}: checkpoint does not fit this run ({exc})") from None
+        m.iteration = int(state["iteration"])
+        m.wall_time = float(state["wall_time"])
+        m.solved_at = state["solved_at"]
+        m.truncate_log(m.iteration)
 
     # -- the loop -----------------------------------------------------------------------------------------
-    def finished(self) -> bool:
-        cfg = self.config
-        return (self.iteration >= cfg.max_iters or self.trainer.frames >= cfg.max_frames
-                or (cfg.stop_when_solved and self.solved_at is not None))
+    def finished(self, j: int) -> bool:
+        m = self.members[j]
+        cfg = m.config
+        return (m.iteration >= cfg.max_iters or self.trainer.frames[j] >= cfg.max_frames
+                or (cfg.stop_when_solved and m.solved_at is not None))
 
-    def run(self, progress: bool | None = None, verbose: bool = True) -> list[dict[str, Any]]:
-        """Outer iterations until the budget is spent or the task is solved; returns the log rows."""
+    def active(self) -> list[int]:
+        return [j for j in range(len(self.members)) if not self.finished(j)]
+
+    def run(self, progress: bool | None = None, verbose: bool = True) -> list[list[dict[str, Any]]]:
+        """Rounds until every seed has spent its budget or solved the task; returns each seed's log rows."""
         progress = sys.stderr.isatty() if progress is None else progress
         self.verbose = not progress and verbose
         bar = None
         if progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=self.config.max_iters, initial=self.iteration, desc=f"{self.config.curriculum}")
-        while not self.finished():
-            row = self.outer_iteration()
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix(success=f"{row['test_success']:.2f}", frames=row["frames"])
-            else:
-                print(f"[{self.config.curriculum} {self.spec.name} seed {self.config.seed}] iteration "
-                      f"{row['iteration']}: test success {row['test_success']:.3f}, return {row['test_return']:.1f}, "
-                      f"frames {row['frames']}, {row['time']['total']:.1f} s", flush=True)
+            total = sum(m.config.max_iters for m in self.members)
+            bar = tqdm(total=total, initial=sum(m.iteration for m in self.members),
+                       desc=f"{self.members[0].config.curriculum} x{len(self.members)}")
+        while self.active():
+            for j, row in self.round():
+                m = self.members[j]
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(seed=m.config.seed, success=f"{row['test_success']:.2f}", frames=row["frames"])
+                elif verbose:
+                    print(f"[{m.config.curriculum} {self.spec.name} seed {m.config.seed}] iteration "
+                          f"{row['iteration']}: test success {row['test_success']:.3f}, return "
+                          f"{row['test_return']:.1f}, frames {row['frames']}, {row['time']['total']:.1f} s", flush=True)
         if bar is not None:
+            bar.update(bar.total - bar.n)
             bar.close()
-        return self.rows()
+        return [m.rows() for m in self.members]
 
-    def outer_iteration(self) -> dict[str, Any]:
-        t_start = time.perf_counter()
-        sim0, learn0 = self.trainer.timings["simulation"], self.trainer.timings["learning"]
+    def round(self) -> list[tuple[int, dict[str, Any]]]:
+        """One lock-step round: every active seed trains once; returns the log rows of the outer iterations
+        that ended in it."""
+        t_round = time.perf_counter()
+        active = self.active()
+        own: dict[int, float] = {}  # each seed's own curriculum time this round
+        rhos = []
+        for j in active:
+            m = self.members[j]
+            t0 = time.perf_counter()
+            if m.open is None:
+                stage = m.curriculum.begin_iteration()
+                m.open = {"stage": stage, "rounds": [], "episodes": 0, "returns": 0.0, "curriculum": 0.0,
+                          "evaluation": 0.0, "simulation": 0.0, "learning": 0.0, "total": 0.0}
+            rhos.append(m.curriculum.propose())
+            own[j] = time.perf_counter() - t0
+        iters = self.members[active[0]].curriculum.config.ppo_iters
+        before = [dict(self.trainer.timings[j]) for j in active]
+        smaps = self.trainer.train_policy(active, rhos, iters)
+        for j, b in zip(active, before, strict=True):
+            for key in ("simulation", "learning"):
+                self.members[j].open[key] += self.trainer.timings[j][key] - b[key]
+        # Evaluate(rho, pi) of the seeds whose curriculum asks for it, batched
+        need = [i for i, j in enumerate(active) if self.members[j].curriculum.evaluates_rho]
         t0 = time.perf_counter()
-        stage = self.curriculum.begin_iteration()
-        t_curr = time.perf_counter() - t0
-        rounds, episodes, returns = [], 0, 0.0
-        self._t_stage_eval = 0.0
-        iters = self.curriculum.config.ppo_iters
-        while True:
+        evals = evaluate_population(self.trainer.policy, self.spec, [
+            (active[i], smaps[i].starts, self.members[active[i]].goal, self.members[active[i]].config.seed)
+            for i in need])
+        t_eval = time.perf_counter() - t0
+        rho_success = {i: r.success for i, r in zip(need, evals, strict=True)}
+        ended = []
+        for i, j in enumerate(active):
+            m = self.members[j]
+            smap = smaps[i]
+            if i in rho_success:
+                m.open["evaluation"] += t_eval / len(need)
             t0 = time.perf_counter()
-            rho = self.curriculum.propose()
-            t_curr += time.perf_counter() - t0
-            smap = self.trainer.train_policy(rho, iters)
-            episodes += smap.total_episodes
-            returns += float(smap.returns.sum())
-            t0 = time.perf_counter()
-            result = self.curriculum.update(smap, self._evaluate_starts)
-            t_curr += time.perf_counter() - t0
-            rounds.append({**result.log, "rho": len(rho), "train_episodes": smap.total_episodes,
-                           "train_success": float(np.nansum(smap.successes) / max(smap.total_episodes, 1))})
+            result = m.curriculum.update(smap, _evaluated(smap.starts, rho_success.get(i)))
+            own[j] += time.perf_counter() - t0
+            m.open["episodes"] += smap.total_episodes
+            m.open["returns"] += float(smap.returns.sum())
+            stats = {k: v for k, v in self.trainer.last_stats[j].items()}
+            m.open["rounds"].append({**result.log, "rho": len(smap.starts), "train_episodes": smap.total_episodes,
+                                     "train_success": float(np.nansum(smap.successes) / max(smap.total_episodes, 1)),
+                                     "ppo": stats})
             if self.verbose:
-                r = rounds[-1]
-                print(f"  iteration {self.iteration} round {len(rounds)}: {r['train_episodes']} episodes, "
-                      f"success {r['train_success']:.2f}, frames {self.trainer.frames}"
+                r = m.open["rounds"][-1]
+                print(f"  seed {m.config.seed} iteration {m.iteration} round {len(m.open['rounds'])}: "
+                      f"{r['train_episodes']} episodes, success {r['train_success']:.2f}, frames "
+                      f"{self.trainer.frames[j]}"
                       + (f", selected {r['frac_selected']:.2f}" if "frac_selected" in r else "")
                       + (f", evaluate {r['frac_successful']:.2f}" if "frac_successful" in r else ""), flush=True)
             if result.done:
-                break
+                ended.append(j)
         t0 = time.perf_counter()
-        ev = evaluate(self.trainer.agent.act_deterministic, self.spec, self.test_starts, goal=self.goal,
-                      seed=self.config.seed)
-        t_eval = time.perf_counter() - t0
-        total = time.perf_counter() - t_start
-        self.wall_time += total
-        if self.solved_at is None and is_solved(self.spec, ev.success_rate):
-            self.solved_at = {"iteration": self.iteration, "frames": self.trainer.frames}
-        last = rounds[-1]
+        tests = evaluate_population(self.trainer.policy, self.spec, [
+            (j, self.members[j].test_starts, self.members[j].goal, self.members[j].config.seed) for j in ended])
+        t_test = time.perf_counter() - t0
+        # the round's wall time not spent in a seed's own curriculum work is split evenly
+        shared = (time.perf_counter() - t_round - sum(own.values())) / len(active)
+        for j in active:
+            m = self.members[j]
+            m.open["curriculum"] += own[j]
+            m.open["total"] += own[j] + shared
+        rows = []
+        for j, ev in zip(ended, tests, strict=True):
+            self.members[j].open["evaluation"] += t_test / len(ended)
+            rows.append((j, self._end_iteration(j, ev)))
+        return rows
+
+    def _end_iteration(self, j: int, ev) -> dict[str, Any]:
+        m = self.members[j]
+        it = m.open
+        m.open = None
+        frames = self.trainer.frames[j]
+        m.wall_time += it["total"]
+        if m.solved_at is None and is_solved(self.spec, ev.success_rate):
+            m.solved_at = {"iteration": m.iteration, "frames": frames}
+        last = it["rounds"][-1]
         row = {
-            "iteration": self.iteration,
-            "frames": self.trainer.frames,
+            "iteration": m.iteration,
+            "frames": frames,
             "test_success": ev.success_rate,
             "test_return": ev.mean_return,
-            "train_episode_return": returns / max(episodes, 1),
-            "train_episodes": episodes,
-            "rounds": len(rounds),
-            "round_log": rounds,
+            "train_episode_return": it["returns"] / max(it["episodes"], 1),
+            "train_episodes": it["episodes"],
+            "rounds": len(it["rounds"]),
+            "round_log": it["rounds"],
             "n_starts": last.get("n_starts"),
             "n_old_starts": last.get("n_old_starts"),
-            "brs_bounds": stage.get("brs_bounds"),
-            "solved": self.solved_at is not None,
-            "wall_time": self.wall_time,
+            "brs_bounds": it["stage"].get("brs_bounds"),
+            "solved": m.solved_at is not None,
+            "wall_time": m.wall_time,
             "time": {
-                "total": total,
-                "simulation": self.trainer.timings["simulation"] - sim0,
-                "learning": self.trainer.timings["learning"] - learn0,
+                "total": it["total"],
+                "simulation": it["simulation"],
+                "learning": it["learning"],
                 # reachability + BRS sampling + selection for BaRC, random rollouts for random
-                "curriculum": t_curr - self._t_stage_eval,
-                "evaluation": t_eval + self._t_stage_eval,  # test starts + BaRC's Evaluate(rho)
+                "curriculum": it["curriculum"],
+                "evaluation": it["evaluation"],  # test starts + BaRC's Evaluate(rho)
             },
         }
-        self.iteration += 1
-        self._append_row(row)
-        agent = self.trainer.agent
-        checkpoint.save(self.out / "policies" / f"iter_{row['iteration']:04d}.pt",
-                        {"task": self.spec.id, "iteration": row["iteration"], "goal": self.goal,
+        m.iteration += 1
+        m.append_row(row)
+        agent = self.trainer.policy
+        checkpoint.save(m.out / "policies" / f"iter_{row['iteration']:04d}.pt",
+                        {"task": self.spec.id, "iteration": row["iteration"], "goal": m.goal,
                          "obs_dim": agent.obs_dim, "act_dim": agent.act_dim, "ppo": self.ppo_cfg.to_dict(),
-                         "agent": agent.state_dict()}, kind="policy")
-        checkpoint.save(self.out / "checkpoint.pt", self._state(), kind="run")
+                         "agent": agent.export_agent(j)}, kind="policy")
+        checkpoint.save(m.out / "checkpoint.pt", self._state(j), kind="run")
         return row
-
-    def _evaluate_starts(self, starts: np.ndarray) -> np.ndarray:
-        """The paper's Evaluate: does the current (deterministic) policy reach the goal from each start?"""
-        t0 = time.perf_counter()
-        success = evaluate(self.trainer.agent.act_deterministic, self.spec, starts, goal=self.goal,
-                           seed=self.config.seed).success
-        self._t_stage_eval += time.perf_counter() - t0
-        return success
-
-    def _append_row(self, row: dict[str, Any]) -> None:
-        import os
-
-        with open(self.out / "log.jsonl", "a") as f:
-            f.write(json.dumps(row, sort_keys=True) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
 
     def close(self) -> None:
         self.trainer.close()
+
+
+def _evaluated(starts: np.ndarray, success: np.ndarray | None):
+    """The curriculum's Evaluate callback, answered from a batched evaluation of exactly ``starts``."""
+    if success is None:
+        return None
+
+    def evaluate(s: np.ndarray) -> np.ndarray:
+        if s is not starts and not np.array_equal(s, starts):
+            raise ValueError("Evaluate was computed for this round's rho only")
+        return success
+
+    return evaluate
+
+
+class Run:
+    """One training run in a folder: a population of one seed."""
+
+    def __init__(self, out: str | Path, config: RunConfig | None = None, resume: bool = False):
+        self.population = Population([out], None if config is None else [config], resume)
+        self.member = self.population.members[0]
+        self.out, self.config, self.spec = self.member.out, self.member.config, self.population.spec
+        self.trainer = self.population.trainer
+
+    @property
+    def solved_at(self) -> dict[str, Any] | None:
+        return self.member.solved_at
+
+    @property
+    def iteration(self) -> int:
+        return self.member.iteration
+
+    def run(self, progress: bool | None = None, verbose: bool = True) -> list[dict[str, Any]]:
+        """Outer iterations until the budget is spent or the task is solved; returns the log rows."""
+        return self.population.run(progress, verbose)[0]
+
+    def rows(self) -> list[dict[str, Any]]:
+        return self.member.rows()
+
+    def close(self) -> None:
+        self.population.close()
+
+
+def population_dirs(out: str | Path, seeds: list[int]) -> list[Path]:
+    """Run folders of a population trained with ``--seeds``: ``OUT/seed<k>``."""
+    return [Path(out) / f"seed{s}" for s in seeds]
 
 
 def strip_timing(row: dict[str, Any]) -> dict[str, Any]:

@@ -41,6 +41,7 @@ class BaRCConfig:
 
 class BaRC(GrowingCurriculum):
     name = "barc"
+    evaluates_rho = True
 
     def __init__(self, spec, task, config: BaRCConfig, rng):
         super().__init__(spec, task, config, rng)

@@ -27,6 +27,8 @@ class Curriculum:
     Evaluate). State is saved as tensors/lists."""
 
     name = "base"
+    evaluates_rho = False
+    """Whether ``update`` needs ``evaluate`` (the runner then computes Evaluate(rho) for it, batched)."""
 
     def __init__(self, spec, task, config, rng: np.random.Generator):
         self.spec, self.task, self.config, self.rng = spec, task, config, rng

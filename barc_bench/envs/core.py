@@ -29,17 +29,46 @@ def _task_class(spec: TaskSpec) -> type:
 
 
 class TaskSimulator:
-    """Physics, task and disturbance of ``num_envs`` environments; one RNG per environment."""
+    """Physics, task and disturbance of ``num_envs`` environments; one RNG per environment.
 
-    def __init__(self, spec: TaskSpec, num_envs: int, goal=None, nthread: int | None = None, **task_kwargs):
+    ``goals`` (optional) splits the rows into consecutive groups, one task instance (goal) per group, all
+    sharing one batched physics (the population trainer's seeds, each with its own goal):
+    ``group_sizes`` rows each (default: equal groups). Without it every row has ``goal``. ``task`` is the
+    first group's task.
+    """
+
+    def __init__(self, spec: TaskSpec, num_envs: int, goal=None, nthread: int | None = None,
+                 goals: Sequence | None = None, group_sizes: Sequence[int] | None = None, **task_kwargs):
         self.spec = spec
         self.num_envs = num_envs
-        self.task = _task_class(spec)(spec, goal=goal, **task_kwargs)
+        cls = _task_class(spec)
+        goals = [goal] if goals is None else list(goals)
+        if group_sizes is None:
+            if not goals or num_envs % len(goals):
+                raise ValueError(f"num_envs={num_envs} does not split into {len(goals)} equal groups")
+            group_sizes = [num_envs // len(goals)] * len(goals)
+        if len(group_sizes) != len(goals) or sum(group_sizes) != num_envs or min(group_sizes) < 1:
+            raise ValueError(f"group_sizes {list(group_sizes)} must be {len(goals)} positive sizes summing to {num_envs}")
+        self.tasks = [cls(spec, goal=g, **task_kwargs) for g in goals]
+        self.task = self.tasks[0]
+        self.row_group = np.repeat(np.arange(len(goals)), group_sizes)
+        self._group_start = np.concatenate([[0], np.cumsum(group_sizes)])
         self.physics = self.task.physics_class(spec, num_envs, nthread)
         self.disturbance = make_disturbance(spec["disturbance"])
         self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(num_envs)]
         self.state_dim = len(self.task.state_names)
         self.action_dim = self.task.action_space.shape[0]
+
+    def group_rows(self, group: int) -> np.ndarray:
+        """The rows of task group ``group``."""
+        return np.arange(self._group_start[group], self._group_start[group + 1])
+
+    def _by_group(self, rows: np.ndarray | None):
+        """(task, positions within ``rows``) per group present in ``rows`` (None: all rows)."""
+        if len(self.tasks) == 1:
+            return [(self.task, slice(None))]
+        groups = self.row_group if rows is None else self.row_group[np.asarray(rows)]
+        return [(self.tasks[g], np.flatnonzero(groups == g)) for g in np.unique(groups)]
 
     # -- validation -------------------------------------------------------------------------------------
     def check_states(self, states, count: int | None = None) -> np.ndarray:
@@ -88,22 +117,36 @@ class TaskSimulator:
         """Place env ``rows`` at validated curriculum states."""
         self.physics.set_curriculum_state(np.asarray(rows), self.check_states(states, len(rows)))
 
-    def curriculum_state(self) -> np.ndarray:
-        return self.physics.curriculum_state()
+    def curriculum_state(self, rows: np.ndarray | None = None) -> np.ndarray:
+        return self.physics.curriculum_state(None if rows is None else self.physics.state[rows])
 
     def observe(self, rows: np.ndarray | None = None) -> np.ndarray:
-        return self.task.observe(self.physics, rows)
+        if len(self.tasks) == 1:
+            return self.task.observe(self.physics, rows)
+        rows = np.arange(self.num_envs) if rows is None else np.asarray(rows)
+        parts = [(pos, task.observe(self.physics, rows[pos])) for task, pos in self._by_group(rows)]
+        out = np.empty((len(rows), parts[0][1].shape[1]))
+        for pos, obs in parts:
+            out[pos] = obs
+        return out
 
     # -- stepping -----------------------------------------------------------------------------------------
-    def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Advance every env one control step: (obs, reward, success, failure, terminated)."""
-        a = self.check_actions(actions, self.num_envs)
-        u = self.disturbance.controls(a, self.rngs)
-        ctrl = self.physics.controls(u)  # before the disturbance touches the state
-        token = self.disturbance.before_step(self.physics, None, self.rngs)
-        substeps = self.physics.step(ctrl)
-        self.disturbance.after_step(self.physics, None, token)
-        cs = self.physics.curriculum_state()
-        reward, success, failure = self.task.outcome(cs, self.physics.curriculum_state(substeps), u)
-        obs = self.task.observe(self.physics, None)
+    def step(self, actions, rows: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Advance every env (or env ``rows``) one control step: (obs, reward, success, failure, terminated)
+        of those envs; the others stay where they are."""
+        k = self.num_envs if rows is None else len(rows)
+        a = self.check_actions(actions, k)
+        rngs = self.rngs if rows is None else [self.rngs[r] for r in rows]
+        u = self.disturbance.controls(a, rngs)
+        ctrl = self.physics.controls(u, rows)  # before the disturbance touches the state
+        token = self.disturbance.before_step(self.physics, rows, rngs)
+        substeps = self.physics.step(ctrl, rows)
+        self.disturbance.after_step(self.physics, rows, token)
+        cs = self.curriculum_state(rows)
+        substep_cs = self.physics.curriculum_state(substeps)
+        reward, success, failure = np.empty(k), np.empty(k, dtype=bool), np.empty(k, dtype=bool)
+        for task, pos in self._by_group(rows):
+            reward[pos], success[pos], failure[pos] = task.outcome(cs[pos], substep_cs[pos], u[pos])
+        obs = self.observe(rows)
         return obs, reward, success, failure, success | failure

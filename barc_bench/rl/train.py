@@ -1,7 +1,15 @@
-"""TrainPolicy: PPO (TorchRL ClipPPOLoss + GAE) on the batched TorchRL env, from a given start distribution.
+"""TrainPolicy for a population: PPO on K independent seeds at once, from each seed's own start distribution.
 
-Every finished episode is attributed to the start it came from (the env reports ``start_index`` and the
-sampler version), so the success map counts exactly the episodes started from each state of rho.
+All seeds' environments live in one batched simulator (``num_envs`` rows per seed, each seed's goal), their
+networks in one stacked parameter buffer (:mod:`barc_bench.rl.stacked`), and every minibatch step updates
+all seeds with one batched forward, backward and Adam step (:mod:`barc_bench.rl.ppo`). Nothing couples two
+seeds: each has its own environments' RNGs, torch generator (action noise, minibatch order), observation
+norm, Adam moments and step count, so seed k trained in a population produces exactly the numbers it
+produces alone (on one thread; ``tests/test_population.py``).
+
+``train_policy(members, starts, iterations)`` trains a subset of seeds (those whose curricula asked for a
+round); the others cost nothing. Every finished episode is attributed to the start it came from, so the
+success map counts exactly the episodes started from each state of rho. Advantages come from TorchRL's GAE.
 """
 
 from __future__ import annotations
@@ -11,118 +19,239 @@ from typing import Any
 
 import numpy as np
 import torch
-from tensordict import TensorDictBase
-from torchrl.objectives import ClipPPOLoss
-from torchrl.objectives.value import GAE
+from gymnasium.utils import seeding
+from torchrl.objectives.value.functional import generalized_advantage_estimate
 
-from barc_bench.envs.torchrl_env import make_torchrl_env
+from barc_bench.envs.core import TaskSimulator
 from barc_bench.envs.vector import StartDistribution
-from barc_bench.rl.agent import Agent
 from barc_bench.rl.config import PPOConfig
+from barc_bench.rl.ppo import Minibatch, StackedAdam, clip_grad_norm, ppo_losses_and_grads
+from barc_bench.rl.stacked import StackedPolicy, Working
 from barc_bench.rl.success import SuccessMap
-from barc_bench.spec import load_spec
+from barc_bench.spec import TaskSpec
+
+STAT_KEYS = ("loss_objective", "loss_critic", "kl_approx", "clip_fraction")
 
 
-class Trainer:
-    """The learner: agent, PPO loss, optimizer and the batched env it collects from."""
+class PopulationTrainer:
+    """The learners of seeds ``seeds`` (goal ``goals[k]`` each) on one task with one PPO config.
 
-    def __init__(self, env_id: str, cfg: PPOConfig, seed: int, goal: Any = None, nthread: int | None = None):
-        self.spec = load_spec(env_id)
-        self.cfg = cfg
-        self.gamma = cfg.gamma if cfg.gamma is not None else self.spec["ppo"]["gamma"]
-        torch.manual_seed(seed)
-        self.env = make_torchrl_env(self.spec.id, num_envs=cfg.num_envs, seed=seed, goal=goal, nthread=nthread)
-        venv = self.env.vector_env
-        space = venv.single_action_space
-        self.agent = Agent(venv.single_observation_space.shape[0], space.shape[0], cfg, space.low, space.high)
-        self.loss = ClipPPOLoss(
-            self.agent.actor,
-            self.agent.critic,
-            clip_epsilon=cfg.clip_epsilon,
-            entropy_bonus=cfg.entropy_coeff > 0,
-            entropy_coeff=cfg.entropy_coeff if cfg.entropy_coeff > 0 else None,
-            critic_coeff=cfg.critic_coeff,
-            loss_critic_type="l2",
-            normalize_advantage=False,  # standardized once per batch below, as ppo1 does
-        )
-        self.gae = GAE(gamma=self.gamma, lmbda=cfg.gae_lambda, value_network=self.agent.critic, average_gae=False)
-        self.optim = torch.optim.Adam(self.agent.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
-        self.frames = 0
-        self.timings = {"simulation": 0.0, "learning": 0.0}
-        self.last_stats: dict[str, float] = {}
+    Seed k's environment i is seeded ``seeds[k] + i`` (as ``make_torchrl_env(..., seed=seeds[k])``); its
+    networks are those of ``Agent`` after ``torch.manual_seed(seeds[k])``; its torch generator (action noise,
+    minibatch permutations) starts from ``seeds[k]`` too.
+    """
+
+    def __init__(self, spec: TaskSpec, cfg: PPOConfig, seeds: list[int], goals: list | None = None,
+                 nthread: int | None = None):
+        self.spec, self.cfg = spec, cfg
+        self.seeds = [int(s) for s in seeds]
+        k, n = len(self.seeds), cfg.num_envs
+        goals = [None] * k if goals is None else list(goals)
+        self.gamma = cfg.gamma if cfg.gamma is not None else spec["ppo"]["gamma"]
+        self.horizon = int(spec["time"]["horizon"])
+        self.sim = TaskSimulator(spec, k * n, goals=goals, nthread=nthread)
+        for j, seed in enumerate(self.seeds):
+            for i in range(n):
+                self.sim.rngs[j * n + i] = seeding.np_random(seed + i)[0]
+        space = self.sim.task.action_space
+        self.obs_dim = self.sim.task.observation_space.shape[0]
+        self.act_dim = space.shape[0]
+        self.policy = StackedPolicy(self.obs_dim, self.act_dim, cfg, k, space.low, space.high)
+        for j, seed in enumerate(self.seeds):
+            self.policy.init_seed(j, seed)
+        self.adam = StackedAdam(k, self.policy.layout.size, cfg.lr, cfg.adam_eps)
+        self.generators = [torch.Generator().manual_seed(seed) for seed in self.seeds]
+        self.frames = [0] * k
+        self.timings = [{"simulation": 0.0, "learning": 0.0} for _ in range(k)]
+        self.last_stats: list[dict[str, float]] = [{} for _ in range(k)]
+
+    @property
+    def tasks(self) -> list:
+        return self.sim.tasks
 
     # -- TrainPolicy ------------------------------------------------------------------------------------------
-    def train_policy(self, starts: np.ndarray, iterations: int) -> SuccessMap:
-        """Run ``iterations`` PPO iterations with every episode starting from a uniform draw of ``starts``.
+    @torch.no_grad()
+    def train_policy(self, members: list[int], starts: list[np.ndarray], iterations: int) -> list[SuccessMap]:
+        """``iterations`` PPO iterations for each seed of ``members`` (indices into ``seeds``), seed
+        ``members[j]``'s episodes starting from uniform draws of ``starts[j]`` (with its envs' RNGs).
 
-        All envs are reset first (episodes from the previous rho are dropped, as in the released code)."""
-        smap = SuccessMap(np.asarray(starts, dtype=np.float64))
-        version = self.env.set_start_sampler(StartDistribution(smap.starts))
-        td = self.env.reset()
-        n = self.cfg.num_envs
-        ep_return = np.zeros(n)
-        rewards = []
+        All their envs are reset first (episodes of an earlier rho are dropped, as in the released code)."""
+        cfg, n = self.cfg, self.cfg.num_envs
+        a = len(members)
+        if a == 0:
+            return []
+        rows = np.concatenate([self.sim.group_rows(k) for k in members])
+        step_rows = None if a == self.sim.num_envs // n else rows
+        smaps = [SuccessMap(np.asarray(s, dtype=np.float64)) for s in starts]
+        dists = [StartDistribution(self.sim.check_states(m.starts)) for m in smaps]
+        gens = [self.generators[k] for k in members]
+        work = Working(self.policy.flat[members], self.policy.layout)
+        m, v = work.pack(self.adam.m[members]), work.pack(self.adam.v[members])
+        steps = [self.adam.steps[k] for k in members]
+        t_sim = t_learn = 0.0
+
+        start_index = np.zeros(a * n, dtype=np.int64)
+        ep_return = np.zeros(a * n)
+        ep_steps = np.zeros(a * n, dtype=np.int64)
+        obs = self._reset(rows, np.arange(a * n), dists, start_index)
+        T, d, act = cfg.steps_per_iter, self.obs_dim, self.act_dim
+        rewards = [[] for _ in range(a)]
         for _ in range(iterations):
-            steps = []
-            for _ in range(self.cfg.steps_per_iter):
-                t0 = time.perf_counter()
-                with torch.no_grad():
-                    td = self.agent.actor(td)
-                t1 = time.perf_counter()
-                td, root = self.env.step_and_maybe_reset(td)
-                self.timings["learning"] += t1 - t0
-                self.timings["simulation"] += time.perf_counter() - t1
-                nxt = td["next"]
-                reward = nxt["reward"][:, 0].numpy().astype(np.float64)
-                ep_return += reward
-                done = nxt["done"][:, 0].numpy()
-                if done.any():
-                    ok = done & (nxt["start_version"][:, 0].numpy() == version)
-                    smap.record(nxt["start_index"][ok, 0].numpy(), nxt["is_success"][ok, 0].numpy(), ep_return[ok])
-                    ep_return[done] = 0.0
-                rewards.append(reward.mean())
-                steps.append(td)
-                td = root
             t0 = time.perf_counter()
-            self._update(torch.stack(steps, dim=1))
-            self.timings["learning"] += time.perf_counter() - t0
-            self.frames += self.cfg.frames_per_iter
-        self.last_stats["mean_step_reward"] = float(np.mean(rewards)) if rewards else float("nan")
-        return smap
-
-    def _update(self, data: TensorDictBase) -> None:
-        """PPO epochs over one batch [N, T]; then the observation normalizer absorbs the batch."""
-        cfg = self.cfg
+            norm = self.policy.norms.of(members)
+            with torch.no_grad():
+                log_scale = work.views["log_std"] + self.policy.log_half  # (a, 1, m)
+                scale = torch.stack([torch.exp(log_scale[j]) for j in range(a)])  # (a, 1, m), per seed
+            obs_buf = torch.empty(a, n, T, d)
+            next_buf = torch.empty(a, n, T, d)
+            eps_buf = torch.empty(a, n, T, act)
+            act_buf = torch.empty(a, n, T, act)
+            rew_buf = torch.empty(a, n, T)
+            term_buf = torch.empty(a, n, T, dtype=torch.bool)
+            done_buf = torch.empty(a, n, T, dtype=torch.bool)
+            sim_time = 0.0
+            for t in range(T):
+                obs_t = torch.from_numpy(obs.astype(np.float32)).view(a, n, d)
+                with torch.no_grad():
+                    loc, _, _ = self.policy.forward(work.views, self.policy.normalize(obs_t, norm))
+                eps = torch.stack([torch.randn(n, act, generator=g) for g in gens])
+                action = loc + scale * eps
+                s0 = time.perf_counter()
+                nxt, reward, success, _failure, terminated = self.sim.step(action.view(a * n, act).numpy(), step_rows)
+                sim_time += time.perf_counter() - s0
+                ep_steps += 1
+                ep_return += reward
+                done = terminated | (ep_steps >= self.horizon)
+                obs_buf[:, :, t] = obs_t
+                next_buf[:, :, t] = torch.from_numpy(nxt.astype(np.float32)).view(a, n, d)
+                eps_buf[:, :, t] = eps
+                act_buf[:, :, t] = action
+                rew_buf[:, :, t] = torch.from_numpy(reward.astype(np.float32)).view(a, n)
+                term_buf[:, :, t] = torch.from_numpy(terminated).view(a, n)
+                done_buf[:, :, t] = torch.from_numpy(done).view(a, n)
+                for j in range(a):
+                    rewards[j].append(float(reward[j * n:(j + 1) * n].mean()))
+                obs = nxt
+                if done.any():
+                    s0 = time.perf_counter()
+                    pos = np.flatnonzero(done)
+                    for j in np.unique(pos // n):
+                        p = pos[pos // n == j]
+                        smaps[j].record(start_index[p], success[p], ep_return[p])
+                    ep_return[pos] = 0.0
+                    ep_steps[pos] = 0
+                    obs = obs.copy()
+                    obs[pos] = self._reset(rows, pos, dists, start_index)
+                    sim_time += time.perf_counter() - s0
+            t1 = time.perf_counter()
+            stats = self._update(work, m, v, steps, members, obs_buf, next_buf, act_buf, eps_buf, rew_buf,
+                                 term_buf, done_buf, log_scale)
+            t2 = time.perf_counter()
+            t_sim += sim_time
+            t_learn += (t1 - t0 - sim_time) + (t2 - t1)
+            for j, k in enumerate(members):
+                self.frames[k] += cfg.frames_per_iter
+                self.last_stats[k].update(stats[j])
         with torch.no_grad():
-            self.gae(data)
-        adv = data["advantage"]
-        data["advantage"] = (adv - adv.mean()) / (adv.std() + 1e-8)
-        flat = data.reshape(-1)
-        stats = []
+            self.policy.flat[members] = work.unpack(work.data)
+            self.adam.m[members], self.adam.v[members] = work.unpack(m), work.unpack(v)
+        for j, k in enumerate(members):
+            self.adam.steps[k] = steps[j]
+            self.timings[k]["simulation"] += t_sim / a  # shared costs are split evenly between the seeds
+            self.timings[k]["learning"] += t_learn / a
+            self.last_stats[k]["mean_step_reward"] = float(np.mean(rewards[j])) if rewards[j] else float("nan")
+        return smaps
+
+    def _reset(self, rows: np.ndarray, pos: np.ndarray, dists: list[StartDistribution],
+               start_index: np.ndarray) -> np.ndarray:
+        """Start new episodes in env positions ``pos`` (into ``rows``) from their seeds' distributions;
+        returns their first observations."""
+        n = self.cfg.num_envs
+        states = np.empty((len(pos), self.sim.state_dim))
+        for j in np.unique(pos // n):
+            sel = np.flatnonzero(pos // n == j)
+            r = rows[pos[sel]]
+            idx, s = dists[j].sample(r, [self.sim.rngs[i] for i in r])
+            start_index[pos[sel]] = idx
+            states[sel] = s
+        self.sim.physics.set_curriculum_state(rows[pos], states)
+        return self.sim.observe(rows[pos])
+
+    def _update(self, work, m, v, steps, members, obs, next_obs, action, eps, reward, terminated, done,
+                log_scale) -> list[dict[str, float]]:
+        """GAE, per-seed advantage standardization, PPO epochs over the batch; then the observation norms
+        absorb it. Buffers are (a, N, T, ...); returns per-seed means of the loss diagnostics."""
+        cfg = self.cfg
+        a, n, T, d = obs.shape
+        b, act = n * T, action.shape[-1]
+        norm = self.policy.norms.of(members)
+        with torch.no_grad():
+            value = self.policy.forward(work.views, self.policy.normalize(obs.view(a, b, d), norm))[2]
+            next_value = self.policy.forward(work.views, self.policy.normalize(next_obs.view(a, b, d), norm))[2]
+            value, next_value = value.view(a, n, T, 1), next_value.view(a, n, T, 1)
+            adv, target = generalized_advantage_estimate(
+                self.gamma, cfg.gae_lambda, value, next_value, reward[..., None], done[..., None],
+                terminated[..., None], time_dim=-2)
+            adv, target = adv.reshape(a, b), target.reshape(a, b)
+            adv = torch.stack([(adv[j] - adv[j].mean()) / (adv[j].std() + 1e-8) for j in range(a)])
+            # the collecting Gaussian's log-density of its own sample: the noise alone determines it
+            old_log_prob = ((-0.5) * (eps * eps) - log_scale[:, None]).sum(-1).reshape(a, b)  # without -m log(2 pi)/2
+            fields = (obs.reshape(a, b, d), action.reshape(a, b, act), old_log_prob, adv, target)
+        gens = [self.generators[k] for k in members]
+        rows = torch.arange(a)[:, None]
+        mbs = cfg.minibatch_size
+        totals = torch.zeros(a, len(STAT_KEYS))
+        count = 0
         for _ in range(cfg.epochs):
-            for idx in torch.randperm(flat.shape[0]).split(cfg.minibatch_size):
-                out = self.loss(flat[idx])
-                loss = sum(v for k, v in out.items() if k.startswith("loss_"))
-                self.optim.zero_grad()
-                loss.backward()
+            perm = torch.stack([torch.randperm(b, generator=g) for g in gens])
+            shuffled = [f[rows, perm] for f in fields]
+            for lo in range(0, b, mbs):
+                mb = Minibatch(*(f[:, lo:lo + mbs] for f in shuffled))
+                out, grads = ppo_losses_and_grads(self.policy, work.views, norm, mb, cfg.clip_epsilon,
+                                                  cfg.critic_coeff, cfg.entropy_coeff)
+                grad = work.gather(grads)
                 if cfg.max_grad_norm is not None:
-                    torch.nn.utils.clip_grad_norm_(self.agent.parameters(), cfg.max_grad_norm)
-                self.optim.step()
-                stats.append([out["loss_objective"].item(), out["loss_critic"].item()])
-        self.agent.norm.update(flat["observation"])
-        s = np.mean(stats, axis=0)
-        self.last_stats.update(loss_objective=float(s[0]), loss_critic=float(s[1]))
+                    clip_grad_norm(grad, cfg.max_grad_norm, work.seed_of, a)
+                self.adam.step(work.data, grad, m, v, steps, work.seed_of)
+                totals += torch.stack([out[k] for k in STAT_KEYS], 1)
+                count += 1
+        for j, k in enumerate(members):
+            self.policy.norms.update(k, fields[0][j])
+        self.policy.norms.refresh()
+        means = (totals / max(count, 1)).tolist()
+        return [dict(zip(STAT_KEYS, row, strict=True)) for row in means]
 
     # -- checkpointing ----------------------------------------------------------------------------------------
-    def state_dict(self) -> dict[str, Any]:
-        return {"agent": self.agent.state_dict(), "optim": self.optim.state_dict(), "frames": self.frames,
-                "timings": dict(self.timings)}
+    def member_state(self, k: int) -> dict[str, Any]:
+        """Everything seed ``k``'s learner needs to continue exactly (tensors and plain data only)."""
+        p = self.policy
+        n = self.cfg.num_envs
+        return {
+            "seed": self.seeds[k],
+            "agent": p.export_agent(k),
+            "adam": {"m": p.unflatten(self.adam.m[k]), "v": p.unflatten(self.adam.v[k]), "step": self.adam.steps[k]},
+            "generator": self.generators[k].get_state(),
+            "envs": [self.sim.rngs[i].bit_generator.state for i in self.sim.group_rows(k)][:n],
+            "frames": self.frames[k],
+            "timings": dict(self.timings[k]),
+        }
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.agent.load_state_dict(state["agent"])
-        self.optim.load_state_dict(state["optim"])
-        self.frames = int(state["frames"])
-        self.timings = {k: float(v) for k, v in state["timings"].items()}
+    def load_member_state(self, k: int, state: dict[str, Any]) -> None:
+        if int(state["seed"]) != self.seeds[k]:
+            raise ValueError(f"learner state of seed {state['seed']}, not {self.seeds[k]}")
+        p = self.policy
+        p.import_agent(k, state["agent"])
+        self.adam.m[k] = p.flatten(state["adam"]["m"])
+        self.adam.v[k] = p.flatten(state["adam"]["v"])
+        self.adam.steps[k] = int(state["adam"]["step"])
+        self.generators[k].set_state(state["generator"])
+        rows = self.sim.group_rows(k)
+        if len(state["envs"]) != len(rows):
+            raise ValueError(f"learner state has {len(state['envs'])} env RNGs, this trainer {len(rows)}")
+        for i, s in zip(rows, state["envs"], strict=True):
+            self.sim.rngs[i].bit_generator.state = s
+        self.frames[k] = int(state["frames"])
+        self.timings[k] = {key: float(val) for key, val in state["timings"].items()}
 
     def close(self) -> None:
-        self.env.close()
+        self.sim.physics.close()
