@@ -7,6 +7,7 @@ import sys
 from collections.abc import Callable, Sequence
 
 Runner = Callable[[argparse.Namespace], int]
+MAX_SEEDS = 256  # seeds of one population or sweep (each holds num_envs environments and a network)
 # name -> (help, function that adds the sub-command's arguments and returns its runner)
 COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], Runner]]] = {}
 
@@ -56,11 +57,19 @@ def _seeds_arg(text: str) -> list[int]:
     """``0-4`` or ``0,2,5``."""
     try:
         if "-" in text:
-            lo, hi = text.split("-", 1)
-            return list(range(int(lo), int(hi) + 1))
-        return [int(s) for s in text.split(",")]
+            lo, hi = (int(v) for v in text.split("-", 1))
+            seeds = list(range(lo, hi + 1))
+        else:
+            seeds = [int(s) for s in text.split(",")]
     except ValueError:
         raise argparse.ArgumentTypeError(f"seeds must look like 0-4 or 0,2,5, got {text!r}") from None
+    if not seeds or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"seeds must be a non-empty range of non-negative integers, got {text!r}")
+    if len(seeds) > MAX_SEEDS:
+        raise argparse.ArgumentTypeError(f"at most {MAX_SEEDS} seeds at once, got {len(seeds)} ({text!r})")
+    if len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"seeds must differ, got {text!r}")
+    return seeds
 
 
 def _add_run_args(p: argparse.ArgumentParser) -> None:
@@ -108,12 +117,12 @@ def _train(p: argparse.ArgumentParser):
     return run
 
 
-@command("sweep", "run many training runs locally (a process pool), each resumable")
+@command("sweep", "train one population of seeds per (task, curriculum), spread over local processes; resumable")
 def _sweep(p: argparse.ArgumentParser):
     p.add_argument("--tasks", nargs="+", required=True)
     p.add_argument("--curricula", nargs="+", required=True, choices=["barc", "random", "none"])
-    p.add_argument("--seeds", type=_seeds_arg, default=[0])
-    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--seeds", type=_seeds_arg, default=[0], help="seeds of every population, e.g. 0-4")
+    p.add_argument("--workers", type=int, default=2, help="populations trained at once (one process each)")
     p.add_argument("--out", default="runs", help="root folder: OUT/<task>/<curriculum>/seed<k>")
     _add_run_args(p)
 
@@ -125,47 +134,60 @@ def _sweep(p: argparse.ArgumentParser):
     return run
 
 
+DEMO_MARKER = ".barc-bench-demo"  # written into a demo folder; --fresh deletes only folders that hold it
+
+
 @command("demo", "the main job: a short BaRC run on the car, its learning curve, a leaderboard row and a video")
 def _demo(p: argparse.ArgumentParser):
-    p.add_argument("--out", default="runs/demo", help="folder for the run, figures, result row and video")
+    p.add_argument("--out", default="runs/demo", help="folder for the runs, figures, result rows and video")
     p.add_argument("--task", default="barc_bench/Car-v0")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seeds", type=_seeds_arg, default=[0, 1], help="seeds trained together (default 0-1)")
     p.add_argument("--max-iters", type=int, default=3, help="outer iterations (short on purpose)")
     p.add_argument("--ppo-iters", type=int, default=5, help="PPO iterations per TrainPolicy round (paper: 20)")
     p.add_argument("--max-rounds", type=int, default=2, help="TrainPolicy rounds per outer iteration at most")
-    p.add_argument("--fresh", action="store_true", help="delete an earlier demo in --out first")
+    p.add_argument("--fresh", action="store_true", help="delete an earlier demo in --out first (only a demo folder)")
 
     def run(args: argparse.Namespace) -> int:
         import shutil
         from pathlib import Path
 
         from barc_bench.evaluation import evaluate_run
-        from barc_bench.plots import plot_run
-        from barc_bench.runner import Run, RunConfig
+        from barc_bench.plots import plot_runs
+        from barc_bench.runner import Population, RunConfig, population_dirs
         from barc_bench.video import render_video
 
         out = Path(args.out)
-        run_dir = out / "run"
-        if args.fresh and out.exists():
+        if out.exists() and not out.is_dir():
+            raise ValueError(f"{out}: not a folder")
+        if out.is_dir() and any(out.iterdir()) and not (out / DEMO_MARKER).is_file():
+            raise ValueError(f"{out} holds files that are not a barc-bench demo; choose another --out")
+        if args.fresh and out.is_dir():
             shutil.rmtree(out)
-        cfg = RunConfig(task=args.task, curriculum="barc", seed=args.seed, max_iters=args.max_iters,
-                        curriculum_config={"ppo_iters": args.ppo_iters, "max_rounds": args.max_rounds})
-        print(f"demo: BaRC on {args.task}, seed {args.seed}, {args.max_iters} outer iterations of at most "
-              f"{args.max_rounds} x {args.ppo_iters} PPO iterations (a smoke-sized budget, not the paper's)")
-        run = Run(run_dir, cfg, resume=True)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / DEMO_MARKER).write_text("written by barc-bench demo; --fresh may delete this folder\n")
+        runs = population_dirs(out / "run", args.seeds)
+        cfgs = [RunConfig(task=args.task, curriculum="barc", seed=s, max_iters=args.max_iters,
+                          curriculum_config={"ppo_iters": args.ppo_iters, "max_rounds": args.max_rounds})
+                for s in args.seeds]
+        print(f"demo: BaRC on {args.task}, seeds {args.seeds} trained together, {args.max_iters} outer iterations of "
+              f"at most {args.max_rounds} x {args.ppo_iters} PPO iterations (a smoke-sized budget, not the paper's)")
+        population = Population(runs, cfgs, resume=True)
         try:
-            rows = run.run()
+            logs = population.run()
         finally:
-            run.close()
-        curve = plot_run(run_dir, out / "curve.png")
-        record = evaluate_run(run_dir, results_dir=out / "results")
-        video = render_video(run_dir, out / "rollouts.mp4", starts=3)
-        last = rows[-1]
-        print(f"demo: {len(rows)} iterations, {last['frames']} frames, test success {last['test_success']:.3f}")
-        print(f"demo: learning curve {curve}")
-        print(f"demo: leaderboard row ({record['method']}, seed {record['seed']}, success "
-              f"{record['success_rate']:.3f}) in {out / 'results'}")
-        print(f"demo: video {video}")
+            population.close()
+        (curve,) = plot_runs([out / "run"], out)
+        shutil.move(curve, out / "curve.png")
+        records = [evaluate_run(r, results_dir=out / "results") for r in runs]
+        video = render_video(runs[0], out / "rollouts.mp4", starts=3)
+        for s, rows in zip(args.seeds, logs, strict=True):
+            print(f"demo: seed {s}: {len(rows)} iterations, {rows[-1]['frames']} frames, test success "
+                  f"{rows[-1]['test_success']:.3f}")
+        print(f"demo: learning curve {out / 'curve.png'}")
+        for rec in records:
+            print(f"demo: leaderboard row ({rec['method']}, seed {rec['seed']}, success {rec['success_rate']:.3f}) "
+                  f"in {out / 'results'}")
+        print(f"demo: video {video} (seed {args.seeds[0]})")
         return 0
 
     return run

@@ -261,15 +261,16 @@ class Population:
             if m.open is None:
                 stage = m.curriculum.begin_iteration()
                 m.open = {"stage": stage, "rounds": [], "episodes": 0, "returns": 0.0, "curriculum": 0.0,
-                          "evaluation": 0.0, "simulation": 0.0, "learning": 0.0, "total": 0.0}
+                          "evaluation": 0.0, "evaluate_rho": 0.0, "simulation": 0.0, "learning": 0.0, "total": 0.0}
             rhos.append(m.curriculum.propose())
             own[j] = time.perf_counter() - t0
         iters = self.members[active[0]].curriculum.config.ppo_iters
         before = [dict(self.trainer.timings[j]) for j in active]
         smaps = self.trainer.train_policy(active, rhos, iters)
         for j, b in zip(active, before, strict=True):
-            for key in ("simulation", "learning"):
-                self.members[j].open[key] += self.trainer.timings[j][key] - b[key]
+            t = {key: self.trainer.timings[j][key] - b[key] for key in b}
+            self.members[j].open["simulation"] += t["simulation"]
+            self.members[j].open["learning"] += t["inference"] + t["update"]
         # Evaluate(rho, pi) of the seeds whose curriculum asks for it, batched
         need = [i for i, j in enumerate(active) if self.members[j].curriculum.evaluates_rho]
         t0 = time.perf_counter()
@@ -284,6 +285,7 @@ class Population:
             smap = smaps[i]
             if i in rho_success:
                 m.open["evaluation"] += t_eval / len(need)
+                m.open["evaluate_rho"] += t_eval / len(need)
             t0 = time.perf_counter()
             result = m.curriculum.update(smap, _evaluated(smap.starts, rho_success.get(i)))
             own[j] += time.perf_counter() - t0
@@ -348,6 +350,7 @@ class Population:
                 # reachability + BRS sampling + selection for BaRC, random rollouts for random
                 "curriculum": it["curriculum"],
                 "evaluation": it["evaluation"],  # test starts + BaRC's Evaluate(rho)
+                "evaluate_rho": it["evaluate_rho"],  # BaRC's Evaluate(rho) alone
             },
         }
         m.iteration += 1

@@ -1,51 +1,53 @@
-"""TrainPolicy attributes every episode to its start; Evaluate is deterministic; PPO learns something."""
+"""TrainPolicy attributes every episode to its start; Evaluate is deterministic; PPO learns."""
 
 import numpy as np
 import pytest
+import torch
 
 import barc_bench
-from barc_bench.rl import PPOConfig, SuccessMap, Trainer, evaluate
+from barc_bench.protocol import goal_for_seed
+from barc_bench.rl import PopulationTrainer, PPOConfig, SuccessMap, evaluate
 
 SPEC = barc_bench.load_spec("Car")
 SMALL = dict(num_envs=4, frames_per_iter=256, epochs=1, minibatch_size=64)
 
 
+def _trainer(seeds=(0,), **cfg):
+    return PopulationTrainer(SPEC, PPOConfig(**{**SMALL, **cfg}), list(seeds),
+                             [goal_for_seed(SPEC, s) for s in seeds], nthread=0)
+
+
 @pytest.fixture(scope="module")
 def trainer():
-    tr = Trainer(SPEC.id, PPOConfig(**SMALL), seed=0)
+    tr = _trainer()
     yield tr
     tr.close()
 
 
 @pytest.fixture
 def quiet(trainer):
-    """A near-deterministic policy (std e^-12, mean ~0): the episode outcomes below do not depend on noise."""
-    import copy
-
-    saved = copy.deepcopy(trainer.agent.state_dict())
-    optim = copy.deepcopy(trainer.optim.state_dict())
-    trainer.agent.head.log_std.data.fill_(-12.0)
-    for p in trainer.agent.head.net[-1].parameters():
-        p.data.zero_()
+    """A near-deterministic policy (std e^-12, mean 0): the episode outcomes below do not depend on noise."""
+    policy = trainer.policy
+    saved = policy.flat.clone(), policy.export_agent(0)
+    state = policy.export_agent(0)
+    state["head.log_std"] = torch.full_like(state["head.log_std"], -12.0)
+    state["head.net.4.weight"].zero_()
+    state["head.net.4.bias"].zero_()
+    policy.import_agent(0, state)
     yield trainer
-    trainer.agent.load_state_dict(saved)
-    trainer.optim.load_state_dict(optim)
-
-
-def _goal_start(task):
-    return task.goal_state()
+    policy.flat.copy_(saved[0])
+    policy.import_agent(0, saved[1])
 
 
 def test_episodes_attributed_to_their_starts(quiet):
     """Starts at the goal succeed at the first step (the car rolls v_g dt < pos_tol); starts at the arena's
     edge driving out fail at the first step. Every frame ends an episode; attribution must separate them."""
     trainer = quiet
-    task = trainer.env.vector_env.task
-    goal = _goal_start(task)
+    goal = trainer.tasks[0].goal_state()
     hw = SPEC["arena"]["half_width"]
     out = np.array([hw - 0.01, 0.0, 0.0, SPEC["dynamics"]["v_limit"], 0.0])
     starts = np.stack([goal, out, goal, out])
-    smap = trainer.train_policy(starts, 2)
+    (smap,) = trainer.train_policy([0], [starts], 2)
     assert smap.starts.shape == (4, 5)
     assert smap.total_episodes == 2 * SMALL["frames_per_iter"]
     np.testing.assert_array_equal(smap.success_rate, [1.0, 0.0, 1.0, 0.0])
@@ -55,8 +57,8 @@ def test_episodes_attributed_to_their_starts(quiet):
 
 def test_all_goal_starts_count_every_frame(quiet):
     trainer = quiet
-    goal = _goal_start(trainer.env.vector_env.task)
-    smap = trainer.train_policy(goal[None], 1)
+    goal = trainer.tasks[0].goal_state()
+    (smap,) = trainer.train_policy([0], [goal[None]], 1)
     assert smap.total_episodes == SMALL["frames_per_iter"]  # each step ends a (successful) episode
     assert smap.successes.sum() == smap.total_episodes
     np.testing.assert_allclose(smap.mean_return, SPEC["reward"]["success"])
@@ -76,22 +78,19 @@ def test_evaluate_deterministic_and_per_start():
     r = evaluate(zero, SPEC, starts)
     np.testing.assert_array_equal(r.success, [True, False])
     assert r.lengths.tolist() == [1, SPEC["time"]["horizon"]]
-    r2 = evaluate(zero, SPEC, starts, max_batch=1)
-    np.testing.assert_array_equal(r.success, r2.success)
+    r2 = evaluate(zero, SPEC, starts[::-1])
+    np.testing.assert_array_equal(r.success, r2.success[::-1])
 
 
-def test_ppo_update_changes_policy_and_counts_frames(trainer):
-    import torch
-
-    before = {k: v.clone() for k, v in trainer.agent.state_dict().items()}
-    frames = trainer.frames
-    trainer.train_policy(trainer.env.vector_env.task.test_starts()[:10], 1)
-    assert trainer.frames == frames + SMALL["frames_per_iter"]
-    after = trainer.agent.state_dict()
-    assert all(torch.isfinite(v).all() for v in after.values())
-    assert any(not np.allclose(before[k].numpy(), after[k].numpy()) for k in before if before[k].is_floating_point())
-    # the observation normalizer absorbed the batch
-    assert after["norm.count"] > before["norm.count"]
+def test_update_counts_frames_and_absorbs_observations(trainer):
+    frames = trainer.frames[0]
+    count = trainer.policy.norms.count[0].item()
+    steps = trainer.adam.steps[0]
+    trainer.train_policy([0], [trainer.tasks[0].test_starts()[:10]], 1)
+    assert trainer.frames[0] == frames + SMALL["frames_per_iter"]
+    assert torch.isfinite(trainer.policy.flat).all()
+    assert trainer.policy.norms.count[0].item() == count + SMALL["frames_per_iter"]
+    assert trainer.adam.steps[0] == steps + SMALL["epochs"] * SMALL["frames_per_iter"] // SMALL["minibatch_size"]
 
 
 def test_ppo_config_validation():
@@ -101,17 +100,46 @@ def test_ppo_config_validation():
         PPOConfig.from_dict({"lr": 1e-3, "learning_rate": 1})
 
 
-def test_training_actions_are_sampled_and_log_probs_match(trainer):
-    """Collection must explore: two calls of the actor on the same observations give different actions,
-    whose stored log-probabilities are those of the policy's Gaussian."""
-    import torch
+def test_training_actions_are_sampled_from_the_policy_gaussian():
+    """Collection must explore: with the policy's mean pinned at 0 and std e^log_std, the stored training
+    actions are N(0, std^2) samples (checked through the normalized second moment of a TrainPolicy batch)."""
+    tr = _trainer(epochs=1)
+    seen = []
+    original = tr._update
 
-    td = trainer.env.reset()
-    a, b = trainer.agent.actor(td.clone()), trainer.agent.actor(td.clone())
-    assert not torch.allclose(a["action"], b["action"])
-    dist = torch.distributions.Normal(a["loc"], a["scale"])
-    logp = dist.log_prob(a["action"]).sum(-1)
-    key = next(k for k in a.keys() if isinstance(k, str) and k.endswith("log_prob"))
-    torch.testing.assert_close(a[key], logp)
-    mean = trainer.agent.act_deterministic(td["observation"].numpy())
-    np.testing.assert_allclose(mean, a["loc"].detach().numpy(), rtol=1e-6, atol=1e-7)
+    def spy(work, m, v, steps, members, obs, next_obs, action, *rest):
+        seen.append(action.clone())
+        return original(work, m, v, steps, members, obs, next_obs, action, *rest)
+
+    tr._update = spy
+    state = tr.policy.export_agent(0)
+    state["head.net.4.weight"].zero_()
+    state["head.net.4.bias"].zero_()
+    state["head.log_std"] = torch.tensor([np.log(0.3), np.log(0.05)], dtype=torch.float32)
+    tr.policy.import_agent(0, state)
+    tr.train_policy([0], [tr.tasks[0].test_starts()], 1)
+    a = seen[0].reshape(-1, 2).numpy()
+    np.testing.assert_allclose(a.std(0), [0.3, 0.05], rtol=0.15)
+    assert np.all(np.abs(a.mean(0)) < 0.1 * np.array([0.3, 0.05])), a.mean(0)
+    tr.close()
+
+
+def test_ppo_learns_an_easy_start_set():
+    """From rest on the goal's line, a little more than the distance needed to reach v_g at 0.5 m/s^2 behind
+    the goal, the initial policy (mean ~0) stays put; PPO with the released hyperparameters must then reach
+    the goal from most of these starts within 10 iterations."""
+    tr = _trainer(num_envs=16, frames_per_iter=2048, epochs=10)
+    task = tr.tasks[0]
+    th, vg = task.goal
+    d = vg**2 / (2 * 0.5) + np.linspace(0.0, 0.5, 20)
+    starts = np.stack([-d * np.cos(th), -d * np.sin(th), np.full(20, th), np.zeros(20), np.zeros(20)], 1)
+
+    def success():
+        act = lambda o: tr.policy.act_deterministic([0], torch.as_tensor(o, dtype=torch.float32)[None])[0].numpy()  # noqa: E731
+        return evaluate(act, SPEC, starts, goal=task.goal).success_rate
+
+    before = success()
+    tr.train_policy([0], [starts], 10)
+    after = success()
+    tr.close()
+    assert before == 0.0 and after >= 0.8, (before, after)

@@ -14,7 +14,7 @@ from barc_bench.runner import Run, RunConfig, strip_timing
 
 TINY_PPO = {"num_envs": 4, "frames_per_iter": 128, "epochs": 1, "minibatch_size": 64}
 TINY_CUR = {"ppo_iters": 1, "max_rounds": 2, "n_new": 20, "n_old": 10}
-ARGS = ["--task", "barc_bench/Car-v0", "--curriculum", "barc", "--seed", "3", "--threads", "1",
+ARGS = ["--task", "barc_bench/Car-v0", "--curriculum", "barc", "--seeds", "3-4", "--threads", "1",
         "--ppo", json.dumps(TINY_PPO), "--curriculum-config", json.dumps(TINY_CUR)]
 
 
@@ -25,15 +25,18 @@ def _train(out, iters, *extra):
 
 
 def _rows(out):
-    return [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    path = out / "log.jsonl"
+    return [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
 
 
 def test_sigkill_and_resume_reproduce_the_same_rows(tmp_path):
+    """A population of two seeds (BaRC, whose seeds need different numbers of rounds) killed mid-run resumes
+    each seed from its own checkpoint and ends with the rows of an uninterrupted population."""
     full = tmp_path / "full"
     res = _train(full, 4)
     assert res.returncode == 0, res.stderr
-    expected = [strip_timing(r) for r in _rows(full)]
-    assert [r["iteration"] for r in expected] == [0, 1, 2, 3]
+    expected = {s: [strip_timing(r) for r in _rows(full / f"seed{s}")] for s in (3, 4)}
+    assert all([r["iteration"] for r in rows] == [0, 1, 2, 3] for rows in expected.values())
 
     killed = tmp_path / "killed"
     cmd = [sys.executable, "-m", "barc_bench.cli", "train", *ARGS, "--out", str(killed), "--max-iters", "4",
@@ -41,16 +44,16 @@ def test_sigkill_and_resume_reproduce_the_same_rows(tmp_path):
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 200
     while time.time() < deadline and proc.poll() is None:
-        if (killed / "log.jsonl").exists() and len(_rows(killed)) >= 2:
+        if len(_rows(killed / "seed3")) + len(_rows(killed / "seed4")) >= 3:
             break
         time.sleep(0.05)
     assert proc.poll() is None, "run finished before it could be killed"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    assert 2 <= len(_rows(killed)) < 4
+    assert 3 <= len(_rows(killed / "seed3")) + len(_rows(killed / "seed4")) < 8
     res = _train(killed, 4, "--resume")
     assert res.returncode == 0, res.stderr
-    assert [strip_timing(r) for r in _rows(killed)] == expected
+    assert {s: [strip_timing(r) for r in _rows(killed / f"seed{s}")] for s in (3, 4)} == expected
 
 
 def test_log_rows_have_the_documented_fields(tmp_path):
@@ -62,7 +65,8 @@ def test_log_rows_have_the_documented_fields(tmp_path):
     for key in ("iteration", "frames", "wall_time", "test_success", "test_return", "train_episode_return",
                 "n_starts", "n_old_starts", "brs_bounds", "rounds"):
         assert key in row
-    assert set(row["time"]) == {"total", "simulation", "learning", "curriculum", "evaluation"}
+    assert set(row["time"]) == {"total", "simulation", "learning", "curriculum", "evaluation", "evaluate_rho"}
+    assert 0 < row["time"]["evaluate_rho"] < row["time"]["evaluation"]
     assert row["frames"] == row["rounds"] * TINY_CUR["ppo_iters"] * TINY_PPO["frames_per_iter"]
     lo, hi = row["brs_bounds"]
     assert len(lo) == len(hi) == 5

@@ -48,7 +48,8 @@ class TaskSimulator:
                 raise ValueError(f"num_envs={num_envs} does not split into {len(goals)} equal groups")
             group_sizes = [num_envs // len(goals)] * len(goals)
         if len(group_sizes) != len(goals) or sum(group_sizes) != num_envs or min(group_sizes) < 1:
-            raise ValueError(f"group_sizes {list(group_sizes)} must be {len(goals)} positive sizes summing to {num_envs}")
+            raise ValueError(f"group_sizes {list(group_sizes)} must be {len(goals)} positive sizes "
+                             f"summing to {num_envs}")
         self.tasks = [cls(spec, goal=g, **task_kwargs) for g in goals]
         self.task = self.tasks[0]
         self.row_group = np.repeat(np.arange(len(goals)), group_sizes)

@@ -94,4 +94,5 @@ def rollouts(spec: TaskSpec, groups: list[tuple[np.ndarray, Any, int]], act) -> 
             break
     sim.physics.close()
     bounds = np.concatenate([[0], np.cumsum(sizes)])
-    return [EvalResult(success[lo:hi], returns[lo:hi], lengths[lo:hi]) for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)]
+    return [EvalResult(success[lo:hi], returns[lo:hi], lengths[lo:hi])
+            for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)]

@@ -65,7 +65,8 @@ class Layout:
             cols = (act_dim, 1) if last else (dims[i + 1], dims[i + 1])
             keys_w = (f"head.net.{2 * i}.weight", f"value_net.net.{2 * i}.weight")
             keys_b = (f"head.net.{2 * i}.bias", f"value_net.net.{2 * i}.bias")
-            for name, shape, keys in ((f"w{i}", (2, dims[i], dims[i + 1]), keys_w), (f"b{i}", (2, 1, dims[i + 1]), keys_b)):
+            pair = ((f"w{i}", (2, dims[i], dims[i + 1]), keys_w), (f"b{i}", (2, 1, dims[i + 1]), keys_b))
+            for name, shape, keys in pair:
                 slots.append(Slot(name, shape, offset, keys, cols))
                 offset += math.prod(shape)
         slots.append(Slot("log_std", (1, act_dim), offset, ("head.log_std",)))

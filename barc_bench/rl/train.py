@@ -62,7 +62,8 @@ class PopulationTrainer:
         self.adam = StackedAdam(k, self.policy.layout.size, cfg.lr, cfg.adam_eps)
         self.generators = [torch.Generator().manual_seed(seed) for seed in self.seeds]
         self.frames = [0] * k
-        self.timings = [{"simulation": 0.0, "learning": 0.0} for _ in range(k)]
+        # seconds per seed: physics and env logic, policy forward passes while collecting, PPO epochs
+        self.timings = [{"simulation": 0.0, "inference": 0.0, "update": 0.0} for _ in range(k)]
         self.last_stats: list[dict[str, float]] = [{} for _ in range(k)]
 
     @property
@@ -88,7 +89,7 @@ class PopulationTrainer:
         work = Working(self.policy.flat[members], self.policy.layout)
         m, v = work.pack(self.adam.m[members]), work.pack(self.adam.v[members])
         steps = [self.adam.steps[k] for k in members]
-        t_sim = t_learn = 0.0
+        t_sim = t_infer = t_update = 0.0
 
         start_index = np.zeros(a * n, dtype=np.int64)
         ep_return = np.zeros(a * n)
@@ -148,7 +149,8 @@ class PopulationTrainer:
                                  term_buf, done_buf, log_scale)
             t2 = time.perf_counter()
             t_sim += sim_time
-            t_learn += (t1 - t0 - sim_time) + (t2 - t1)
+            t_infer += t1 - t0 - sim_time
+            t_update += t2 - t1
             for j, k in enumerate(members):
                 self.frames[k] += cfg.frames_per_iter
                 self.last_stats[k].update(stats[j])
@@ -157,8 +159,8 @@ class PopulationTrainer:
             self.adam.m[members], self.adam.v[members] = work.unpack(m), work.unpack(v)
         for j, k in enumerate(members):
             self.adam.steps[k] = steps[j]
-            self.timings[k]["simulation"] += t_sim / a  # shared costs are split evenly between the seeds
-            self.timings[k]["learning"] += t_learn / a
+            for key, t in (("simulation", t_sim), ("inference", t_infer), ("update", t_update)):
+                self.timings[k][key] += t / a  # shared costs are split evenly between the seeds
             self.last_stats[k]["mean_step_reward"] = float(np.mean(rewards[j])) if rewards[j] else float("nan")
         return smaps
 
