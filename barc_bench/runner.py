@@ -302,7 +302,7 @@ class Population:
                       f"{self.trainer.frames[j]}"
                       + (f", selected {r['frac_selected']:.2f}" if "frac_selected" in r else "")
                       + (f", evaluate {r['frac_successful']:.2f}" if "frac_successful" in r else ""), flush=True)
-            if result.done:
+            if result.done or self.trainer.frames[j] >= m.config.max_frames:  # a stage may not outlive the budget
                 ended.append(j)
         t0 = time.perf_counter()
         tests = evaluate_population(self.trainer.policy, self.spec, [

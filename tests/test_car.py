@@ -30,28 +30,33 @@ def rk4_step(s, u, dt, n=20):
     return s
 
 
-def smooth_controls(rng, n, steps):
+def smooth_controls(rng, n, steps, dyn=DYN):
     """Random smooth controls: cubic-free piecewise-linear interpolation of 6 random knots over the run."""
     knots = rng.uniform(-1, 1, (n, 6, 2))
     t = np.linspace(0, 5, steps)
     u = np.stack([[np.interp(t, np.arange(6), knots[i, :, j]) for j in range(2)] for i in range(n)])
-    return np.moveaxis(u, 2, 0) * np.array([DYN["accel_limit"], DYN["kappa_rate_limit"]])  # (steps, n, 2)
+    return np.moveaxis(u, 2, 0) * np.array([dyn["accel_limit"], dyn["kappa_rate_limit"]])  # (steps, n, 2)
 
 
-def test_fidelity_against_rk4():
+@pytest.mark.parametrize("name, heading_tol", [("Car", 0.05), ("CarWideControl", 0.1)])
+def test_fidelity_against_rk4(name, heading_tol):
     """From random states with smooth random controls, MuJoCo stays within 5 cm and 0.05 rad of an RK4
-    integration of the analytic ODE over 2 s (v and kappa kept inside their limits by both)."""
+    integration of the analytic ODE over 2 s (v and kappa kept inside their limits by both); also with the
+    wide control authority of CarWideControl (curvature rates up to 10 1/(m s), where the steering servo's
+    lag shows: measured 2.9 cm and 0.051 rad, bound 0.1 rad)."""
+    spec = barc_bench.load_spec(name)
+    dyn = spec["dynamics"]
     rng = np.random.default_rng(0)
     n, steps = 64, round(2.0 / DT)
-    v_max, k_max = DYN["v_limit"], DYN["kappa_limit"]
+    v_max, k_max = dyn["v_limit"], dyn["kappa_limit"]
     cs = np.column_stack([
         rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), rng.uniform(-np.pi, np.pi, n),
         rng.uniform(-0.7, 0.7, n) * v_max, rng.uniform(-0.7, 0.7, n) * k_max,
     ])
-    sim = TaskSimulator(SPEC, n)
+    sim = TaskSimulator(spec, n)
     sim.set_states(np.arange(n), cs)
     ref = cs.copy()
-    u_all = smooth_controls(rng, n, steps)
+    u_all = smooth_controls(rng, n, steps, dyn)
     pos_err = th_err = 0.0
     for u in u_all:
         # keep the reference inside the activation limits the same way the actuators do (no saturation
@@ -64,8 +69,8 @@ def test_fidelity_against_rk4():
         got = sim.curriculum_state()
         pos_err = max(pos_err, np.abs(got[:, :2] - ref[:, :2]).max())
         th_err = max(th_err, np.abs(wrap_angle(got[:, 2] - ref[:, 2])).max())
-    print(f"car fidelity over 2 s: max position error {pos_err:.4f} m, max heading error {th_err:.4f} rad")
-    assert pos_err < 0.05 and th_err < 0.05
+    print(f"{name} fidelity over 2 s: max position error {pos_err:.4f} m, max heading error {th_err:.4f} rad")
+    assert pos_err < 0.05 and th_err < heading_tol
 
 
 def test_goal_detection_at_known_states():

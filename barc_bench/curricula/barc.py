@@ -18,6 +18,7 @@ import numpy as np
 from barc_bench.curricula.base import GrowingCurriculum, StageResult, select, valid_starts
 from barc_bench.models import from_spec
 from barc_bench.reach import expand_backwards
+from barc_bench.reach.certify import reaches_target
 from barc_bench.rl.success import SuccessMap
 
 
@@ -36,7 +37,43 @@ class BaRCConfig:
     ppo_iters: int = 20
     """N_TP: PPO iterations per TrainPolicy round."""
     max_rounds: int = 10
-    """Rounds per outer iteration before it ends without passing (the paper loops until it passes)."""
+    """Rounds per outer iteration before it ends without passing; 0: no cap, loop until the stage passes (the
+    paper; the run's frame budget still ends it)."""
+    pass_criterion: str = "evaluate"
+    """"evaluate": frac = Evaluate(rho, pi), deterministic rollouts from every start of rho (Algorithm 1);
+    "selected": the released code's |selected| / |unique starts of rho| from the training episodes."""
+    sampler: str | None = None
+    """How rho's new starts are drawn from the BRS; None takes the task's ``curriculum.sampler``. "rejection":
+    uniform in the BRS (the paper); "contour_edges": the released code's default, 5 N_new uniform draws in the
+    BRS box enlarged by 20 % of each bound's magnitude, resampled with replacement by weight
+    1 / |sum of subsystem values| (near the summed zero level, not required inside the BRS)."""
+    certify: bool | None = None
+    """Keep only BRS samples that reach the current starts' neighbourhoods within T under the full curriculum
+    model (``reach.certify``); None takes the task's ``curriculum.certify``. Not in the paper."""
+
+
+SAMPLERS = ("rejection", "contour_edges")
+PASS_CRITERIA = ("evaluate", "selected")
+CERTIFY_TRIES = 20  # extra batches of 2 N_new BRS samples drawn to find N_new certified ones
+
+
+def contour_edges(brs, n: int, rng: np.random.Generator, reject) -> np.ndarray:
+    """The released code's default BRS sampler: 5n uniform draws in the BRS bounding box enlarged by 20 % of
+    each bound's magnitude (clipped to the model's box; periodic axes as they are), minus rejected states,
+    then n draws with replacement weighted by 1 / |sum of the subsystem values| (ties broken at 1e-12)."""
+    model = brs.model
+    lo, hi = brs.bounds
+    lo2, hi2 = lo - 0.2 * np.abs(lo), hi + 0.2 * np.abs(hi)
+    fixed = np.array(model.periodic)
+    lo2 = np.where(fixed, lo, np.maximum(lo2, model.state_lo))
+    hi2 = np.where(fixed, hi, np.minimum(hi2, model.state_hi))
+    cand = model.wrap(rng.uniform(lo2, hi2, size=(5 * n, len(lo))))
+    cand = cand[~np.asarray(reject(cand), dtype=bool)]
+    if len(cand) == 0:
+        raise RuntimeError("contour_edges sampling: every candidate was rejected")
+    w = 1.0 / np.maximum(np.abs(brs.value_sum(cand)), 1e-12)
+    w[~np.isfinite(w)] = 0.0
+    return cand[rng.choice(len(cand), size=n, replace=True, p=w / w.sum())]
 
 
 class BaRC(GrowingCurriculum):
@@ -46,9 +83,18 @@ class BaRC(GrowingCurriculum):
     def __init__(self, spec, task, config: BaRCConfig, rng):
         super().__init__(spec, task, config, rng)
         self.model = from_spec(spec)
+        table = spec["curriculum"]
+        self.sampler = config.sampler if config.sampler is not None else table.get("sampler", "rejection")
+        self.certify = config.certify if config.certify is not None else bool(table.get("certify", False))
+        if self.sampler not in SAMPLERS:
+            raise ValueError(f"BaRC sampler must be one of {SAMPLERS}, got {self.sampler!r}")
+        if config.pass_criterion not in PASS_CRITERIA:
+            raise ValueError(f"BaRC pass_criterion must be one of {PASS_CRITERIA}, got {config.pass_criterion!r}")
+        if config.max_rounds < 0:
+            raise ValueError(f"BaRC max_rounds must be >= 0 (0: no cap), got {config.max_rounds}")
         self.brs = None
-        self.rho = None
         self.rounds = 0
+        self.round_info: dict = {}
 
     def begin_iteration(self) -> dict:
         self.brs = expand_backwards(self.model, self.starts, self.config.horizon)
@@ -57,7 +103,24 @@ class BaRC(GrowingCurriculum):
         return {"brs_bounds": [lo.tolist(), hi.tolist()], "brs_from": len(self.starts)}
 
     def propose(self) -> np.ndarray:
-        new = self.brs.sample(self.config.n_new, self.rng, reject=lambda s: ~valid_starts(self.task, s))
+        n = self.config.n_new
+        invalid = lambda s: ~valid_starts(self.task, s)  # noqa: E731
+        draw = (lambda k: self.brs.sample(k, self.rng, reject=invalid)) if self.sampler == "rejection" else \
+            (lambda k: contour_edges(self.brs, k, self.rng, invalid))
+        new = draw(n)
+        ok = reaches_target(self.model, self.starts, new, self.brs.horizon)
+        # the fraction of the drawn BRS samples that truly reach the starts within T (logged every round)
+        self.round_info = {"certified_fraction": float(ok.mean())}
+        if self.certify:
+            kept, tries = [new[ok]], 0
+            while sum(len(k) for k in kept) < n and tries < CERTIFY_TRIES:
+                more = draw(2 * n)
+                kept.append(more[reaches_target(self.model, self.starts, more, self.brs.horizon)])
+                tries += 1
+            new = np.concatenate(kept)[:n]
+            self.round_info["certified_kept"] = len(new)
+            if len(new) < n:  # too few certified states: fill with plain BRS samples (logged)
+                new = np.concatenate([new, draw(n - len(new))])
         return self.with_replay(new)
 
     def update(self, success_map: SuccessMap, evaluate=None) -> StageResult:
@@ -67,7 +130,12 @@ class BaRC(GrowingCurriculum):
         selected = select(success_map, self.config.c_select)
         self.keep(selected)
         frac = float(np.mean(evaluate(success_map.starts)))
-        passed = frac >= self.config.c_pass
+        unique = len(np.unique(success_map.starts, axis=0))
+        frac_released = len(np.unique(selected, axis=0)) / unique if len(selected) else 0.0
+        crit = frac if self.config.pass_criterion == "evaluate" else frac_released
+        passed = crit >= self.config.c_pass
         log = {"round": self.rounds, "frac_successful": frac, "frac_selected": len(selected) / len(success_map.starts),
-               "passed": passed, "n_starts": len(self.starts), "n_old_starts": len(self.old_starts)}
-        return StageResult(done=passed or self.rounds >= self.config.max_rounds, log=log)
+               "frac_selected_unique": frac_released, "passed": passed, "n_starts": len(self.starts),
+               "n_old_starts": len(self.old_starts), **self.round_info}
+        cap = self.config.max_rounds
+        return StageResult(done=passed or (cap > 0 and self.rounds >= cap), log=log)

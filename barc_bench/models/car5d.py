@@ -55,10 +55,13 @@ def _integrator(limit: float) -> object:
 
 def build_car5d(spec: TaskSpec) -> CurriculumModel:
     """The car model from ``spec``: ``[dynamics]`` limits, ``[arena]`` size and ``[curriculum]`` numbers."""
-    accel = float(need(spec, "dynamics.accel_limit"))
-    kappa_rate = float(need(spec, "dynamics.kappa_rate_limit"))
+    # a task may give its curriculum model other bounds than its env (``[curriculum]`` keys of the same name:
+    # CarWideControl keeps the paper's bounds in the BRS while its env allows far more, as the released code)
+    cur = spec["curriculum"]
+    accel = float(cur.get("accel_limit", need(spec, "dynamics.accel_limit")))
+    kappa_rate = float(cur.get("kappa_rate_limit", need(spec, "dynamics.kappa_rate_limit")))
     v_lim = float(need(spec, "dynamics.v_limit"))
-    k_lim = float(need(spec, "dynamics.kappa_limit"))
+    k_lim = float(cur.get("kappa_limit", need(spec, "dynamics.kappa_limit")))
     half = float(need(spec, "arena.half_width"))
     names = ("x", "y", "theta", "v", "kappa")
     settings = curriculum_settings(spec, names)

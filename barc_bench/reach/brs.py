@@ -80,6 +80,15 @@ class ReachableSet:
             out = np.maximum(out, sub.grid.interpolate(part.values, states[:, list(sub.dims)]))
         return out
 
+    def value_sum(self, states: np.ndarray) -> np.ndarray:
+        """Sum over subsystems of their values at the projections (the released code's sampling weight)."""
+        states = self.model.wrap(np.atleast_2d(states))
+        out = np.zeros(len(states))
+        for part in self.parts:
+            sub = part.subsystem
+            out += sub.grid.interpolate(part.values, states[:, list(sub.dims)])
+        return out
+
     def contains(self, states: np.ndarray) -> np.ndarray:
         """Boolean per state: every subsystem value ``<= 0``."""
         return self.value(states) <= 0

@@ -41,8 +41,14 @@ class PPOConfig:
     """Normalized observations are clipped to [-obs_clip, obs_clip]."""
     max_grad_norm: float | None = None
     """Gradient-norm clip (ppo1 used none)."""
+    reset_adam: bool = False
+    """True: Adam's moments and step count restart at every TrainPolicy call, as in the released code (a new
+    MpiAdam every 20 PPO iterations). False (default): Adam's state persists."""
 
     def __post_init__(self) -> None:
+        for name in ("frames_per_iter", "num_envs", "epochs", "minibatch_size"):
+            if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
+                raise ValueError(f"PPO {name} must be a positive integer, got {getattr(self, name)!r}")
         if self.frames_per_iter % self.num_envs:
             raise ValueError(f"frames_per_iter={self.frames_per_iter} is not a multiple of num_envs={self.num_envs}")
         if self.frames_per_iter % self.minibatch_size:

@@ -86,6 +86,9 @@ class PopulationTrainer:
         smaps = [SuccessMap(np.asarray(s, dtype=np.float64)) for s in starts]
         dists = [StartDistribution(self.sim.check_states(m.starts)) for m in smaps]
         gens = [self.generators[k] for k in members]
+        if cfg.reset_adam:
+            for k in members:
+                self.adam.m[k], self.adam.v[k], self.adam.steps[k] = 0.0, 0.0, 0
         work = Working(self.policy.flat[members], self.policy.layout)
         m, v = work.pack(self.adam.m[members]), work.pack(self.adam.v[members])
         steps = [self.adam.steps[k] for k in members]
