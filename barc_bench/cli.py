@@ -75,11 +75,13 @@ def _seeds_arg(text: str) -> list[int]:
 def _add_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-iters", type=int, help="outer iterations at most (default: the task's protocol)")
     p.add_argument("--max-frames", type=int, help="environment frames at most (default: the task's protocol)")
-    p.add_argument("--ppo", type=_json_arg, default={}, help='PPO config overrides as JSON, e.g. \'{"num_envs": 8}\'')
-    p.add_argument("--curriculum-config", type=_json_arg, default={},
+    p.add_argument("--ppo", type=_json_arg, help='PPO config overrides as JSON, e.g. \'{"num_envs": 8}\' '
+                   "(on --resume: default the run's own)")
+    p.add_argument("--curriculum-config", type=_json_arg,
                    help='curriculum config overrides as JSON, e.g. \'{"ppo_iters": 5}\'')
     p.add_argument("--threads", type=int, help="torch and MuJoCo threads (default: all cores)")
-    p.add_argument("--no-stop-when-solved", action="store_true", help="spend the whole budget even once solved")
+    p.add_argument("--no-stop-when-solved", dest="stop_when_solved", action="store_const", const=False, default=None,
+                   help="spend the whole budget even once solved")
 
 
 @command("train", "train one run: a curriculum (barc, random, none) around PPO on a task")
@@ -92,6 +94,8 @@ def _train(p: argparse.ArgumentParser):
                        help="a population trained together, e.g. 0-4: --out holds one run folder seed<k> per seed")
     p.add_argument("--out", required=True, help="run folder (config.json, log.jsonl, checkpoints)")
     p.add_argument("--resume", action="store_true", help="continue the run(s) in --out (starts them if absent)")
+    p.add_argument("--allow-config-change", action="store_true",
+                   help="on --resume, continue with PPO / curriculum settings other than the run's (recorded)")
     _add_run_args(p)
 
     def run(args: argparse.Namespace) -> int:
@@ -101,8 +105,8 @@ def _train(p: argparse.ArgumentParser):
         outs = population_dirs(args.out, seeds) if args.seeds is not None else [args.out]
         cfgs = [RunConfig(task=args.task, curriculum=args.curriculum, seed=s, max_iters=args.max_iters,
                           max_frames=args.max_frames, ppo=args.ppo, curriculum_config=args.curriculum_config,
-                          threads=args.threads, stop_when_solved=not args.no_stop_when_solved) for s in seeds]
-        population = Population(outs, cfgs, resume=args.resume)
+                          threads=args.threads, stop_when_solved=args.stop_when_solved) for s in seeds]
+        population = Population(outs, cfgs, resume=args.resume, allow_changes=args.allow_config_change)
         try:
             logs = population.run()
         finally:

@@ -19,6 +19,7 @@ split evenly between them in each seed's ``time`` split and ``wall_time``.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import sys
@@ -51,24 +52,31 @@ class RunConfig:
     """Outer iterations at most (None: the task's protocol.max_outer_iters)."""
     max_frames: int | None = None
     """Environment frames at most (None: the task's protocol.max_frames)."""
-    ppo: dict[str, Any] = field(default_factory=dict)
-    """PPOConfig overrides."""
-    curriculum_config: dict[str, Any] = field(default_factory=dict)
-    """Curriculum config overrides (e.g. ppo_iters, n_new)."""
+    ppo: dict[str, Any] | None = None
+    """PPOConfig overrides (None: none; on resume: the run's own)."""
+    curriculum_config: dict[str, Any] | None = None
+    """Curriculum config overrides, e.g. ppo_iters, n_new (None: none; on resume: the run's own)."""
     threads: int | None = None
-    """Torch and MuJoCo threads (None: all cores)."""
-    stop_when_solved: bool = True
+    """Torch and MuJoCo threads (None: all cores; on resume: the run's own)."""
+    stop_when_solved: bool | None = None
+    """End the run once solved (None: True; on resume: the run's own)."""
 
     def resolved(self) -> RunConfig:
         spec = load_spec(self.task)
         if self.curriculum not in CURRICULA:
             raise ValueError(f"unknown curriculum {self.curriculum!r}; choose from {sorted(CURRICULA)}")
+        for key in ("seed", "max_iters", "max_frames", "threads"):
+            value = getattr(self, key)
+            if value is not None and (not isinstance(value, int) or isinstance(value, bool) or value < 0
+                                      or (key == "threads" and value < 1)):
+                raise ValueError(f"{key} must be a {'positive' if key == 'threads' else 'non-negative'} integer, "
+                                 f"got {value!r}")
         return RunConfig(
             task=spec.id, curriculum=self.curriculum, seed=int(self.seed),
             max_iters=self.max_iters if self.max_iters is not None else spec["protocol"]["max_outer_iters"],
             max_frames=self.max_frames if self.max_frames is not None else spec["protocol"]["max_frames"],
-            ppo=dict(self.ppo), curriculum_config=dict(self.curriculum_config), threads=self.threads,
-            stop_when_solved=self.stop_when_solved,
+            ppo=dict(self.ppo or {}), curriculum_config=dict(self.curriculum_config or {}), threads=self.threads,
+            stop_when_solved=True if self.stop_when_solved is None else bool(self.stop_when_solved),
         )
 
 
@@ -80,35 +88,85 @@ def _set_rng_state(g: np.random.Generator, state: dict) -> None:
     g.bit_generator.state = state
 
 
-class Member:
-    """One seed of a population: its run folder, config, curriculum, progress and log."""
+RUN_FILES = ("config.json", "log.jsonl", "checkpoint.pt", "policies", "train.out", LOCK_NAME := ".lock")
+CHANGEABLE = ("max_iters", "max_frames")  # settings a resume may change without --allow-config-change
+UNSPECIFIED_KEEPS = ("max_iters", "max_frames", "ppo", "curriculum_config", "threads", "stop_when_solved")
 
-    def __init__(self, out: str | Path, config: RunConfig | None, resume: bool):
+
+def config_hash(cfg: RunConfig) -> str:
+    """Hash of what defines a run's trajectory (not its budget): checkpoints carry it."""
+    ident = {k: v for k, v in asdict(cfg).items() if k not in (*CHANGEABLE, "threads", "stop_when_solved")}
+    return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
+
+
+class RunLockedError(ValueError):
+    """Another process is writing into this run folder."""
+
+
+class Member:
+    """One seed of a population: its run folder (locked for the life of the process), config, curriculum,
+    progress and log.
+
+    Resuming checks the stored config against the given one: task, curriculum and seed must match; budgets
+    (``max_iters``, ``max_frames``) may change and are written back into ``config.json``; any other change
+    (PPO or curriculum settings, threads, stop rule) is refused unless ``allow_changes`` is set, and then
+    recorded in ``config.json`` under ``changes``."""
+
+    def __init__(self, out: str | Path, config: RunConfig | None, resume: bool, allow_changes: bool = False):
         self.out = Path(out)
         cfg_path = self.out / "config.json"
+        mine = None if config is None else config.resolved()  # a bad config fails before anything is written
         if self.out.exists() and not self.out.is_dir():
             raise ValueError(f"{self.out}: not a folder")
+        self._lock_fd = None
+        self.out.mkdir(parents=True, exist_ok=True)
+        self._lock()
+        self.changes: list[dict[str, Any]] = []
         if resume and cfg_path.is_file():
             try:
                 stored = json.loads(cfg_path.read_text())
                 stored_cfg = RunConfig(**stored["run"])
+                self.changes = list(stored.get("changes", []))
             except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as exc:
+                self.release()
                 raise ValueError(f"{cfg_path}: malformed run config ({type(exc).__name__}: {exc})") from None
-            if config is not None:
-                mine = config.resolved()
+            self.stored_hash = config_hash(stored_cfg)
+            if mine is not None:
+                for key in UNSPECIFIED_KEEPS:  # not given: the run's own
+                    if getattr(config, key) is None:
+                        setattr(mine, key, getattr(stored_cfg, key))
                 for key in ("task", "curriculum", "seed"):
                     if getattr(mine, key) != getattr(stored_cfg, key):
+                        self.release()
                         raise ValueError(f"{cfg_path}: run has {key}={getattr(stored_cfg, key)!r}, "
                                          f"not {getattr(mine, key)!r}")
-                # budgets may be extended on resume; everything else comes from the stored config
-                stored_cfg.max_iters, stored_cfg.max_frames = mine.max_iters, mine.max_frames
+                changed = {k: [getattr(stored_cfg, k), getattr(mine, k)] for k in asdict(mine)
+                           if k not in CHANGEABLE and getattr(mine, k) != getattr(stored_cfg, k)}
+                if changed and not allow_changes:
+                    self.release()
+                    raise ValueError(f"{cfg_path}: the run was started with other settings: "
+                                     + "; ".join(f"{k} {v[0]!r} -> {v[1]!r}" for k, v in changed.items())
+                                     + " (pass --allow-config-change to continue with the new ones; it is recorded)")
+                budget = {k: [getattr(stored_cfg, k), getattr(mine, k)] for k in CHANGEABLE
+                          if getattr(mine, k) != getattr(stored_cfg, k)}
+                if changed or budget:
+                    self.changes.append({"changed": {**changed, **budget}})
+                stored_cfg = mine
             self.config = stored_cfg
         else:
             if config is None:
+                self.release()
                 raise ValueError(f"{self.out}: no run to resume (config.json missing)")
             if (self.out / "log.jsonl").exists() or (self.out / "checkpoint.pt").exists():
+                self.release()
                 raise ValueError(f"{self.out} already holds a run; pass --resume to continue it")
-            self.config = config.resolved()
+            foreign = sorted(p.name for p in self.out.iterdir() if p.name not in RUN_FILES)
+            if foreign:
+                self.release()
+                raise ValueError(f"{self.out} holds files that are not a barc-bench run ({', '.join(foreign[:3])}); "
+                                 f"choose an empty or new folder")
+            self.config = mine
+            self.stored_hash = None
         self.resume = resume
         self.spec = load_spec(self.config.task)
         self.goal = goal_for_seed(self.spec, self.config.seed)
@@ -118,19 +176,67 @@ class Member:
         self.curriculum = None  # set by Population (needs the trainer's task)
         self.rng = np.random.default_rng([self.config.seed, 2019])
         self.open: dict[str, Any] | None = None  # the outer iteration in progress
+        self._clean_temporaries()
 
+    # -- the folder lock --------------------------------------------------------------------------------------
+    def _lock(self) -> None:
+        import fcntl
+
+        fd = os.open(self.out / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise RunLockedError(f"{self.out}: another barc-bench process is writing this run folder") from None
+        self._lock_fd = fd
+
+    def release(self) -> None:
+        if getattr(self, "_lock_fd", None) is not None:
+            os.close(self._lock_fd)  # closing the descriptor drops the flock
+            self._lock_fd = None
+
+    def __del__(self):
+        self.release()
+
+    def _clean_temporaries(self) -> None:
+        """Temporary files of atomic writes that a killed process left behind (no writer holds them now)."""
+        for folder in (self.out, self.out / "policies"):
+            if folder.is_dir():
+                for tmp in folder.glob(".*.tmp"):
+                    tmp.unlink(missing_ok=True)
+
+    # -- the log ----------------------------------------------------------------------------------------------
     def rows(self) -> list[dict[str, Any]]:
         log = self.out / "log.jsonl"
         return [json.loads(line) for line in log.read_text().splitlines() if line.strip()] if log.exists() else []
 
     def truncate_log(self, keep: int) -> None:
-        """Drop log rows past the checkpoint (written by an iteration whose checkpoint never landed)."""
+        """Keep the log rows of the ``keep`` checkpointed iterations: drop rows written after the last
+        checkpoint (including a torn last line of a killed write); any other damage is an error naming the
+        file and line."""
         log = self.out / "log.jsonl"
         if not log.exists():
+            if keep:
+                raise ValueError(f"{log}: missing, but the checkpoint has {keep} iterations")
             return
-        rows = [line for line in log.read_text().splitlines() if line.strip()]
-        kept = [r for r in rows if json.loads(r)["iteration"] < keep]
-        if len(kept) != len(rows):
+        lines = log.read_text().splitlines()
+        rows = []
+        for lineno, line in enumerate(lines, start=1):
+            if not line.strip():
+                continue
+            try:
+                row = json.loads(line)
+                iteration = row["iteration"]
+            except (json.JSONDecodeError, KeyError, TypeError) as exc:
+                if lineno == len(lines) and len(rows) >= keep:  # an append cut short: never checkpointed
+                    break
+                raise ValueError(f"{log}:{lineno}: damaged log row ({type(exc).__name__}: {exc})") from None
+            rows.append((iteration, line))
+        kept = [line for it, line in rows if it < keep]
+        if [it for it, _ in rows if it < keep] != list(range(keep)):
+            raise ValueError(f"{log}: rows {[it for it, _ in rows]} do not match the checkpoint's {keep} "
+                             f"iterations (two writers, or an edited log)")
+        if len(kept) != len(lines):
             checkpoint.atomic_write_bytes(log, "".join(r + "\n" for r in kept).encode())
 
     def append_row(self, row: dict[str, Any]) -> None:
@@ -146,12 +252,23 @@ class Population:
     ``configs`` (one per folder, differing in ``seed`` and budgets only) start or extend runs; with
     ``resume`` a folder that holds a run continues it (``configs`` may then be None)."""
 
-    def __init__(self, outs: list[str | Path], configs: list[RunConfig] | None = None, resume: bool = False):
+    def __init__(self, outs: list[str | Path], configs: list[RunConfig] | None = None, resume: bool = False,
+                 allow_changes: bool = False):
         if configs is not None and len(configs) != len(outs):
             raise ValueError(f"{len(outs)} run folders but {len(configs)} configs")
         if len({Path(o).resolve() for o in outs}) != len(outs):
             raise ValueError(f"run folders must differ: {[str(o) for o in outs]}")
-        self.members = [Member(o, None if configs is None else configs[j], resume) for j, o in enumerate(outs)]
+        self.members: list[Member] = []
+        try:
+            for j, o in enumerate(outs):
+                self.members.append(Member(o, None if configs is None else configs[j], resume, allow_changes))
+            self._setup()
+        except BaseException:
+            for m in self.members:
+                m.release()
+            raise
+
+    def _setup(self) -> None:
         first = self.members[0].config
         for m in self.members[1:]:
             for key in SHARED_KEYS:
@@ -175,12 +292,11 @@ class Population:
                 self._restore(j)
             else:
                 m.truncate_log(0)  # a run killed before its first checkpoint starts over cleanly
-                m.out.mkdir(parents=True, exist_ok=True)
-                checkpoint.atomic_write_json(m.out / "config.json", {
-                    "run": asdict(m.config), "ppo": self.ppo_cfg.to_dict(),
-                    "curriculum": asdict(m.curriculum.config), "goal": m.goal,
-                    "gamma": self.trainer.gamma, "spec_file": self.spec.path.name,
-                })
+            checkpoint.atomic_write_json(m.out / "config.json", {
+                "run": asdict(m.config), "ppo": self.ppo_cfg.to_dict(),
+                "curriculum": asdict(m.curriculum.config), "goal": m.goal,
+                "gamma": self.trainer.gamma, "spec_file": self.spec.path.name, "changes": m.changes,
+            })
         self.verbose = False
 
     # -- state --------------------------------------------------------------------------------------------
@@ -188,7 +304,8 @@ class Population:
         m = self.members[j]
         return {
             "iteration": m.iteration, "wall_time": m.wall_time, "solved_at": m.solved_at,
-            "identity": {"task": m.config.task, "curriculum": m.config.curriculum, "seed": m.config.seed},
+            "identity": {"task": m.config.task, "curriculum": m.config.curriculum, "seed": m.config.seed,
+                         "config_hash": config_hash(m.config)},
             "trainer": self.trainer.member_state(j), "curriculum": m.curriculum.state_dict(),
             "rng": {"curriculum": _rng_state(m.rng)},
         }
@@ -198,10 +315,14 @@ class Population:
         path = m.out / "checkpoint.pt"
         state = checkpoint.load(path, "run", required=("iteration", "trainer", "curriculum", "rng"))
         try:
-            ident = state.get("identity", {})
+            ident = state.get("identity")
+            if not isinstance(ident, dict):
+                raise ValueError("no run identity (task, curriculum, seed, config hash)")
             for key in ("task", "curriculum", "seed"):
-                if key in ident and ident[key] != getattr(m.config, key):
-                    raise ValueError(f"checkpoint has {key}={ident[key]!r}, the run {getattr(m.config, key)!r}")
+                if ident.get(key) != getattr(m.config, key):
+                    raise ValueError(f"checkpoint of {key}={ident.get(key)!r}, but the run has {getattr(m.config, key)!r}")
+            if ident.get("config_hash") != m.stored_hash:
+                raise ValueError("checkpoint of a run with other settings (config hash differs)")
             self.trainer.load_member_state(j, state["trainer"])
             m.curriculum.load_state_dict(state["curriculum"])
             _set_rng_state(m.rng, state["rng"]["curriculum"])
@@ -365,6 +486,8 @@ class Population:
 
     def close(self) -> None:
         self.trainer.close()
+        for m in self.members:
+            m.release()
 
 
 def _evaluated(starts: np.ndarray, success: np.ndarray | None):
@@ -383,8 +506,9 @@ def _evaluated(starts: np.ndarray, success: np.ndarray | None):
 class Run:
     """One training run in a folder: a population of one seed."""
 
-    def __init__(self, out: str | Path, config: RunConfig | None = None, resume: bool = False):
-        self.population = Population([out], None if config is None else [config], resume)
+    def __init__(self, out: str | Path, config: RunConfig | None = None, resume: bool = False,
+                 allow_changes: bool = False):
+        self.population = Population([out], None if config is None else [config], resume, allow_changes)
         self.member = self.population.members[0]
         self.out, self.config, self.spec = self.member.out, self.member.config, self.population.spec
         self.trainer = self.population.trainer

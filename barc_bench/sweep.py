@@ -26,12 +26,12 @@ def run_dir(root: str | Path, task: str, curriculum: str, seed: int) -> Path:
 def _command(args: argparse.Namespace, task: str, curriculum: str) -> list[str]:
     cmd = [sys.executable, "-m", "barc_bench.cli", "train", "--task", task, "--curriculum", curriculum,
            "--seeds", ",".join(str(s) for s in args.seeds), "--out", str(population_root(args.out, task, curriculum)),
-           "--resume", "--threads", str(args.threads or 1), "--ppo", json.dumps(args.ppo),
-           "--curriculum-config", json.dumps(args.curriculum_config)]
+           "--resume", "--threads", str(args.threads or 1), "--ppo", json.dumps(args.ppo or {}),
+           "--curriculum-config", json.dumps(args.curriculum_config or {})]
     for flag, value in (("--max-iters", args.max_iters), ("--max-frames", args.max_frames)):
         if value is not None:
             cmd += [flag, str(value)]
-    if args.no_stop_when_solved:
+    if args.stop_when_solved is False:
         cmd.append("--no-stop-when-solved")
     return cmd
 

@@ -132,5 +132,9 @@ def test_unknown_curriculum_and_config_key():
     spec, task = barc_bench.load_spec("Car"), _task("Car")
     with pytest.raises(ValueError, match="unknown curriculum"):
         make_curriculum("magic", spec, task, np.random.default_rng(0))
-    with pytest.raises(TypeError):
+    with pytest.raises(ValueError, match=r"unknown barc curriculum config keys \['n_neww'\]"):
         make_curriculum("barc", spec, task, np.random.default_rng(0), {"n_neww": 3})
+    with pytest.raises(ValueError, match="'n_new' must be"):
+        make_curriculum("barc", spec, task, np.random.default_rng(0), {"n_new": "3"})
+    with pytest.raises(ValueError, match="sampler must be one of"):
+        make_curriculum("barc", spec, task, np.random.default_rng(0), {"sampler": "magic"})

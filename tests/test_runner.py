@@ -56,6 +56,14 @@ def test_sigkill_and_resume_reproduce_the_same_rows(tmp_path):
     assert {s: [strip_timing(r) for r in _rows(killed / f"seed{s}")] for s in (3, 4)} == expected
 
 
+def _run(out, cfg, **kw):
+    run = Run(out, cfg, **kw)
+    try:
+        return run.run(progress=False, verbose=False)
+    finally:
+        run.close()
+
+
 def test_log_rows_have_the_documented_fields(tmp_path):
     run = Run(tmp_path / "r", RunConfig(task="barc_bench/Car-v0", curriculum="barc", seed=0, max_iters=1,
                                         ppo=TINY_PPO, curriculum_config=TINY_CUR))
@@ -79,7 +87,7 @@ def test_existing_run_needs_resume_and_matching_config(tmp_path):
     out = tmp_path / "r"
     cfg = RunConfig(task="barc_bench/Car-v0", curriculum="none", seed=0, max_iters=1, ppo=TINY_PPO,
                     curriculum_config={"ppo_iters": 1})
-    Run(out, cfg).run(progress=False, verbose=False)
+    _run(out, cfg)
     with pytest.raises(ValueError, match="--resume"):
         Run(out, cfg)
     with pytest.raises(ValueError, match="seed"):
@@ -90,7 +98,7 @@ def test_corrupt_checkpoint_is_reported(tmp_path):
     out = tmp_path / "r"
     cfg = RunConfig(task="barc_bench/Car-v0", curriculum="none", seed=0, max_iters=1, ppo=TINY_PPO,
                     curriculum_config={"ppo_iters": 1})
-    Run(out, cfg).run(progress=False, verbose=False)
+    _run(out, cfg)
     log_before = (out / "log.jsonl").read_bytes()
     (out / "checkpoint.pt").write_bytes(b"\x00garbage" * 10)
     with pytest.raises(CheckpointError, match="corrupt"):
@@ -132,7 +140,7 @@ def test_resume_before_first_checkpoint_starts_over(tmp_path):
     out = tmp_path / "r"
     cfg = RunConfig(task="barc_bench/Car-v0", curriculum="none", seed=0, max_iters=1, ppo=TINY_PPO,
                     curriculum_config={"ppo_iters": 1})
-    expected = [strip_timing(r) for r in Run(out, cfg).run(progress=False, verbose=False)]
+    expected = [strip_timing(r) for r in _run(out, cfg)]
     (out / "checkpoint.pt").unlink()  # as if killed after the row was written, before the checkpoint
-    rows = Run(out, cfg, resume=True).run(progress=False, verbose=False)
+    rows = _run(out, cfg, resume=True)
     assert [strip_timing(r) for r in rows] == expected

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 
 
 @dataclass
@@ -49,6 +49,11 @@ class PPOConfig:
         for name in ("frames_per_iter", "num_envs", "epochs", "minibatch_size"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 raise ValueError(f"PPO {name} must be a positive integer, got {getattr(self, name)!r}")
+        for name in ("lr", "adam_eps", "clip_epsilon"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"PPO {name} must be positive, got {getattr(self, name)!r}")
+        if not 0 <= self.gae_lambda <= 1 or (self.gamma is not None and not 0 < self.gamma <= 1):
+            raise ValueError("PPO gae_lambda must be in [0, 1] and gamma in (0, 1]")
         if self.frames_per_iter % self.num_envs:
             raise ValueError(f"frames_per_iter={self.frames_per_iter} is not a multiple of num_envs={self.num_envs}")
         if self.frames_per_iter % self.minibatch_size:
@@ -64,8 +69,6 @@ class PPOConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> PPOConfig:
-        names = {f.name for f in fields(cls)}
-        unknown = set(d) - names
-        if unknown:
-            raise ValueError(f"unknown PPO config keys {sorted(unknown)}")
-        return cls(**d)
+        from barc_bench.configs import build
+
+        return build(cls, dict(d), "PPO config")
