@@ -201,14 +201,16 @@ def _demo(p: argparse.ArgumentParser):
 def _evaluate(p: argparse.ArgumentParser):
     p.add_argument("run_dir", metavar="RUN_DIR", help="run folder (config.json, log.jsonl, policies/)")
     p.add_argument("--iteration", type=int, help="outer iteration whose policy to evaluate (default: the last)")
-    p.add_argument("--results-dir", help="folder of <task name>.jsonl files (default: leaderboard/results)")
+    p.add_argument("--results-dir",
+                   help="folder of <task name>.jsonl files (default: ./leaderboard/results of the project here)")
 
     def run(args: argparse.Namespace) -> int:
         from barc_bench.evaluation import default_results_dir, evaluate_run
         from barc_bench.results import results_path
 
-        rec = evaluate_run(args.run_dir, iteration=args.iteration, results_dir=args.results_dir)
-        path = results_path(args.results_dir or default_results_dir(), rec["task"])
+        results_dir = args.results_dir or default_results_dir()
+        rec = evaluate_run(args.run_dir, iteration=args.iteration, results_dir=results_dir)
+        path = results_path(results_dir, rec["task"])
         print(f"{rec['task']} {rec['method']} seed {rec['seed']} iteration {rec['evaluated_iteration']}: success "
               f"{rec['success_rate']:.3f}, return {rec['mean_return']:.2f} over {rec['n_test_starts']} test starts "
               f"-> {path}")
@@ -219,17 +221,42 @@ def _evaluate(p: argparse.ArgumentParser):
 
 @command("leaderboard", "rebuild the leaderboard page from the result records")
 def _leaderboard(p: argparse.ArgumentParser):
-    p.add_argument("--results-dir", help="folder of <task name>.jsonl files (default: leaderboard/results)")
-    p.add_argument("--out", help="page to write (default: leaderboard/README.md)")
+    p.add_argument("--results-dir",
+                   help="folder of <task name>.jsonl files (default: ./leaderboard/results of the project here)")
+    p.add_argument("--out", help="page to write (default: leaderboard/README.md, only from the default results; "
+                                 "with --results-dir, --out is required)")
 
     def run(args: argparse.Namespace) -> int:
         from barc_bench.evaluation import default_results_dir
         from barc_bench.leaderboard import write_leaderboard
 
+        if args.results_dir and not args.out:
+            raise ValueError("--results-dir needs --out: the default page is built from the default results only")
         results = args.results_dir or default_results_dir()
         out = write_leaderboard(results, args.out or default_results_dir().parent / "README.md")
         print(f"leaderboard: {out}")
         return 0
+
+    return run
+
+
+@command("verify", "re-derive every result record from its run folder and policy file; non-zero exit on a mismatch")
+def _verify(p: argparse.ArgumentParser):
+    p.add_argument("results", nargs="*", metavar="RESULTS",
+                   help="results files or folders (default: ./leaderboard/results of the project here)")
+    p.add_argument("--update", action="store_true",
+                   help="write verified.json beside each results file (the leaderboard marks the rest unverified)")
+    p.add_argument("--root", help="folder that relative run_dir fields start from (default: the working directory)")
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from barc_bench.evaluation import default_results_dir
+        from barc_bench.verify import verify
+
+        failed = verify(args.results or [default_results_dir()], Path(args.root) if args.root else None, args.update)
+        print(f"verify: {'all records verified' if not failed else f'{failed} record(s) failed'}")
+        return 1 if failed else 0
 
     return run
 

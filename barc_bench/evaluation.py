@@ -14,6 +14,7 @@ is checked before the record is appended, so a bad file leaves the results folde
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import hashlib
 import json
 import os
@@ -41,9 +42,12 @@ class EvaluationError(ValueError):
 
 
 def default_results_dir() -> Path:
-    """``leaderboard/results`` of the source checkout (else of the working directory)."""
-    root = SOURCE_ROOT if (SOURCE_ROOT / "leaderboard").is_dir() else Path.cwd()
-    return root / "leaderboard" / "results"
+    """``leaderboard/results`` of the project in the working directory (a folder with ``leaderboard/``); a
+    default never writes anywhere else: elsewhere, name the results folder."""
+    here = Path.cwd() / "leaderboard"
+    if not here.is_dir():
+        raise EvaluationError(f"no leaderboard/ folder in {Path.cwd()}: pass --results-dir (where to append)")
+    return here / "results"
 
 
 # -- the run folder -----------------------------------------------------------------------------------------
@@ -141,6 +145,10 @@ def load_policy(run_dir: str | Path, iteration: int | None = None) -> LoadedPoli
     want_iter = int(_POLICY_NAME.fullmatch(path.name).group(1)) if _POLICY_NAME.fullmatch(path.name) else None
     if not isinstance(payload["iteration"], int) or payload["iteration"] != want_iter:
         raise EvaluationError(f"{path}: file holds iteration {payload['iteration']!r}, its name says {want_iter}")
+    for key in ("curriculum", "seed"):  # policy files since the population runner carry the run's identity
+        if key in payload and payload[key] != cfg["run"][key]:
+            raise EvaluationError(f"{path}: policy of a run with {key}={payload[key]!r}, but {run_dir / 'config.json'} "
+                                  f"says {cfg['run'][key]!r}")
     goal = cfg.get("goal")
     if not _same_goal(payload["goal"], goal):
         raise EvaluationError(f"{path}: policy goal {payload['goal']!r} differs from the run's goal {goal!r}")
@@ -165,6 +173,19 @@ def benchmark_task(spec: TaskSpec) -> TaskSpec:
 
 def method_name(curriculum: str, train: TaskSpec, bench: TaskSpec) -> str:
     return curriculum if train.id == bench.id else f"{curriculum}@{train.name}"
+
+
+@functools.cache
+def _protocol_count(task_id: str, goal: tuple | None) -> int:
+    from barc_bench.envs.core import _task_class
+
+    spec = load_spec(task_id)
+    return len(_task_class(spec)(spec, goal=goal).test_starts())
+
+
+def protocol_count(spec: TaskSpec, goal) -> int:
+    """How many test starts the protocol of ``spec`` has for ``goal``."""
+    return _protocol_count(spec.id, None if goal is None else tuple(float(g) for g in goal))
 
 
 def protocol_starts(spec: TaskSpec, goal) -> tuple[np.ndarray, int]:
@@ -234,7 +255,31 @@ def build_record(run_dir: str | Path, iteration: int | None = None) -> dict[str,
                               f"{obs_dim}")
     seed = int(cfg["run"]["seed"])
     ev = evaluate(policy.act, bench, starts, goal=policy.goal, seed=seed)
-    solved_row = next((r for r in rows if r["solved"]), None)
+    threshold = bench["protocol"]["solved_threshold"]
+    if [r["iteration"] for r in rows] != list(range(len(rows))):
+        raise EvaluationError(f"{run_dir / 'log.jsonl'}: iterations {[r['iteration'] for r in rows][:10]} are not "
+                              "0, 1, 2, ... (two writers, or an edited log)")
+    if policy.iteration >= len(rows):
+        raise EvaluationError(f"{policy.path}: iteration {policy.iteration} is past the log's {len(rows)} rows")
+    # Solved and frames-to-solve: the first iteration whose *policy* meets the threshold. The log names the
+    # candidate; its policy is evaluated here (a log edited to claim a solve does not survive this).
+    solved_row = next((r for r in rows if r["test_success"] >= threshold), None)
+    if solved_row is not None:
+        if solved_row["iteration"] == policy.iteration:
+            solve_success = ev.success_rate
+        else:
+            try:
+                solver = load_policy(run_dir, solved_row["iteration"])
+            except EvaluationError:
+                solver = None  # a pruned run folder keeps its last policy only: the log's claim stands unchecked
+            solve_success = None if solver is None else evaluate(solver.act, bench, starts, goal=policy.goal,
+                                                                 seed=seed).success_rate
+        if solve_success is not None and solve_success < threshold:
+            raise EvaluationError(f"{run_dir / 'log.jsonl'}: iteration {solved_row['iteration']} is logged as "
+                                  f"solving (test success {solved_row['test_success']}), but its policy scores "
+                                  f"{solve_success:.3f} < {threshold}")
+    if ev.success_rate >= threshold and (solved_row is None or solved_row["iteration"] > policy.iteration):
+        solved_row = rows[policy.iteration]  # the evaluated policy solves although the log never said so
     run, proto = cfg["run"], bench["protocol"]
     record = {
         "schema": "barc-bench-result-v1",

@@ -50,13 +50,20 @@ def _median(values: list, fmt: str) -> str:
     return "not reached" if med is None else f"{med:{fmt}}"
 
 
-def summarize(spec: TaskSpec, method: str, records: list[dict[str, Any]]) -> dict[str, str]:
-    """The table cells of one (task, method) from its latest records (one per seed)."""
+def summarize(spec: TaskSpec, method: str, records: list[dict[str, Any]],
+              verified: set[str] | None = None) -> dict[str, str]:
+    """The table cells of one (task, method) from its latest records (one per seed); ``verified``: digests of
+    the records ``barc-bench verify`` re-derived (others mark the row unverified)."""
+    from barc_bench.verify import record_digest
+
     records = sorted(records, key=lambda r: r["seed"])
     seeds = [r["seed"] for r in records]
     proto = spec["protocol"]
     success = [r["success_rate"] for r in records]
     notes = []
+    unverified = sum(record_digest(r) not in (verified or set()) for r in records)
+    if unverified:
+        notes.append(f"**unverified** ({unverified} of {len(records)} records)")
     if len(seeds) < len(proto["seeds"]):
         notes.append(f"(n={len(seeds)} < {len(proto['seeds'])} seeds)")
     extra = sorted(set(seeds) - set(proto["seeds"]))
@@ -119,7 +126,7 @@ def aggregate(by_task: dict[str, dict[str, list[dict[str, Any]]]]) -> list[dict[
     return rows
 
 
-def build_page(records_by_file: dict[str, list[dict[str, Any]]]) -> str:
+def build_page(records_by_file: dict[str, list[dict[str, Any]]], verified: set[str] | None = None) -> str:
     """The Markdown page from the records of every results file (see the module docstring)."""
     lines = [
         "# barc-bench leaderboard",
@@ -132,6 +139,8 @@ def build_page(records_by_file: dict[str, list[dict[str, Any]]]) -> str:
         f"({stats.DEFAULT_REPS} resamples, seed {stats.DEFAULT_SEED}); *Solved* counts the seeds whose training log",
         "reached the solved threshold; frames / iterations to solve are medians over seeds, a seed that never solved",
         "counting as infinity. Only the latest record (last line) per (task, method, seed) counts.",
+        "A row is **unverified** unless `barc-bench verify --update` re-derived each of its records from the run",
+        "folder and policy file (listed in `results/verified.json`).",
         "",
     ]
     by_task: dict[str, dict[str, list[dict[str, Any]]]] = {}
@@ -150,7 +159,7 @@ def build_page(records_by_file: dict[str, list[dict[str, Any]]]) -> str:
         n_starts = {r["n_test_starts"] for ms in methods.values() for r in ms}
         lines += [f"## {spec.name} (`{spec.id}`)", "", spec["task"]["description"] + ".", "",
                   _protocol_line(spec, max(n_starts)), ""]
-        lines += _table([summarize(spec, m, methods[m]) for m in sorted(methods, key=method_key)])
+        lines += _table([summarize(spec, m, methods[m], verified) for m in sorted(methods, key=method_key)])
         lines.append("")
     agg = aggregate(by_task)
     if agg:
@@ -164,7 +173,10 @@ def build_page(records_by_file: dict[str, list[dict[str, Any]]]) -> str:
 
 def write_leaderboard(results_dir: str | Path, out: str | Path) -> Path:
     """Read ``results_dir`` (raises ResultsError on a malformed line) and write the page to ``out``."""
-    page = build_page(read_all(results_dir))
+    from barc_bench.verify import read_verified
+
+    verified = {d for digests in read_verified(Path(results_dir)).values() for d in digests}
+    page = build_page(read_all(results_dir), verified)
     out = Path(out)
     atomic_write_bytes(out, page.encode())
     return out

@@ -140,7 +140,55 @@ def validate_record(record: Any, where: str = "record") -> dict[str, Any]:
     if record["curriculum"] != record["method"].split("@")[0]:
         raise ResultsError(f"{where}: field 'method' {record['method']!r} does not start with the curriculum "
                            f"{record['curriculum']!r}")
+    _check_consistent(record, where)
     return record
+
+
+def _check_consistent(r: dict[str, Any], where: str) -> None:
+    """What one field says must agree with the others and with the task's protocol."""
+    from barc_bench.evaluation import benchmark_task, method_name, protocol_count
+    from barc_bench.protocol import goal_for_seed
+    from barc_bench.spec import load_spec
+
+    def bad(field: str, why: str) -> ResultsError:
+        return ResultsError(f"{where}: field {field!r} {why}")
+
+    task, train = load_spec(r["task"]), load_spec(r["train_task"])
+    if benchmark_task(train).id != task.id:
+        raise bad("task", f"is {r['task']!r}, but runs on {r['train_task']!r} are ranked on {benchmark_task(train).id!r}")
+    if r["method"] != method_name(r["curriculum"], train, task):
+        raise bad("method", f"is {r['method']!r}; a {r['curriculum']} run on {train.name} is "
+                            f"{method_name(r['curriculum'], train, task)!r}")
+    proto = task["protocol"]
+    count = protocol_count(task, r["goal"])
+    if r["n_test_starts"] != count:
+        raise bad("n_test_starts", f"is {r['n_test_starts']}, the protocol of {task.name} has {count} test starts")
+    if abs(r["success_rate"] * count - round(r["success_rate"] * count)) > 1e-9:
+        raise bad("success_rate", f"{r['success_rate']} is not a fraction of {count} test starts")
+    if r["solved"] != (r["success_rate"] >= proto["solved_threshold"]):
+        raise bad("solved", f"is {r['solved']} with success_rate {r['success_rate']} (threshold "
+                            f"{proto['solved_threshold']})")
+    want_goal = goal_for_seed(train, r["seed"])
+    if (want_goal is None) != (r["goal"] is None) or (
+            want_goal is not None and [round(float(g), 12) for g in want_goal] != [round(g, 12) for g in r["goal"]]):
+        raise bad("goal", f"is {r['goal']}, the protocol goal of seed {r['seed']} is "
+                          f"{None if want_goal is None else list(want_goal)}")
+    if (r["iterations_to_solve"] is None) != (r["frames_to_solve"] is None):
+        raise bad("frames_to_solve", "and 'iterations_to_solve' must both be null or both be set")
+    if r["iterations_to_solve"] is not None and r["iterations_to_solve"] > r["total_iterations"]:
+        raise bad("iterations_to_solve", f"{r['iterations_to_solve']} exceeds total_iterations {r['total_iterations']}")
+    if r["frames_to_solve"] is not None and r["frames_to_solve"] > r["total_frames"]:
+        raise bad("frames_to_solve", f"{r['frames_to_solve']} exceeds total_frames {r['total_frames']}")
+    if r["evaluated_iteration"] >= r["total_iterations"]:
+        raise bad("evaluated_iteration", f"{r['evaluated_iteration']} is not below total_iterations "
+                                         f"{r['total_iterations']}")
+    b = r["budget"]
+    protocol = b["max_iters"] >= proto["max_outer_iters"] and b["max_frames"] >= proto["max_frames"]
+    if b["protocol"] != protocol:
+        raise bad("budget", f"says protocol={b['protocol']}, but max_iters {b['max_iters']} / max_frames "
+                            f"{b['max_frames']} against the protocol's {proto['max_outer_iters']} / {proto['max_frames']}")
+    if r["total_iterations"] > b["max_iters"]:
+        raise bad("total_iterations", f"{r['total_iterations']} exceeds the budget's max_iters {b['max_iters']}")
 
 
 def results_path(results_dir: str | Path, task: str) -> Path:
@@ -172,7 +220,7 @@ def read_results(path: str | Path) -> list[dict[str, Any]]:
         if not raw.strip():
             continue
         try:
-            record = json.loads(raw.decode("utf-8"), parse_constant=_reject_constant)
+            record = json.loads(raw.decode("utf-8"), parse_constant=_reject_constant, object_pairs_hook=_no_duplicates)
         except (UnicodeDecodeError, json.JSONDecodeError, ValueError) as exc:
             raise ResultsError(f"{where}: not a JSON object line ({exc})") from None
         validate_record(record, where)
@@ -184,6 +232,14 @@ def read_results(path: str | Path) -> list[dict[str, Any]]:
 
 def _reject_constant(name: str):
     raise ValueError(f"{name} is not allowed")
+
+
+def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    keys = [k for k, _ in pairs]
+    dup = sorted({k for k in keys if keys.count(k) > 1})
+    if dup:
+        raise ValueError(f"duplicate key {dup[0]!r}")
+    return dict(pairs)
 
 
 def read_all(results_dir: str | Path) -> dict[str, list[dict[str, Any]]]:

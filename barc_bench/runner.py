@@ -479,6 +479,7 @@ class Population:
         agent = self.trainer.policy
         checkpoint.save(m.out / "policies" / f"iter_{row['iteration']:04d}.pt",
                         {"task": self.spec.id, "iteration": row["iteration"], "goal": m.goal,
+                         "curriculum": m.config.curriculum, "seed": m.config.seed, "frames": frames,
                          "obs_dim": agent.obs_dim, "act_dim": agent.act_dim, "ppo": self.ppo_cfg.to_dict(),
                          "agent": agent.export_agent(j)}, kind="policy")
         checkpoint.save(m.out / "checkpoint.pt", self._state(j), kind="run")

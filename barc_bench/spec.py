@@ -80,6 +80,103 @@ _DISTURBANCES = {
 }
 
 
+# Keys a spec may have beyond the required ones above, per kind (dotted; "<table>.*" = any key of that
+# table is checked by the code that reads it). Anything else is a typo and fails the loader.
+_OPTIONAL: dict[str, set[str]] = {
+    "car": {"protocol.goals", "ppo.gamma", "curriculum.model", "curriculum.horizon", "curriculum.mode",
+            "curriculum.scheme", "curriculum.dtype", "curriculum.sampler", "curriculum.certify",
+            "curriculum.accel_limit", "curriculum.kappa_rate_limit", "curriculum.kappa_limit",
+            *(f"curriculum.radius.{n}" for n in ("x", "y", "theta", "v", "kappa")),
+            *(f"curriculum.grid.{n}" for n in ("x_theta", "y_theta", "v", "kappa"))},
+    "planar_quad": {"ppo.gamma", "curriculum.model", "curriculum.horizon", "curriculum.mode", "curriculum.scheme",
+                    "curriculum.dtype", "curriculum.sampler", "curriculum.certify",
+                    *(f"curriculum.radius.{n}" for n in ("x", "vx", "y", "vy", "phi", "omega")),
+                    *(f"curriculum.range.{n}" for n in ("vx", "vy", "omega")),
+                    *(f"curriculum.grid.{n}" for n in ("vx_phi", "vy_phi", "x", "y", "omega"))},
+}
+MAX_SUBSTEPS = 10_000  # physics steps per control step at most (a typo like physics_dt = 1e-12 fails here)
+
+
+def _dotted(d: dict, prefix: str = "") -> list[str]:
+    out = []
+    for k, v in d.items():
+        out += _dotted(v, f"{prefix}{k}.") if isinstance(v, dict) else [f"{prefix}{k}"]
+    return out
+
+
+def _check_known(where: str, data: dict, kind: str) -> None:
+    known = {f"{t}.{k}" for t, keys in (*_COMMON.items(), *_BY_KIND[kind].items()) for k in keys}
+    known |= {f"disturbance.{k}" for keys in _DISTURBANCES.values() for k in keys} | _OPTIONAL[kind]
+    tables = {k.split(".")[0] for k in known}
+    for key in _dotted(data):
+        if key not in known:
+            table = key.split(".")[0]
+            what = f"table [{table}]" if table not in tables else f"key '{key}'"
+            raise SpecError(f"{where}: unknown {what} (a typo? known tables: {sorted(tables)})")
+    dist = data["disturbance"]
+    extra = sorted(set(dist) - {"kind"} - set(_DISTURBANCES[dist["kind"]]))
+    if extra:
+        raise SpecError(f"{where}: key 'disturbance.{extra[0]}' does not belong to disturbance kind {dist['kind']!r}")
+
+
+def _positive(where: str, data: dict, keys: list[str], allow_zero: bool = False) -> None:
+    for key in keys:
+        table, name = key.split(".")
+        v = data[table][name]
+        if not (v >= 0 if allow_zero else v > 0):
+            raise SpecError(f"{where}: key '{key}' must be {'non-negative' if allow_zero else 'positive'}, got {v}")
+
+
+def _numbers(where: str, key: str, v: Any, n: int) -> list[float]:
+    if not (isinstance(v, list) and len(v) == n and all(isinstance(x, _NUM) and not isinstance(x, bool)
+                                                       and math.isfinite(x) for x in v)):
+        raise SpecError(f"{where}: key '{key}' must be a list of {n} finite numbers, got {v!r}")
+    return [float(x) for x in v]
+
+
+def _check_values(where: str, data: dict, kind: str) -> None:
+    """Semantic checks: values that load but would fail later, or silently mean nonsense."""
+    t = data["time"]
+    if t["control_dt"] / t["physics_dt"] > MAX_SUBSTEPS:
+        raise SpecError(f"{where}: key 'time.physics_dt' = {t['physics_dt']} gives more than {MAX_SUBSTEPS} "
+                        "physics steps per control step")
+    p = data["protocol"]
+    seeds = p["seeds"]
+    if not seeds or not all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in seeds) \
+            or len(set(seeds)) != len(seeds):
+        raise SpecError(f"{where}: key 'protocol.seeds' must be distinct non-negative integers, got {seeds!r}")
+    _positive(where, data, ["protocol.max_outer_iters", "protocol.max_frames"])
+    if data["disturbance"]["kind"] in ("velocity_noise", "control_noise"):
+        _positive(where, data, ["disturbance.std"], allow_zero=True)
+    if kind == "car":
+        _positive(where, data, [f"dynamics.{k}" for k in _BY_KIND["car"]["dynamics"]])
+        _positive(where, data, ["arena.half_width", "goal.pos_tol", "goal.v_tol", "goal.theta_tol",
+                                "test_starts.count", "test_starts.radius_max", "test_starts.box_half",
+                                "test_starts.angle_halfwidth", "test_starts.heading_halfwidth"])
+        for key in ("theta_range", "v_range"):
+            lo, hi = _numbers(where, f"goal.{key}", data["goal"][key], 2)
+            if lo > hi:
+                raise SpecError(f"{where}: key 'goal.{key}' must be [lo, hi] with lo <= hi, got {[lo, hi]}")
+        for i, g in enumerate(p.get("goals", [])):
+            _numbers(where, f"protocol.goals[{i}]", g, 2)
+    if kind == "planar_quad":
+        _positive(where, data, ["dynamics.mass", "dynamics.inertia", "dynamics.arm", "dynamics.gravity",
+                                "dynamics.thrust_to_weight", "arena.body_radius", "sensors.count",
+                                "sensors.max_range", "start.speed_bound", "start.omega_bound"])
+        _positive(where, data, ["dynamics.drag_v", "dynamics.drag_phi"], allow_zero=True)
+        x0, x1, y0, y1 = _numbers(where, "arena.walls", data["arena"]["walls"], 4)
+        if not (x0 < x1 and y0 < y1):
+            raise SpecError(f"{where}: key 'arena.walls' must be [x_min, x_max, y_min, y_max] with min < max")
+        for i, row in enumerate(data["arena"]["obstacles"]):
+            _, _, r = _numbers(where, f"arena.obstacles[{i}]", row, 3)
+            if r <= 0:
+                raise SpecError(f"{where}: key 'arena.obstacles[{i}]' needs a positive radius, got {r}")
+        g = _numbers(where, "goal.region", data["goal"]["region"], 4)
+        if not (x0 <= g[0] < g[1] <= x1 and y0 <= g[2] < g[3] <= y1):
+            raise SpecError(f"{where}: key 'goal.region' {g} must be a non-empty box inside the walls {[x0, x1, y0, y1]}")
+        _numbers(where, "start.state", data["start"]["state"], 6)
+
+
 @dataclass(frozen=True)
 class TaskSpec:
     """A validated task spec. ``spec["dynamics"]["mass"]`` reads a value; ``id`` is the gymnasium id."""
@@ -135,6 +232,8 @@ def _read(path: Path, seen: tuple[Path, ...] = ()) -> dict[str, Any]:
         return raw
     if not isinstance(parent, str):
         raise SpecError(f"{path.name}: key 'extends' must be a file name string")
+    if Path(parent).name != parent or parent in ("", ".", ".."):
+        raise SpecError(f"{path.name}: key 'extends' = {parent!r} must name a spec file in the same folder")
     return _merge(_read(path.parent / parent, (*seen, path)), raw)
 
 
@@ -166,6 +265,7 @@ def validate(path: Path, data: dict[str, Any]) -> TaskSpec:
     if dist not in _DISTURBANCES:
         raise SpecError(f"{where}: key 'disturbance.kind' is {dist!r}; known: {sorted(_DISTURBANCES)}")
     _check_table(where, "disturbance", data, _DISTURBANCES[dist])
+    _check_known(where, data, kind)
     t = data["time"]
     for key in ("control_dt", "physics_dt"):
         if t[key] <= 0:
@@ -179,6 +279,7 @@ def validate(path: Path, data: dict[str, Any]) -> TaskSpec:
         raise SpecError(f"{where}: key 'protocol.solved_threshold' must be in (0, 1]")
     if kind == "car" and len(data["protocol"].get("goals", [])) != len(data["protocol"]["seeds"]):
         raise SpecError(f"{where}: key 'protocol.goals' needs one (theta_g, v_g) per seed")
+    _check_values(where, data, kind)
     return TaskSpec(path=path, data=data)
 
 

@@ -99,7 +99,10 @@ class TaskSimulator:
 
     def check_actions(self, actions, count: int) -> np.ndarray:
         """Validated (count, m) float64 actions, clipped to the action space."""
-        a = np.asarray(actions, dtype=np.float64)
+        a = np.asarray(actions)
+        if a.dtype.kind not in "iuf":
+            raise ValueError(f"action must be real numbers, got dtype {a.dtype}")
+        a = a.astype(np.float64)
         if a.shape not in ((count, self.action_dim),) and not (count == 1 and a.shape == (self.action_dim,)):
             raise ValueError(f"action must have shape {(count, self.action_dim) if count > 1 else (self.action_dim,)}"
                              f", got {a.shape}")

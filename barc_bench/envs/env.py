@@ -19,7 +19,8 @@ class BarcEnv(gym.Env):
     draws one of the task's own starts (:meth:`default_starts`) with the env's RNG. ``step`` validates the
     action (shape, NaN/inf raise ``ValueError``) and clips it to the action space. ``info`` carries
     ``is_success`` and ``is_failure``; both end the episode (terminated); the step limit (registered as
-    ``max_episode_steps``) truncates. ``render_mode="rgb_array"`` renders offscreen.
+    ``max_episode_steps``) truncates. Stepping a terminated episode raises ``RuntimeError`` (Gymnasium leaves
+    it undefined; here it would keep paying, e.g., the quad's collision cost): call ``reset()``. ``render_mode="rgb_array"`` renders offscreen.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -45,6 +46,7 @@ class BarcEnv(gym.Env):
         self.render_mode = render_mode
         self._render_args = (width, height, camera)
         self._renderer: StateRenderer | None = None
+        self._terminated = False
         if camera is not None:
             self._make_renderer()  # fail early on an unknown camera
 
@@ -70,10 +72,16 @@ class BarcEnv(gym.Env):
             starts = self.task.default_starts()
             state = starts[self.np_random.integers(len(starts))]
         self.sim.set_states(np.array([0]), state)
+        self._terminated = False
         return self.sim.observe()[0], {}
 
     def step(self, action):
+        if np.shape(action) != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {np.shape(action)}")
+        if self._terminated:
+            raise RuntimeError("the episode has terminated (success or failure): call reset() before step()")
         obs, reward, success, failure, terminated = self.sim.step(action)
+        self._terminated = bool(terminated[0])
         info = {"is_success": bool(success[0]), "is_failure": bool(failure[0])}
         return obs[0], float(reward[0]), bool(terminated[0]), False, info
 

@@ -1,0 +1,116 @@
+"""``barc-bench verify``: re-derive every leaderboard record from its run folder and policy file.
+
+For every record of the given results files (or folders of them): the file must pass strict validation (the
+schema and the cross-field rules of :func:`barc_bench.results.validate_record`, with its line number); the
+policy ``RUN_DIR/policies/iter_NNNN.pt`` must exist with the recorded SHA-256; and a fresh evaluation
+(:func:`barc_bench.evaluation.build_record`) must give the same value for every field that can be derived:
+the task, method, seed and goal, the success rate and number of test starts, the mean return (to 1e-6),
+solved, iterations and frames to solve, the run's iterations, frames and budget. Provenance fields
+(versions, commit, machine, timestamp, run_dir) and the log's wall time are not re-derived.
+
+``--update`` writes ``verified.json`` beside each results file: the SHA-256 of every record line that
+verified. The leaderboard page marks a (task, method) row *unverified* unless all its records are listed
+there; editing a record changes its line and so drops it from the list.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+from barc_bench.results import ResultsError, encode, read_results
+
+DERIVED = ("task", "train_task", "method", "curriculum", "seed", "goal", "success_rate", "n_test_starts", "solved",
+           "evaluated_iteration", "iterations_to_solve", "frames_to_solve", "total_iterations", "total_frames",
+           "budget", "policy_sha256")
+RETURN_TOL = 1e-6
+VERIFIED_NAME = "verified.json"
+
+
+def record_digest(record: dict[str, Any]) -> str:
+    """SHA-256 of the record's canonical line (what ``verified.json`` lists)."""
+    return hashlib.sha256(encode(record)).hexdigest()
+
+
+def results_files(paths: list[str | Path]) -> list[Path]:
+    files: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            files += sorted(p.glob("*.jsonl"))
+        elif p.is_file():
+            files.append(p)
+        else:
+            raise FileNotFoundError(f"{p}: no such results file or folder")
+    return files
+
+
+def verify_record(record: dict[str, Any], root: Path) -> list[str]:
+    """Problems of one record (empty when it verifies); ``root`` resolves a relative ``run_dir``."""
+    from barc_bench.evaluation import EvaluationError, build_record
+
+    run_dir = Path(record["run_dir"])
+    if not run_dir.is_absolute():
+        run_dir = root / run_dir
+    policy = run_dir / "policies" / f"iter_{record['evaluated_iteration']:04d}.pt"
+    if not policy.is_file():
+        return [f"policy file {policy} is missing"]
+    digest = hashlib.sha256(policy.read_bytes()).hexdigest()
+    if digest != record["policy_sha256"]:
+        return [f"policy file {policy} has SHA-256 {digest[:12]}..., the record says {record['policy_sha256'][:12]}..."]
+    try:
+        fresh = build_record(run_dir, record["evaluated_iteration"])
+    except (EvaluationError, ResultsError, ValueError) as exc:
+        return [f"re-evaluation failed: {exc}"]
+    problems = [f"{key}: recorded {record[key]!r}, re-derived {fresh[key]!r}" for key in DERIVED
+                if record[key] != fresh[key]]
+    if abs(record["mean_return"] - fresh["mean_return"]) > RETURN_TOL:
+        problems.append(f"mean_return: recorded {record['mean_return']!r}, re-derived {fresh['mean_return']!r}")
+    return problems
+
+
+def verify(paths: list[str | Path], root: Path | None = None, update: bool = False, out=print) -> int:
+    """Verify every record of ``paths``; prints one line per record; returns the number that failed (a file
+    that does not parse counts as one failure)."""
+    root = Path.cwd() if root is None else root
+    failed = 0
+    for path in results_files(paths):
+        try:
+            records = read_results(path)
+        except ResultsError as exc:
+            out(f"FAIL {exc}")
+            failed += 1
+            continue
+        good = []
+        for lineno, record in enumerate(records, start=1):
+            name = f"{path.name} record {lineno} ({record['method']}, seed {record['seed']})"
+            problems = verify_record(record, root)
+            if problems:
+                failed += 1
+                out(f"FAIL {name}: " + "; ".join(problems))
+            else:
+                good.append(record_digest(record))
+                out(f"ok   {name}: success {record['success_rate']:.3f}")
+        if update:
+            listing = path.parent / VERIFIED_NAME
+            known = read_verified(path.parent)
+            known[path.name] = sorted(set(good))
+            from barc_bench.checkpoint import atomic_write_json
+
+            atomic_write_json(listing, {"records": known})
+    return failed
+
+
+def read_verified(results_dir: Path) -> dict[str, list[str]]:
+    """``verified.json`` of a results folder: results file name -> digests of verified records."""
+    path = Path(results_dir) / VERIFIED_NAME
+    if not path.is_file():
+        return {}
+    try:
+        data = json.loads(path.read_text())["records"]
+        if not isinstance(data, dict) or not all(isinstance(v, list) for v in data.values()):
+            raise TypeError("records must map file names to lists")
+    except (json.JSONDecodeError, KeyError, TypeError) as exc:
+        raise ResultsError(f"{path}: malformed verification list ({exc})") from None
+    return data
