@@ -58,6 +58,8 @@ def _seeds_arg(text: str) -> list[int]:
     try:
         if "-" in text:
             lo, hi = (int(v) for v in text.split("-", 1))
+            if hi - lo + 1 > MAX_SEEDS:
+                raise argparse.ArgumentTypeError(f"at most {MAX_SEEDS} seeds at once, got {hi - lo + 1} ({text!r})")
             seeds = list(range(lo, hi + 1))
         else:
             seeds = [int(s) for s in text.split(",")]

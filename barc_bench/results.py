@@ -155,10 +155,16 @@ def _check_consistent(r: dict[str, Any], where: str) -> None:
 
     task, train = load_spec(r["task"]), load_spec(r["train_task"])
     if benchmark_task(train).id != task.id:
-        raise bad("task", f"is {r['task']!r}, but runs on {r['train_task']!r} are ranked on {benchmark_task(train).id!r}")
+        raise bad("task", f"is {r['task']!r}, but runs on {r['train_task']!r} are ranked on "
+                          f"{benchmark_task(train).id!r}")
     if r["method"] != method_name(r["curriculum"], train, task):
         raise bad("method", f"is {r['method']!r}; a {r['curriculum']} run on {train.name} is "
                             f"{method_name(r['curriculum'], train, task)!r}")
+    want_goal = goal_for_seed(train, r["seed"])
+    if (want_goal is None) != (r["goal"] is None) or (
+            want_goal is not None and [round(float(g), 12) for g in want_goal] != [round(g, 12) for g in r["goal"]]):
+        raise bad("goal", f"is {r['goal']}, the protocol goal of seed {r['seed']} is "
+                          f"{None if want_goal is None else list(want_goal)}")
     proto = task["protocol"]
     count = protocol_count(task, r["goal"])
     if r["n_test_starts"] != count:
@@ -168,11 +174,6 @@ def _check_consistent(r: dict[str, Any], where: str) -> None:
     if r["solved"] != (r["success_rate"] >= proto["solved_threshold"]):
         raise bad("solved", f"is {r['solved']} with success_rate {r['success_rate']} (threshold "
                             f"{proto['solved_threshold']})")
-    want_goal = goal_for_seed(train, r["seed"])
-    if (want_goal is None) != (r["goal"] is None) or (
-            want_goal is not None and [round(float(g), 12) for g in want_goal] != [round(g, 12) for g in r["goal"]]):
-        raise bad("goal", f"is {r['goal']}, the protocol goal of seed {r['seed']} is "
-                          f"{None if want_goal is None else list(want_goal)}")
     if (r["iterations_to_solve"] is None) != (r["frames_to_solve"] is None):
         raise bad("frames_to_solve", "and 'iterations_to_solve' must both be null or both be set")
     if r["iterations_to_solve"] is not None and r["iterations_to_solve"] > r["total_iterations"]:
@@ -186,7 +187,8 @@ def _check_consistent(r: dict[str, Any], where: str) -> None:
     protocol = b["max_iters"] >= proto["max_outer_iters"] and b["max_frames"] >= proto["max_frames"]
     if b["protocol"] != protocol:
         raise bad("budget", f"says protocol={b['protocol']}, but max_iters {b['max_iters']} / max_frames "
-                            f"{b['max_frames']} against the protocol's {proto['max_outer_iters']} / {proto['max_frames']}")
+                            f"{b['max_frames']} against the protocol's {proto['max_outer_iters']} / "
+                            f"{proto['max_frames']}")
     if r["total_iterations"] > b["max_iters"]:
         raise bad("total_iterations", f"{r['total_iterations']} exceeds the budget's max_iters {b['max_iters']}")
 

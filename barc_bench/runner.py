@@ -24,7 +24,7 @@ import json
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -71,6 +71,10 @@ class RunConfig:
                                       or (key == "threads" and value < 1)):
                 raise ValueError(f"{key} must be a {'positive' if key == 'threads' else 'non-negative'} integer, "
                                  f"got {value!r}")
+        PPOConfig.from_dict(dict(self.ppo or {}))  # bad settings fail here, before any folder is touched
+        from barc_bench.configs import build
+
+        build(CURRICULA[self.curriculum][1], dict(self.curriculum_config or {}), f"{self.curriculum} curriculum config")
         return RunConfig(
             task=spec.id, curriculum=self.curriculum, seed=int(self.seed),
             max_iters=self.max_iters if self.max_iters is not None else spec["protocol"]["max_outer_iters"],
@@ -320,7 +324,8 @@ class Population:
                 raise ValueError("no run identity (task, curriculum, seed, config hash)")
             for key in ("task", "curriculum", "seed"):
                 if ident.get(key) != getattr(m.config, key):
-                    raise ValueError(f"checkpoint of {key}={ident.get(key)!r}, but the run has {getattr(m.config, key)!r}")
+                    raise ValueError(f"checkpoint of {key}={ident.get(key)!r}, but the run has "
+                                     f"{getattr(m.config, key)!r}")
             if ident.get("config_hash") != m.stored_hash:
                 raise ValueError("checkpoint of a run with other settings (config hash differs)")
             self.trainer.load_member_state(j, state["trainer"])

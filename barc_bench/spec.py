@@ -173,7 +173,8 @@ def _check_values(where: str, data: dict, kind: str) -> None:
                 raise SpecError(f"{where}: key 'arena.obstacles[{i}]' needs a positive radius, got {r}")
         g = _numbers(where, "goal.region", data["goal"]["region"], 4)
         if not (x0 <= g[0] < g[1] <= x1 and y0 <= g[2] < g[3] <= y1):
-            raise SpecError(f"{where}: key 'goal.region' {g} must be a non-empty box inside the walls {[x0, x1, y0, y1]}")
+            raise SpecError(f"{where}: key 'goal.region' {g} must be a non-empty box inside the walls "
+                            f"{[x0, x1, y0, y1]}")
         _numbers(where, "start.state", data["start"]["state"], 6)
 
 

@@ -46,7 +46,7 @@ def test_mean_and_iqm_match_hand_computed_numbers(page):
     assert row["Solved"] == "4/5"
     assert row["Frames to solve (median)"] == "200,000"  # [1e5, 1.5e5, 2e5, 3e5, never]
     assert row["Iterations to solve (median)"] == "10"
-    assert row["Notes"] == ""
+    assert row["Notes"] == "**unverified** (5 of 5 records)"  # the fixtures have no run folders to verify
     rnd = _row(page, "Car", "random")
     assert rnd["Success mean [95% CI]"].startswith("0.300 [") and rnd["Success IQM [95% CI]"].startswith("0.300 [")
     assert rnd["Frames to solve (median)"] == "not reached"
@@ -121,5 +121,20 @@ def test_no_results_yet_and_cli(tmp_path, capsys):
 
 
 def test_committed_page_matches_committed_results():
+    from barc_bench.verify import read_verified
+
     root = Path(__file__).resolve().parent.parent / "leaderboard"
-    assert (root / "README.md").read_text() == build_page(read_all(root / "results"))
+    verified = {d for ds in read_verified(root / "results").values() for d in ds}
+    assert (root / "README.md").read_text() == build_page(read_all(root / "results"), verified)
+
+
+def test_committed_results_verify():
+    """CI re-derives every committed record from its committed run folder and policy, and every one of them
+    is in the committed verification list."""
+    from barc_bench.verify import read_verified, record_digest, verify
+
+    repo = Path(__file__).resolve().parent.parent
+    lines = []
+    assert verify([repo / "leaderboard" / "results"], root=repo, out=lines.append) == 0, lines
+    listed = {d for ds in read_verified(repo / "leaderboard" / "results").values() for d in ds}
+    assert all(record_digest(r) in listed for rs in read_all(repo / "leaderboard" / "results").values() for r in rs)

@@ -92,7 +92,8 @@ def test_append_adds_exactly_one_line(tmp_path, good):
     path = append_record(d, good)
     assert path == d / "Car.jsonl"
     first = path.read_bytes()
-    append_record(d, {**good, "seed": 1})
+    goal = barc_bench.load_spec(good["train_task"])["protocol"]["goals"][1]
+    append_record(d, {**good, "seed": 1, "goal": goal})
     data = path.read_bytes()
     assert data.startswith(first) and data.count(b"\n") == 2
     assert [r["seed"] for r in read_results(path)] == [good["seed"], 1]

@@ -20,7 +20,8 @@ class BarcEnv(gym.Env):
     action (shape, NaN/inf raise ``ValueError``) and clips it to the action space. ``info`` carries
     ``is_success`` and ``is_failure``; both end the episode (terminated); the step limit (registered as
     ``max_episode_steps``) truncates. Stepping a terminated episode raises ``RuntimeError`` (Gymnasium leaves
-    it undefined; here it would keep paying, e.g., the quad's collision cost): call ``reset()``. ``render_mode="rgb_array"`` renders offscreen.
+    it undefined; here it would keep paying, e.g., the quad's collision cost): call ``reset()``.
+    ``render_mode="rgb_array"`` renders offscreen.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}

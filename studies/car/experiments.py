@@ -82,7 +82,7 @@ def read_logs(folder: Path) -> dict[int, list[dict]]:
 def summarize(root: Path) -> None:
     logs_dir = HERE / "logs"
     rows = []
-    for name, (task, curriculum, _, _, hyp, what) in EXPERIMENTS.items():
+    for name, (_, _, _, _, hyp, what) in EXPERIMENTS.items():
         src = root / name
         if src.is_dir():
             for seed_dir in src.glob("seed*"):
@@ -108,7 +108,8 @@ def summarize(root: Path) -> None:
                      "round_pass_rate": sum(passed) / len(passed) if passed else None})
     (HERE / "summary.json").write_text(json.dumps(rows, indent=1) + "\n")
     lines = ["| experiment | hypothesis | change | seeds | final test success per seed | best | solved (>= 0.95) "
-             "| iterations | frames (M) | rounds passed | BRS samples certified |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| iterations | frames (M) | rounds passed | BRS samples certified |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         fmt = lambda xs: " ".join(f"{x:.2f}" for x in xs)  # noqa: E731
         lines.append(

@@ -1,0 +1,327 @@
+"""Trustworthy results and run folders: forged or inconsistent records are caught, nothing is overwritten or
+written twice, bad inputs fail with one clear line naming the problem."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import barc_bench
+from barc_bench.checkpoint import CheckpointError
+from barc_bench.cli import main
+from barc_bench.evaluation import EvaluationError, build_record, evaluate_run
+from barc_bench.results import ResultsError, encode, read_results
+from barc_bench.runner import Population, Run, RunConfig, RunLockedError, population_dirs
+from barc_bench.spec import SpecError, load_spec_file
+from barc_bench.verify import verify
+
+REPO = Path(__file__).resolve().parent.parent
+TINY_PPO = {"num_envs": 4, "frames_per_iter": 128, "epochs": 1, "minibatch_size": 64}
+CFG = dict(task="barc_bench/PlanarQuad-v0", curriculum="none", max_iters=2, ppo=TINY_PPO,
+           curriculum_config={"ppo_iters": 1}, threads=1)
+
+
+def _train(out, seed=0, **kw):
+    run = Run(out, RunConfig(seed=seed, **{**CFG, **kw}))
+    try:
+        return run.run(progress=False, verbose=False)
+    finally:
+        run.close()
+
+
+@pytest.fixture(scope="module")
+def quad_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "quad"
+    _train(out)
+    return out
+
+
+# -- records and verification ------------------------------------------------------------------------------
+def _results(tmp_path, run_dir):
+    rec = evaluate_run(run_dir, results_dir=tmp_path / "results")
+    return rec, tmp_path / "results" / "PlanarQuad.jsonl"
+
+
+def _rewrite(path, **fields):
+    rec = json.loads(path.read_text().splitlines()[0])
+    rec.update(fields)
+    path.write_bytes(encode(rec))
+
+
+def test_verify_passes_an_honest_record_and_catches_a_forged_score(tmp_path, quad_run):
+    rec, path = _results(tmp_path, quad_run)
+    assert verify([path], update=True, out=lambda s: None) == 0
+    assert json.loads((path.parent / "verified.json").read_text())["records"]["PlanarQuad.jsonl"]
+    # a consistent forgery (return raised by hand): the schema accepts it, verification does not
+    _rewrite(path, mean_return=rec["mean_return"] + 500.0)
+    lines = []
+    assert verify([path], out=lines.append) == 1
+    assert "mean_return" in lines[0] and "FAIL" in lines[0]
+    # the page marks the row of an edited record unverified
+    page = tmp_path / "page.md"
+    assert main(["leaderboard", "--results-dir", str(path.parent), "--out", str(page)]) == 0
+    assert "**unverified**" in page.read_text()
+
+
+def test_verify_catches_a_swapped_policy_file(tmp_path, quad_run):
+    run = tmp_path / "run"
+    shutil.copytree(quad_run, run)
+    _, path = _results(tmp_path, run)
+    policies = sorted((run / "policies").glob("iter_*.pt"))
+    shutil.copy(policies[0], policies[-1])
+    lines = []
+    assert verify([path], out=lines.append) == 1 and "SHA-256" in lines[0]
+
+
+@pytest.mark.parametrize("fields, message", [
+    ({"solved": True}, "'solved'"),
+    ({"iterations_to_solve": 9, "frames_to_solve": 100}, "'iterations_to_solve' 9 exceeds"),
+    ({"n_test_starts": 2}, "'n_test_starts'"),
+    ({"goal": [0.5, 0.5]}, "'goal'"),
+    ({"method": "barc"}, "does not start with the curriculum"),
+    ({"budget": {"max_iters": 2, "max_frames": 256, "stop_when_solved": True, "ppo_iters": 1, "protocol": True}},
+     "'budget'"),
+])
+def test_inconsistent_records_are_rejected_with_their_line(tmp_path, quad_run, fields, message):
+    _, path = _results(tmp_path, quad_run)
+    good = path.read_bytes()
+    _rewrite(path, **fields)
+    path.write_bytes(good + path.read_bytes())
+    with pytest.raises(ResultsError, match=r"PlanarQuad.jsonl:2: .*" + message):
+        read_results(path)
+
+
+def test_duplicate_keys_and_foreign_task_rows_are_rejected(tmp_path, quad_run):
+    _, path = _results(tmp_path, quad_run)
+    line = path.read_text().strip()
+    path.write_text(line[:-1] + ', "seed": 5}\n')
+    with pytest.raises(ResultsError, match="duplicate key 'seed'"):
+        read_results(path)
+    car = tmp_path / "results" / "Car.jsonl"
+    car.write_text(line + "\n")
+    with pytest.raises(ResultsError, match="Car.jsonl:1: field 'task'"):
+        read_results(car)
+
+
+def test_a_log_edited_to_claim_a_solve_does_not_survive_evaluation(tmp_path, quad_run):
+    run = tmp_path / "run"
+    shutil.copytree(quad_run, run)
+    rows = [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines()]
+    rows[0].update(test_success=1.0, solved=True)
+    (run / "log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    with pytest.raises(EvaluationError, match="logged as solving"):
+        build_record(run)
+    cfg = json.loads((run / "config.json").read_text())
+    cfg["run"]["curriculum"] = "barc"  # relabelled: the policy files say otherwise
+    (run / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(EvaluationError, match="curriculum"):
+        build_record(run)
+
+
+# -- defaults never write outside the project -----------------------------------------------------------------
+def test_defaults_write_only_into_the_project_here(tmp_path, quad_run, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    before = (REPO / "leaderboard" / "results" / "PlanarQuad.jsonl").read_bytes()
+    assert main(["evaluate", str(quad_run)]) == 2  # no leaderboard/ here: refused, nothing written
+    assert main(["leaderboard", "--results-dir", str(tmp_path)]) == 2  # a page from other results needs --out
+    assert (REPO / "leaderboard" / "results" / "PlanarQuad.jsonl").read_bytes() == before
+    assert not (tmp_path / "leaderboard").exists()
+
+
+def test_demo_refuses_a_folder_it_did_not_write(tmp_path):
+    (tmp_path / "thesis.tex").write_text("precious")
+    assert main(["demo", "--out", str(tmp_path), "--fresh"]) == 2
+    assert (tmp_path / "thesis.tex").read_text() == "precious"
+
+
+# -- run folders -------------------------------------------------------------------------------------------------
+def test_a_second_writer_is_refused(tmp_path):
+    out = tmp_path / "r"
+    first = Run(out, RunConfig(seed=0, **CFG))
+    try:
+        with pytest.raises(RunLockedError, match="another barc-bench process"):
+            Run(out, RunConfig(seed=0, **CFG), resume=True)
+        with pytest.raises(ValueError, match="run folders must differ"):
+            Population([out, out / "."], [RunConfig(seed=0, **CFG), RunConfig(seed=1, **CFG)])
+    finally:
+        first.close()
+    res = subprocess.run([sys.executable, "-m", "barc_bench.cli", "sweep", "--tasks", "PlanarQuad",
+                          "barc_bench/PlanarQuad-v0", "--curricula", "none", "--out", str(tmp_path)],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and "names a task twice" in res.stderr
+
+
+def test_resume_refuses_changed_settings_and_records_allowed_ones(tmp_path):
+    out = tmp_path / "r"
+    _train(out, max_iters=1)
+    with pytest.raises(ValueError, match=r"other settings: ppo"):
+        Run(out, RunConfig(seed=0, **{**CFG, "ppo": {**TINY_PPO, "lr": 1e-3}}), resume=True)
+    rows = _train_resume(out, max_iters=2)  # a longer budget is fine, and recorded
+    assert [r["iteration"] for r in rows] == [0, 1]
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["run"]["max_iters"] == 2 and cfg["changes"] == [{"changed": {"max_iters": [1, 2]}}]
+    run = Run(out, RunConfig(seed=0, **{**CFG, "max_iters": 3, "ppo": {**TINY_PPO, "lr": 1e-3}}), resume=True,
+              allow_changes=True)
+    run.close()
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["run"]["ppo"]["lr"] == 1e-3 and "ppo" in cfg["changes"][-1]["changed"]
+
+
+def _train_resume(out, **kw):
+    run = Run(out, RunConfig(seed=0, **{**CFG, **kw}), resume=True)
+    try:
+        return run.run(progress=False, verbose=False)
+    finally:
+        run.close()
+
+
+def test_a_checkpoint_from_another_run_is_refused(tmp_path):
+    a, b = population_dirs(tmp_path, [0, 1])
+    pop = Population([a, b], [RunConfig(seed=s, **{**CFG, "max_iters": 1}) for s in (0, 1)])
+    pop.run(progress=False, verbose=False)
+    pop.close()
+    shutil.copy(a / "checkpoint.pt", b / "checkpoint.pt")
+    with pytest.raises(CheckpointError, match="seed=0"):
+        Run(b, RunConfig(seed=1, **CFG), resume=True)
+
+
+def test_a_torn_log_line_is_repaired_and_temporaries_cleaned(tmp_path):
+    out = tmp_path / "r"
+    expected = _train(out, max_iters=2)
+    with open(out / "log.jsonl", "a") as f:
+        f.write('{"iteration": 2, "frames": 3')  # a write killed half-way
+    (out / ".checkpoint.pt.abc123.tmp").write_bytes(b"partial")
+    rows = _train_resume(out, max_iters=2)
+    assert [r["iteration"] for r in rows] == [0, 1] and len(rows) == len(expected)
+    assert not list(out.glob(".*.tmp"))
+    lines = (out / "log.jsonl").read_text().splitlines()
+    (out / "log.jsonl").write_text(lines[0][:20] + "\n" + lines[1] + "\n")  # damage that is not a torn append
+    with pytest.raises(ValueError, match=r"log.jsonl:1: damaged log row"):
+        Run(out, RunConfig(seed=0, **CFG), resume=True)
+
+
+# -- command-line errors are one line, never a traceback ----------------------------------------------------------
+@pytest.mark.parametrize("extra, message", [
+    (["--threads", "-1"], "threads must be a positive integer"),
+    (["--ppo", '{"num_envs": 0}'], "num_envs must be a positive integer"),
+    (["--ppo", '{"learning_rate": 1}'], "unknown PPO config keys"),
+    (["--curriculum-config", '{"ppo_iters": "many"}'], "'ppo_iters' must be"),
+    (["--max-iters", "-5"], "max_iters must be a non-negative integer"),
+    (["--max-frames", "-5"], "max_frames must be a non-negative integer"),
+    (["--seeds", "4-0"], "seeds must be a non-empty range"),
+    (["--seeds", "0-1000000000"], "at most 256 seeds"),
+])
+def test_bad_training_arguments(tmp_path, extra, message, capsys):
+    with pytest.raises(SystemExit) if extra[0] == "--seeds" else _nothing():
+        code = main(["train", "--task", "PlanarQuad", "--curriculum", "none", "--out", str(tmp_path / "r"), *extra])
+        assert code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert not (tmp_path / "r").exists()
+
+
+class _nothing:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+def test_out_must_be_a_folder_of_our_own(tmp_path, capsys):
+    file = tmp_path / "file"
+    file.write_text("x")
+    assert main(["train", "--task", "PlanarQuad", "--curriculum", "none", "--out", str(file)]) == 2
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    assert main(["train", "--task", "PlanarQuad", "--curriculum", "none", "--out", str(other)]) == 2
+    err = capsys.readouterr().err
+    assert "not a folder" in err and "not a barc-bench run" in err
+    assert (other / "notes.txt").read_text() == "mine" and sorted(p.name for p in other.iterdir()) == [
+        ".lock", "notes.txt"]
+
+
+def test_corrupt_config_is_named(tmp_path, capsys):
+    out = tmp_path / "r"
+    _train(out, max_iters=1)
+    (out / "config.json").write_text("{not json")
+    assert main(["train", "--task", "PlanarQuad", "--curriculum", "none", "--out", str(out), "--resume"]) == 2
+    assert "config.json: malformed run config" in capsys.readouterr().err
+
+
+# -- env API -----------------------------------------------------------------------------------------------------
+def test_env_rejects_wrong_shapes_and_non_real_actions():
+    env = barc_bench.make("barc_bench/Car-v0")
+    env.reset(seed=0)
+    for bad in (np.zeros((1, 2)), np.zeros(3), np.array([1 + 2j, 0]), np.array(["1", "0"])):
+        with pytest.raises(ValueError, match="action"):
+            env.step(bad)
+    env.close()
+
+
+def test_stepping_after_termination_raises_until_reset():
+    env = barc_bench.make("barc_bench/PlanarQuad-v0")
+    spec = env.unwrapped.spec_data
+    x0, x1, y0, y1 = spec["arena"]["walls"]
+    r = spec["arena"]["body_radius"]
+    env.reset(seed=0, options={"state": [x0 + r + 0.01, -1.0, 2.5, 0.0, 0.0, 0.0]})  # flying into the wall
+    terminated = False
+    for _ in range(5):
+        _, _, terminated, _, info = env.step(np.zeros(2))
+        if terminated:
+            break
+    assert terminated and info["is_failure"]
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step(np.zeros(2))
+    env.reset(seed=0)
+    env.step(np.zeros(2))
+    env.close()
+
+
+# -- strict specs ------------------------------------------------------------------------------------------------
+def _variant(tmp_path, body, name="bad.toml"):
+    for f in (REPO / "tasks").glob("*.toml"):
+        shutil.copy(f, tmp_path / f.name)
+    (tmp_path / name).write_text(f'extends = "car.toml"\n[task]\nname = "Bad"\n{body}\n')
+    return tmp_path / name
+
+
+@pytest.mark.parametrize("body, message", [
+    ("[dynamics]\nacel_limit = 3.0", "unknown key 'dynamics.acel_limit'"),
+    ("[dynamcs]\naccel_limit = 3.0", r"unknown table \[dynamcs\]"),
+    ("[dynamics]\nwheelbase = -0.25", "'dynamics.wheelbase' must be positive"),
+    ("[dynamics]\nchassis_mass = 0.0", "'dynamics.chassis_mass' must be positive"),
+    ("[disturbance]\nkind = \"control_noise\"\nmean = 0.0\nstd = -1.0", "'disturbance.std' must be non-negative"),
+    ("[test_starts]\ncount = 0", "'test_starts.count' must be positive"),
+    ("[goal]\nv_range = [0.1]", "'goal.v_range' must be a list of 2"),
+    ("[time]\nphysics_dt = 1e-12", "'time.physics_dt' = 1e-12 gives more than"),
+    ("[protocol]\nseeds = [0, 1.5, 2, 3, 4]", "'protocol.seeds' must be distinct non-negative integers"),
+    ("[protocol]\nmax_frames = -1", "'protocol.max_frames' must be positive"),
+    ("[disturbance]\nkind = \"oversteer\"\nkappa_rate_scale = 1.5\nstd = 1.0",
+     "'disturbance.std' does not belong to disturbance kind 'oversteer'"),
+])
+def test_spec_typos_and_bad_values_fail_in_the_loader(tmp_path, body, message):
+    with pytest.raises(SpecError, match="bad.toml: .*" + message):
+        load_spec_file(_variant(tmp_path, body))
+
+
+def test_spec_quad_geometry_and_extends_outside_the_folder(tmp_path):
+    for f in (REPO / "tasks").glob("*.toml"):
+        shutil.copy(f, tmp_path / f.name)
+    head = 'extends = "planar_quad.toml"\n[task]\n'
+    (tmp_path / "q.toml").write_text(head + 'name = "Q"\n[goal]\nregion = [4, 6, 4, 5]\n')
+    with pytest.raises(SpecError, match="'goal.region'.*inside the walls"):
+        load_spec_file(tmp_path / "q.toml")
+    (tmp_path / "o.toml").write_text(head + 'name = "O"\n[arena]\nobstacles = [[1, 1]]\n')
+    with pytest.raises(SpecError, match=r"'arena.obstacles\[0\]' must be a list of 3"):
+        load_spec_file(tmp_path / "o.toml")
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    (sub / "x.toml").write_text('extends = "../car.toml"\n[task]\nname = "X"\n')
+    with pytest.raises(SpecError, match="same folder"):
+        load_spec_file(sub / "x.toml")
