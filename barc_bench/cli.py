@@ -272,14 +272,69 @@ def _video(p: argparse.ArgumentParser):
     p.add_argument("--width", type=int, default=480)
     p.add_argument("--height", type=int, default=480)
     p.add_argument("--max-steps", type=int, help="control steps per rollout at most (default: the horizon)")
-    p.add_argument("--camera", help="camera name (default: the model's first camera)")
+    p.add_argument("--camera", help="a camera of the model (default: car: one framing the path; quad: the side view)")
+    p.add_argument("--layout", choices=["sequence", "grid"], default="sequence",
+                   help="rollouts one after another, or side by side in tiles")
 
     def run(args: argparse.Namespace) -> int:
         from barc_bench.video import render_video
 
         out = render_video(args.run_dir, args.out, starts=args.starts, iteration=args.iteration, width=args.width,
-                           height=args.height, max_steps=args.max_steps, camera=args.camera)
+                           height=args.height, max_steps=args.max_steps, camera=args.camera, layout=args.layout)
         print(f"video: {out}")
+        return 0
+
+    return run
+
+
+@command("view", "watch a run's policy (or a random policy on --task) in MuJoCo's interactive viewer, in real time")
+def _view(p: argparse.ArgumentParser):
+    p.add_argument("run_dir", nargs="?", metavar="RUN_DIR", help="run folder whose policy to watch")
+    p.add_argument("--task", help="watch a random policy on this task instead")
+    p.add_argument("--iteration", type=int, help="outer iteration whose policy to watch (default: the last)")
+    p.add_argument("--episodes", type=int, default=3, help="episodes from the first test starts")
+
+    def run(args: argparse.Namespace) -> int:
+        import os
+        import time
+
+        import numpy as np
+
+        if (args.run_dir is None) == (args.task is None):
+            raise ValueError("give a run folder or --task ID (one of them)")
+        if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+            print("barc-bench view: no display on this machine (DISPLAY is unset); use `barc-bench video` for an "
+                  "offscreen mp4 instead", file=sys.stderr)
+            return 2
+        import mujoco.viewer
+
+        import barc_bench
+
+        if args.run_dir:
+            from barc_bench.evaluation import load_policy
+
+            policy = load_policy(args.run_dir, args.iteration)
+            env, act = barc_bench.make(policy.spec.id, goal=policy.goal), lambda obs: policy.act(obs[None])[0]
+        else:
+            env = barc_bench.make(args.task)
+            act = lambda obs: env.action_space.sample()  # noqa: E731
+        inner = env.unwrapped
+        model, dt = inner.sim.physics.model, inner.spec_data["time"]["control_dt"]
+        data = mujoco.MjData(model)
+        with mujoco.viewer.launch_passive(model, data) as viewer:
+            for i, state in enumerate(inner.test_starts()[: args.episodes]):
+                obs, _ = env.reset(seed=i, options={"state": state})
+                done = False
+                while viewer.is_running() and not done:
+                    t0 = time.perf_counter()
+                    obs, _, terminated, truncated, _ = env.step(act(obs))
+                    done = terminated or truncated
+                    state = np.asarray(inner.sim.physics.state[0])
+                    mujoco.mj_setState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+                    mujoco.mj_forward(model, data)
+                    viewer.sync()
+                    time.sleep(max(0.0, dt - (time.perf_counter() - t0)))
+        env.close()
         return 0
 
     return run

@@ -83,13 +83,13 @@ _DISTURBANCES = {
 # Keys a spec may have beyond the required ones above, per kind (dotted; "<table>.*" = any key of that
 # table is checked by the code that reads it). Anything else is a typo and fails the loader.
 _OPTIONAL: dict[str, set[str]] = {
-    "car": {"task.suite_task", "protocol.goals", "ppo.gamma", "curriculum.model", "curriculum.horizon", "curriculum.mode",
-            "curriculum.scheme", "curriculum.dtype", "curriculum.sampler", "curriculum.certify",
+    "car": {"task.suite_task", "protocol.goals", "ppo.gamma", "curriculum.model", "curriculum.horizon",
+            "curriculum.mode", "curriculum.scheme", "curriculum.dtype", "curriculum.sampler", "curriculum.certify",
             "curriculum.accel_limit", "curriculum.kappa_rate_limit", "curriculum.kappa_limit",
             *(f"curriculum.radius.{n}" for n in ("x", "y", "theta", "v", "kappa")),
             *(f"curriculum.grid.{n}" for n in ("x_theta", "y_theta", "v", "kappa"))},
-    "planar_quad": {"task.suite_task", "ppo.gamma", "curriculum.model", "curriculum.horizon", "curriculum.mode", "curriculum.scheme",
-                    "curriculum.dtype", "curriculum.sampler", "curriculum.certify",
+    "planar_quad": {"task.suite_task", "ppo.gamma", "curriculum.model", "curriculum.horizon", "curriculum.mode",
+                    "curriculum.scheme", "curriculum.dtype", "curriculum.sampler", "curriculum.certify",
                     *(f"curriculum.radius.{n}" for n in ("x", "vx", "y", "vy", "phi", "omega")),
                     *(f"curriculum.range.{n}" for n in ("vx", "vy", "omega")),
                     *(f"curriculum.grid.{n}" for n in ("vx_phi", "vy_phi", "x", "y", "omega"))},

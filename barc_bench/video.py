@@ -1,10 +1,11 @@
 """Rollout videos of a run's deterministic policy (``barc-bench video``): offscreen MuJoCo rendering (EGL
-when headless) of one rollout per start, concatenated, written with mediapy at 1 / control_dt frames per s.
+when headless) of one rollout per start, written with mediapy at 1 / control_dt frames per s.
 
-Starts: the first ``starts`` test starts of the task (car: "behind the goal", goal pose drawn; quad: its
-single start, rangefinder rays drawn). A rollout is the start frame plus one frame per control step until
-the episode ends (goal, failure) or the horizon / ``max_steps``; ``pause`` copies of a rollout's last frame
-separate it from the next one.
+Starts: the first ``starts`` test starts of the task (car: "behind the goal", a camera framing the path and
+the goal pose as an arrow; quad: its single start, rangefinder rays drawn). A rollout is the start frame plus
+one frame per control step until the episode ends (goal, failure) or the horizon / ``max_steps``, with a
+fading trail and a caption. Rollouts play one after another (``pause`` copies of a rollout's last frame
+between them) or side by side in a grid.
 """
 
 from __future__ import annotations
@@ -23,6 +24,10 @@ class Rollouts:
     fps: float
 
 
+LAYOUTS = ("sequence", "grid")
+TRAIL = 150  # past positions drawn, fading
+
+
 def set_ffmpeg() -> None:
     """Point mediapy at the ffmpeg binary shipped by imageio-ffmpeg (no system ffmpeg needed)."""
     import imageio_ffmpeg
@@ -31,55 +36,132 @@ def set_ffmpeg() -> None:
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
 
 
+def caption(frame: np.ndarray, text: str) -> np.ndarray:
+    """``frame`` with ``text`` on a dark band at the top."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    img = Image.fromarray(frame)
+    draw = ImageDraw.Draw(img)
+    size = max(12, frame.shape[0] // 30)
+    try:
+        font = ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1
+        font = ImageFont.load_default()
+    draw.rectangle([0, 0, frame.shape[1], size + 8], fill=(20, 20, 20))
+    draw.text((6, 3), text, fill=(255, 255, 255), font=font)
+    return np.asarray(img)
+
+
+def _episode(env, policy, state, seed: int, horizon: int):
+    """One deterministic rollout: (full physics states, curriculum states, rewards, success, failure)."""
+    inner = env.unwrapped
+    obs, _ = env.reset(seed=seed, options={"state": state})
+    full, cs, rewards = [inner.sim.physics.state[0].copy()], [inner.curriculum_state()], []
+    ok = failed = False
+    for _ in range(horizon):
+        obs, reward, terminated, truncated, info = env.step(policy.act(obs[None])[0])
+        full.append(inner.sim.physics.state[0].copy())
+        cs.append(inner.curriculum_state())
+        rewards.append(reward)
+        ok, failed = bool(info["is_success"]), bool(info["is_failure"])
+        if terminated or truncated:
+            break
+    return np.array(full), np.array(cs), np.array(rewards), ok, failed
+
+
 def render_rollouts(run_dir: str | Path, starts: int = 3, iteration: int | None = None, width: int = 480,
                     height: int = 480, max_steps: int | None = None, pause: int = 5,
-                    camera: str | None = None) -> Rollouts:
-    """Frames of deterministic rollouts of the run's policy from its first ``starts`` test starts."""
+                    camera: str | None = None, layout: str = "sequence") -> Rollouts:
+    """Frames of deterministic rollouts of the run's policy from its first ``starts`` test starts.
+
+    Each rollout is first simulated, then drawn: the car with a top-down camera that frames its whole path
+    and the goal (unless ``camera`` names one of the model's cameras), the goal pose as a green arrow; both
+    tasks with a fading trail of the path and a caption (start index, step, success / failure / running,
+    return so far). ``layout``: "sequence" plays the rollouts one after another (``pause`` frames between),
+    "grid" plays them side by side in tiles of ``width`` x ``height``."""
     import gymnasium as gym
 
     from barc_bench.evaluation import load_policy
 
     if starts < 1:
         raise ValueError(f"starts must be >= 1, got {starts}")
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
     policy = load_policy(run_dir, iteration)
     spec = policy.spec
     env = gym.make(spec.id, render_mode="rgb_array", width=width, height=height, goal=policy.goal, camera=camera)
-    frames: list[np.ndarray] = []
+    clips: list[list[np.ndarray]] = []
     steps, success = [], []
     try:
         inner = env.unwrapped
+        task = inner.task
+        renderer = inner._make_renderer()
         horizon = spec["time"]["horizon"] if max_steps is None else min(max_steps, spec["time"]["horizon"])
-        chosen = inner.test_starts()[:starts]
         seed = int(policy.config["run"]["seed"])
-        for i, state in enumerate(chosen):
-            if i:
-                frames += [frames[-1]] * pause
-            obs, _ = env.reset(seed=seed + i, options={"state": state})
-            frames.append(env.render())
-            n, ok = 0, False
-            for n in range(1, horizon + 1):  # noqa: B007  (n is the step count after the loop)
-                obs, _, terminated, truncated, info = env.step(policy.act(obs[None])[0])
-                frames.append(env.render())
-                ok = info["is_success"]
-                if terminated or truncated:
-                    break
-            steps.append(n)
-            success.append(bool(ok))
+        for i, state in enumerate(inner.test_starts()[:starts]):
+            full, cs, rewards, ok, failed = _episode(env, policy, state, seed + i, horizon)
+            framing = None if camera is not None else task.video_framing(cs)
+            renderer.free_camera = None
+            if framing is not None:
+                renderer.frame(*framing)
+            renderer.extra = task.video_decorations()
+            points = np.array([task.world_point(c) for c in cs])
+            clip = []
+            for t in range(len(full)):
+                past = points[max(0, t - TRAIL):t + 1]
+                alpha = np.linspace(0.15, 0.9, len(past))
+                trail = [("sphere", p, 0.025, [0.95, 0.55, 0.1, a]) for p, a in zip(past, alpha, strict=True)]
+                status = "running" if t < len(full) - 1 else ("success" if ok else "failure" if failed else "time out")
+                text = f"start {i}  step {t}/{horizon}  {status}  return {rewards[:t].sum():.1f}"
+                clip.append(caption(task.render(renderer, full[t]) if not trail else
+                                    renderer.render(full[t], extra=trail, **_mocap(task)), text))
+            clips.append(clip)
+            steps.append(len(full) - 1)
+            success.append(ok)
         fps = 1.0 / spec["time"]["control_dt"]
     finally:
         env.close()
-    return Rollouts(frames, steps, success, fps)
+    return Rollouts(_layout(clips, layout, pause), steps, success, fps)
+
+
+def _mocap(task) -> dict:
+    """The mocap pose a task's own render would set (the car's goal marker)."""
+    if hasattr(task, "goal") and task.goal is not None:
+        half = task.goal[0] / 2
+        return {"mocap_quat": [np.cos(half), 0.0, 0.0, np.sin(half)]}
+    return {}
+
+
+def _layout(clips: list[list[np.ndarray]], layout: str, pause: int) -> list[np.ndarray]:
+    if layout == "sequence":
+        frames: list[np.ndarray] = []
+        for i, clip in enumerate(clips):
+            if i:
+                frames += [frames[-1]] * pause
+            frames += clip
+        return frames
+    n = len(clips)
+    cols = int(np.ceil(np.sqrt(n)))
+    rows = int(np.ceil(n / cols))
+    length = max(len(c) for c in clips) + pause
+    h, w, _ = clips[0][0].shape
+    blank = np.zeros((h, w, 3), dtype=np.uint8)
+    frames = []
+    for t in range(length):
+        tiles = [c[min(t, len(c) - 1)] for c in clips] + [blank] * (rows * cols - n)
+        frames.append(np.vstack([np.hstack(tiles[r * cols:(r + 1) * cols]) for r in range(rows)]))
+    return frames
 
 
 def render_video(run_dir: str | Path, out_mp4: str | Path, starts: int = 3, iteration: int | None = None,
                  width: int = 480, height: int = 480, max_steps: int | None = None, pause: int = 5,
-                 camera: str | None = None) -> Path:
+                 camera: str | None = None, layout: str = "sequence") -> Path:
     """Write the rollouts of :func:`render_rollouts` to ``out_mp4`` (H.264); returns the path."""
     import mediapy
 
     if width % 2 or height % 2:
         raise ValueError(f"video width and height must be even (H.264), got {width}x{height}")
-    rollouts = render_rollouts(run_dir, starts, iteration, width, height, max_steps, pause, camera)
+    rollouts = render_rollouts(run_dir, starts, iteration, width, height, max_steps, pause, camera, layout)
     set_ffmpeg()
     out = Path(out_mp4)
     out.parent.mkdir(parents=True, exist_ok=True)

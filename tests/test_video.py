@@ -62,3 +62,29 @@ def test_quad_video_has_its_single_start(runs, tmp_path):
 def test_odd_size_rejected(runs, tmp_path):
     with pytest.raises(ValueError, match="even"):
         render_video(runs["quad"], tmp_path / "x.mp4", width=95, height=96)
+
+
+def test_grid_layout_tiles_rollouts_with_captions_and_a_framing_camera(runs, tmp_path):
+    from barc_bench.video import render_rollouts
+
+    grid = render_rollouts(runs["car"], starts=3, width=SIZE, height=SIZE, max_steps=6, layout="grid", pause=2)
+    frames = np.stack(grid.frames)
+    assert frames.shape[1:] == (2 * SIZE, 2 * SIZE, 3)  # 3 rollouts in a 2 x 2 grid
+    assert len(frames) == max(grid.steps) + 1 + 2
+    assert np.all(frames[:, 2 * SIZE - 4:, SIZE:] == 0)  # the fourth tile is blank
+    band = frames[0, :4, :SIZE].astype(int)  # the caption band of the first tile is dark
+    assert band.mean() < 60
+    # the car's default camera frames the path: it differs from the model's fixed top camera
+    fixed = render_rollouts(runs["car"], starts=1, width=SIZE, height=SIZE, max_steps=2, camera="top")
+    framed = render_rollouts(runs["car"], starts=1, width=SIZE, height=SIZE, max_steps=2)
+    assert np.abs(fixed.frames[0][20:].astype(int) - framed.frames[0][20:].astype(int)).mean() > 5
+    with pytest.raises(ValueError, match="layout"):
+        render_rollouts(runs["car"], starts=1, layout="mosaic")
+
+
+def test_view_without_a_display_says_so(monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["view", "--task", "barc_bench/Car-v0"]) == 2
+    err = capsys.readouterr().err
+    assert "no display" in err and "Traceback" not in err

@@ -101,6 +101,23 @@ class CarTask:
     def configure_renderer(self, renderer) -> None:
         """Nothing to switch on for the car (the goal marker is a mocap body)."""
 
+    def world_point(self, cs: np.ndarray) -> np.ndarray:
+        """World position (m) drawn for a curriculum state in videos (the rear axle, just above the floor)."""
+        return np.array([cs[0], cs[1], 0.03])
+
+    def video_decorations(self) -> list[tuple]:
+        """The goal pose as an arrow: from the goal position along theta_g, 0.6 m."""
+        th = self.goal[0]
+        return [("arrow", [0.0, 0.0, 0.05], [0.6 * np.cos(th), 0.6 * np.sin(th), 0.05], 0.08, [0.05, 0.6, 0.15, 1.0])]
+
+    def video_framing(self, states: np.ndarray) -> tuple[list[float], float, float, float]:
+        """Top-down free camera (lookat, half extent, azimuth, elevation) framing the rollout and the goal."""
+        pts = np.vstack([states[:, :2], [[0.0, 0.0]]])
+        lo, hi = pts.min(0), pts.max(0)
+        half = max(float(np.max(hi - lo)) / 2 + 0.6, 1.0)  # margin for the car body and the goal arrow
+        centre = (lo + hi) / 2
+        return [float(centre[0]), float(centre[1]), 0.0], half, 90.0, -90.0
+
     def render(self, renderer, state: np.ndarray) -> np.ndarray:
         """Top-down frame with the goal pose drawn (green disc of radius pos_tol, heading bar)."""
         half = self.goal[0] / 2

@@ -121,6 +121,16 @@ class QuadTask:
         """Draw the rangefinder rays."""
         renderer.option.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = True
 
+    def world_point(self, cs: np.ndarray) -> np.ndarray:
+        """World position (m) drawn for a curriculum state in videos (the body centre in the x-z plane)."""
+        return np.array([cs[0], -0.3, cs[2]])
+
+    def video_decorations(self) -> list[tuple]:
+        return []  # the goal region is part of the model
+
+    def video_framing(self, states: np.ndarray) -> None:
+        return None  # the model's side camera already shows the whole arena
+
     def render(self, renderer, state: np.ndarray) -> np.ndarray:
         """Side view of the arena: walls, obstacles, goal region (green), the quad and its rays."""
         return renderer.render(state)

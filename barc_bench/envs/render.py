@@ -20,9 +20,24 @@ class StateRenderer:
             cams = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
             raise ValueError(f"unknown camera {self.camera!r}; this model has {cams}")
         self.option = mujoco.MjvOption()
+        self.free_camera: mujoco.MjvCamera | None = None  # set by frame(): replaces the named camera
+        self.extra: list[tuple] = []  # decorations drawn into every frame: ("arrow"|"sphere", ...)
         self._renderer: mujoco.Renderer | None = None
 
-    def render(self, state: np.ndarray, mocap_pos=None, mocap_quat=None) -> np.ndarray:
+    def frame(self, lookat, half_extent: float, azimuth: float = 90.0, elevation: float = -90.0) -> None:
+        """Use a free camera looking at ``lookat`` (world, m) that fits a square of half-side ``half_extent``."""
+        cam = mujoco.MjvCamera()
+        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        cam.lookat[:] = lookat
+        fovy = np.deg2rad(self.model.vis.global_.fovy)
+        cam.distance = half_extent / np.tan(fovy / 2)
+        cam.azimuth, cam.elevation = azimuth, elevation
+        self.free_camera = cam
+
+    def render(self, state: np.ndarray, mocap_pos=None, mocap_quat=None, extra: list[tuple] | None = None
+               ) -> np.ndarray:
+        """RGB frame of ``state``; ``extra``: per-frame decorations like :attr:`extra` (arrows: ("arrow", from,
+        to, width, rgba); spheres: ("sphere", pos, radius, rgba))."""
         if self._renderer is None:
             self._renderer = mujoco.Renderer(self.model, self.height, self.width)
         mujoco.mj_setState(self.model, self.data, np.asarray(state, dtype=np.float64), STATE_SPEC)
@@ -31,7 +46,24 @@ class StateRenderer:
         if mocap_quat is not None:
             self.data.mocap_quat[:] = mocap_quat
         mujoco.mj_forward(self.model, self.data)
-        self._renderer.update_scene(self.data, camera=self.camera, scene_option=self.option)
+        camera = self.free_camera if self.free_camera is not None else self.camera
+        self._renderer.update_scene(self.data, camera=camera, scene_option=self.option)
+        scene = self._renderer.scene
+        for item in [*self.extra, *(extra or [])]:
+            if scene.ngeom >= scene.maxgeom:
+                break
+            geom = scene.geoms[scene.ngeom]
+            if item[0] == "arrow":
+                _, start, end, width, rgba = item
+                mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
+                                    np.asarray(rgba, dtype=np.float32))
+                mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, width, np.asarray(start, float),
+                                     np.asarray(end, float))
+            else:
+                _, pos, radius, rgba = item
+                mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_SPHERE, np.full(3, radius), np.asarray(pos, float),
+                                    np.eye(3).ravel(), np.asarray(rgba, dtype=np.float32))
+            scene.ngeom += 1
         return self._renderer.render().copy()
 
     def close(self) -> None:
