@@ -128,7 +128,12 @@ def _sweep(p: argparse.ArgumentParser):
     p.add_argument("--tasks", nargs="+", required=True)
     p.add_argument("--curricula", nargs="+", required=True, choices=["barc", "random", "none"])
     p.add_argument("--seeds", type=_seeds_arg, default=[0], help="seeds of every population, e.g. 0-4")
-    p.add_argument("--workers", type=int, default=2, help="populations trained at once (one process each)")
+    p.add_argument("--workers", type=int, default=2,
+                   help="populations trained at once (local: processes; ray: CPUs of the local Ray instance)")
+    p.add_argument("--launcher", choices=["local", "ray"], default="local",
+                   help="local processes, or Ray tasks (pip install 'barc-bench[ray]')")
+    p.add_argument("--address", help="with --launcher ray: join this cluster ('auto': the running one)")
+    p.add_argument("--retries", type=int, default=3, help="with --launcher ray: re-runs of a population that died")
     p.add_argument("--out", default="runs", help="root folder: OUT/<task>/<curriculum>/seed<k>")
     _add_run_args(p)
 

@@ -37,6 +37,7 @@ from barc_bench.protocol import goal_for_seed, is_solved
 from barc_bench.rl.config import PPOConfig
 from barc_bench.rl.evaluate import evaluate_population
 from barc_bench.rl.train import PopulationTrainer
+from barc_bench.sim.core import set_thread_cap
 from barc_bench.spec import load_spec
 
 TIMING_KEYS = ("wall_time", "time")  # log fields that legitimately differ between identical runs
@@ -285,6 +286,7 @@ class Population:
         self.spec = self.members[0].spec
         if first.threads:
             torch.set_num_threads(first.threads)
+            set_thread_cap(first.threads)
         self.ppo_cfg = PPOConfig.from_dict(first.ppo)
         nthread = None if not first.threads else (0 if first.threads == 1 else first.threads)
         self.trainer = PopulationTrainer(self.spec, self.ppo_cfg, seeds, [m.goal for m in self.members], nthread)

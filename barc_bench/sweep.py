@@ -1,17 +1,34 @@
 """``barc-bench sweep``: one population (all seeds of one task and curriculum, trained together in one
-process, ``barc-bench train --seeds``) per (task, curriculum), spread over a local process pool; every
-population is resumable, so a sweep run again continues where it stopped and skips finished runs."""
+process, ``barc-bench train --seeds``) per (task, curriculum).
+
+Launchers:
+
+- ``local`` (default): a pool of ``--workers`` processes on this machine.
+- ``ray``: every population is a Ray task with ``--threads`` CPUs, on a local Ray instance started for the
+  sweep (``--workers`` CPUs), or on a running cluster (``--address auto`` or ``ray://...``). ``--out`` must be
+  storage every node sees. A task whose process dies (a killed worker, a lost node) is retried up to
+  ``--retries`` times and resumes from the population's checkpoints.
+
+Every population is resumable, so a sweep run again continues where it stopped and skips finished runs.
+Progress: one line per job state change (``sweep.jsonl`` in each population folder records them), and on a
+terminal a bar of frames done against the frame budget.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from barc_bench.spec import load_spec
+
+LAUNCHERS = ("local", "ray")
 
 
 def population_root(root: str | Path, task: str, curriculum: str) -> Path:
@@ -36,27 +53,147 @@ def _command(args: argparse.Namespace, task: str, curriculum: str) -> list[str]:
     return cmd
 
 
+def _die_with_parent() -> None:
+    """In the training process: die when the launching process dies (no orphan keeps the run locked)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6").prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+def run_job(cmd: list[str], out: str) -> int:
+    """One population: the training process, its output appended to ``OUT/train.out``; job events go to
+    ``OUT/sweep.jsonl``. Returns the exit code."""
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    _event(folder, "running", pid=os.getpid(), host=os.uname().nodename)
+    with open(folder / "train.out", "a") as log:
+        rc = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT, preexec_fn=_die_with_parent)
+    _event(folder, "done" if rc == 0 else "failed", exit=rc)
+    return rc
+
+
+def _event(folder: Path, state: str, **extra) -> None:
+    with open(folder / "sweep.jsonl", "a") as f:
+        f.write(json.dumps({"time": time.time(), "state": state, **extra}) + "\n")
+
+
+def _frames(args: argparse.Namespace, jobs) -> tuple[int, int]:
+    """Frames done (from the run folders' logs) and the frame budget of the whole sweep."""
+    done = budget = 0
+    for task, curriculum in jobs:
+        spec = load_spec(task)
+        per_seed = args.max_frames if args.max_frames is not None else spec["protocol"]["max_frames"]
+        for seed in args.seeds:
+            budget += per_seed
+            log = run_dir(args.out, task, curriculum, seed) / "log.jsonl"
+            if log.is_file():
+                lines = [line for line in log.read_text().splitlines() if line.strip()]
+                try:
+                    done += min(json.loads(lines[-1])["frames"], per_seed) if lines else 0
+                except (json.JSONDecodeError, KeyError):
+                    pass
+    return done, budget
+
+
 def sweep(args: argparse.Namespace) -> int:
     if len(set(args.seeds)) != len(args.seeds):
         raise ValueError(f"--seeds lists a seed twice: {args.seeds}")
+    launcher = getattr(args, "launcher", "local")
+    if launcher not in LAUNCHERS:
+        raise ValueError(f"--launcher must be one of {LAUNCHERS}, got {launcher!r}")
+    if getattr(args, "address", None) and launcher != "ray":
+        raise ValueError("--address needs --launcher ray")
     jobs = [(t, c) for t in args.tasks for c in args.curricula]
     names = [(load_spec(t).name, c) for t, c in jobs]  # unknown ids fail before anything starts
     if len(set(names)) != len(names):
         raise ValueError(f"--tasks names a task twice: {args.tasks}")
-
-    def one(job):
-        task, curriculum = job
-        out = population_root(args.out, task, curriculum)
-        out.mkdir(parents=True, exist_ok=True)
-        with open(out / "train.out", "a") as log:
-            rc = subprocess.call(_command(args, task, curriculum), stdout=log, stderr=subprocess.STDOUT)
-        print(f"{'done' if rc == 0 else f'FAILED (exit {rc})'}: {out} (seeds {args.seeds})", flush=True)
-        return rc
-
-    print(f"sweep: {len(jobs)} populations of {len(args.seeds)} seeds, {args.workers} at a time, under {args.out}",
+    print(f"sweep: {len(jobs)} populations of {len(args.seeds)} seeds ({launcher} launcher) under {args.out}",
           flush=True)
-    with ThreadPoolExecutor(max_workers=max(1, args.workers)) as pool:
-        codes = list(pool.map(one, jobs))
+    if launcher == "local":
+        codes = _run_local(args, jobs)
+    else:
+        codes = _run_ray(args, jobs)
     failed = sum(rc != 0 for rc in codes)
     print(f"sweep: {len(jobs) - failed} done, {failed} failed", flush=True)
     return 1 if failed else 0
+
+
+def _run_local(args, jobs) -> list[int]:
+    def one(job):
+        task, curriculum = job
+        out = population_root(args.out, task, curriculum)
+        print(f"running: {out} (seeds {args.seeds})", flush=True)
+        rc = run_job(_command(args, task, curriculum), str(out))
+        print(f"{'done' if rc == 0 else f'FAILED (exit {rc})'}: {out}", flush=True)
+        return rc
+
+    with ThreadPoolExecutor(max_workers=max(1, args.workers)) as pool:
+        return list(pool.map(one, jobs))
+
+
+def _run_ray(args, jobs) -> list[int]:
+    try:
+        import ray
+    except ImportError:
+        raise ValueError("--launcher ray needs Ray: pip install 'barc-bench[ray]'") from None
+
+    if args.address:
+        ray.init(address=args.address, log_to_driver=False)
+    else:
+        ray.init(num_cpus=max(1, args.workers), include_dashboard=False, log_to_driver=False)
+    try:
+        task_fn = ray.remote(num_cpus=args.threads or 1, max_retries=args.retries, retry_exceptions=True)(_ray_job)
+        futures = {}
+        for task, curriculum in jobs:
+            out = population_root(args.out, task, curriculum)
+            out.mkdir(parents=True, exist_ok=True)
+            futures[task_fn.remote(_command(args, task, curriculum), str(out))] = (task, curriculum, out)
+            print(f"submitted: {out} (seeds {args.seeds})", flush=True)
+        return _watch(args, jobs, futures)
+    finally:
+        ray.shutdown()
+
+
+def _ray_job(cmd: list[str], out: str) -> int:
+    rc = run_job(cmd, out)
+    if rc != 0:
+        raise RuntimeError(f"{out}: training exited with {rc}")  # Ray retries; the retry resumes
+    return rc
+
+
+def _watch(args, jobs, futures) -> list[int]:
+    """Wait for the Ray tasks; print each job state change (from ``sweep.jsonl``) and a progress bar."""
+    import ray
+
+    seen = {out: 0 for _, _, out in futures.values()}
+    codes = {}
+    bar = None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=_frames(args, jobs)[1], unit="frames", unit_scale=True, desc="sweep")
+    pending = list(futures)
+    while pending:
+        ready, pending = ray.wait(pending, timeout=2.0)
+        for out in seen:
+            events = (out / "sweep.jsonl").read_text().splitlines() if (out / "sweep.jsonl").is_file() else []
+            for line in events[seen[out]:]:
+                e = json.loads(line)
+                print(f"{e['state']}: {out}" + (f" (exit {e['exit']})" if "exit" in e else ""), flush=True)
+            seen[out] = len(events)
+        for ref in ready:
+            out = futures[ref][2]
+            try:
+                codes[out] = ray.get(ref)
+            except Exception as exc:  # retries exhausted
+                print(f"FAILED: {out} ({type(exc).__name__})", flush=True)
+                codes[out] = 1
+        if bar is not None:
+            bar.n = _frames(args, jobs)[0]
+            bar.refresh()
+    if bar is not None:
+        bar.close()
+    return [codes[out] for _, _, out in futures.values()]

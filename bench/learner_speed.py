@@ -31,6 +31,7 @@ from barc_bench.envs.core import TaskSimulator
 from barc_bench.protocol import goal_for_seed
 from barc_bench.rl import PopulationTrainer, PPOConfig
 from barc_bench.rl.evaluate import evaluate_population
+from barc_bench.sim.core import set_thread_cap
 
 CFG = PPOConfig()
 
@@ -103,6 +104,7 @@ def main() -> None:
                     help="also measure (c) with this many MuJoCo threads (torch stays on one thread)")
     args = ap.parse_args()
     torch.set_num_threads(1)
+    set_thread_cap(1)  # the evaluations' simulators too
     k = args.population
     print(f"one thread; {args.iters} PPO iterations of {CFG.frames_per_iter} frames per configuration (after one "
           f"warm-up); (c) and (p): K = {k} seeds x {CFG.num_envs} envs")

@@ -16,10 +16,20 @@ from mujoco import rollout
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
+_THREAD_CAP: list[int | None] = [None]  # process-wide cap on stepping threads (``set_thread_cap``)
+
+
+def set_thread_cap(threads: int | None) -> None:
+    """Cap the stepping threads of every simulator made from now on in this process (``--threads``: a run
+    on one thread must not start MuJoCo thread pools for its evaluations either); None lifts the cap."""
+    _THREAD_CAP[0] = threads
+
+
 def default_threads(num_envs: int) -> int:
-    """Worker threads for stepping: one per core, at most one per env (0 = the calling thread)."""
+    """Worker threads for stepping: one per core, at most one per env and the process cap (0 = the calling
+    thread)."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    threads = min(cores, num_envs)
+    threads = min(cores, num_envs, _THREAD_CAP[0] or cores)
     return 0 if threads <= 1 else threads
 
 
