@@ -48,8 +48,19 @@ def _minibatch(policy: StackedPolicy, k: int, b: int = 64) -> Minibatch:
     return Minibatch(obs, action, log_prob, torch.randn(k, b, generator=gen), torch.randn(k, b, generator=gen))
 
 
+@pytest.fixture(params=["float64", "float32"])
+def precision(request):
+    """float64: the maths must agree to 1e-6 (rounding is ~1e-15); float32, the trainer's precision: to 1e-5
+    (summation order differs from autograd's, ~1e-6 on gradients of order 1e-2)."""
+    old = torch.get_default_dtype()
+    torch.set_default_dtype(getattr(torch, request.param))
+    yield 1e-6 if request.param == "float64" else 1e-5
+    torch.set_default_dtype(old)
+
+
 @pytest.mark.parametrize("normalized_actions, entropy_coeff", [(False, 0.0), (True, 0.01)])
-def test_loss_and_gradients_equal_clip_ppo_loss(normalized_actions, entropy_coeff):
+def test_loss_and_gradients_equal_clip_ppo_loss(normalized_actions, entropy_coeff, precision):
+    tol = precision
     cfg = PPOConfig(normalized_actions=normalized_actions, entropy_coeff=entropy_coeff)
     k = 3
     policy = _policy(k, cfg)
@@ -75,13 +86,14 @@ def test_loss_and_gradients_equal_clip_ppo_loss(normalized_actions, entropy_coef
         total.backward()
         for key in ("loss_objective", "loss_critic", "kl_approx", "clip_fraction") + (
                 ("loss_entropy",) if entropy_coeff > 0 else ()):
-            torch.testing.assert_close(ours[key][j], out[key].detach().reshape(()), rtol=0, atol=1e-6)
+            torch.testing.assert_close(ours[key][j], out[key].detach().reshape(()).to(ours[key].dtype), rtol=0,
+                                       atol=tol)
         clipped_somewhere |= float(out["clip_fraction"]) > 0
         expected = policy.unflatten(rows[j])
         for name, param in agent.named_parameters():
             if name.startswith(("actor.", "critic.")):
                 continue
-            torch.testing.assert_close(expected[name], param.grad, rtol=1e-6, atol=1e-6,
+            torch.testing.assert_close(expected[name], param.grad.to(expected[name].dtype), rtol=0, atol=tol,
                                        msg=lambda m, name=name: f"{name}: {m}")
     assert clipped_somewhere  # the clipped branch was exercised
 

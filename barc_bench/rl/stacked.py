@@ -110,9 +110,11 @@ class RunningNorms:
         self.refresh()
 
     def refresh(self) -> None:
-        """Recompute the float32 (K, 1, d) shift and scale that :meth:`of` hands out."""
-        self._mean32 = self.mean.to(torch.float32)[:, None, :]
-        self._std32 = torch.sqrt(self.var).clamp_min(1e-8).to(torch.float32)[:, None, :]
+        """Recompute the (K, 1, d) shift and scale that :meth:`of` hands out (in torch's default dtype, float32
+        unless a caller chose otherwise)."""
+        dtype = torch.get_default_dtype()
+        self._mean32 = self.mean.to(dtype)[:, None, :]
+        self._std32 = torch.sqrt(self.var).clamp_min(1e-8).to(dtype)[:, None, :]
 
     def of(self, rows: list[int]) -> tuple[torch.Tensor, torch.Tensor]:
         """(shift, scale) (K', 1, d) of seeds ``rows`` for :func:`normalize`."""
@@ -180,8 +182,9 @@ class StackedPolicy:
         if cfg.normalized_actions and action_low is not None:
             low, high = (np.asarray(b, dtype=np.float32) for b in (action_low, action_high))
             centre, half = (high + low) / 2, (high - low) / 2
-        self.act_centre = torch.as_tensor(centre)
-        self.act_half = torch.as_tensor(half)
+        dtype = torch.get_default_dtype()
+        self.act_centre = torch.as_tensor(centre).to(dtype)
+        self.act_half = torch.as_tensor(half).to(dtype)
         self.log_half = torch.log(self.act_half)
         self.identity_scaling = bool(torch.all(self.act_centre == 0) and torch.all(self.act_half == 1))
 
@@ -217,10 +220,10 @@ class StackedPolicy:
         for s in self.layout.slots:
             block = torch.zeros(s.shape)
             if s.name == "log_std":
-                block[0] = state[s.keys[0]].detach().float()
+                block[0] = state[s.keys[0]].detach().to(row.dtype)
             else:
                 for j, key in enumerate(s.keys):
-                    t = state[key].detach().float()
+                    t = state[key].detach().to(row.dtype)
                     t = t.t() if s.name.startswith("w") else t.reshape(1, -1)
                     block[j, :, : t.shape[1]] = t
             row[s.offset:s.offset + s.numel] = block.reshape(-1)

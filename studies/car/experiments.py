@@ -11,6 +11,7 @@ Usage::
     python studies/car/experiments.py list
     python studies/car/experiments.py run [--only NAME ...] [--lane 0 --lanes 2]   # lanes split the list
     python studies/car/experiments.py summarize [--root DIR]
+    python studies/car/experiments.py publish [--root DIR]   # leaderboard rows of the default methods
 """
 
 from __future__ import annotations
@@ -36,11 +37,11 @@ EXPERIMENTS: dict[str, tuple[str, str, dict, dict, str, str]] = {
     "barc_certified": ("barc_bench/Car-v0", "barc", {}, {"certify": True}, "H2",
                        "BRS samples certified by the full 5D model"),
     "barc_wide_control": ("barc_bench/CarWideControl-v0", "barc", {}, {}, "H1",
-                          "released control authority (actions ~unclipped, |kappa| <= 4)"),
+                          "released control authority (actions ~unclipped, kappa up to 4)"),
     "random_wide_control": ("barc_bench/CarWideControl-v0", "random", {}, {}, "H1",
                             "random curriculum with the released control authority"),
     "barc_released_pass": ("barc_bench/Car-v0", "barc", {}, {"pass_criterion": "selected", "max_rounds": 0}, "H4",
-                           "released pass test |selected|/|rho|, no round cap"),
+                           "released pass test: selected / rho from training, no round cap"),
     "barc_contour_edges": ("barc_bench/Car-v0", "barc", {}, {"sampler": "contour_edges"}, "H3",
                            "released contour_edges sampler"),
     "barc_normalized": ("barc_bench/Car-v0", "barc", {"normalized_actions": True}, {}, "H5",
@@ -123,6 +124,29 @@ def summarize(root: Path) -> None:
     figure(logs_dir, HERE / "curves.png")
 
 
+PUBLISH = ("barc_default", "random_default", "ppo_default", "barc_wide_control", "random_wide_control")
+
+
+def publish(root: Path) -> None:
+    """Copy the default methods' run folders (config, log, final policy) into ``leaderboard/runs/car_study``
+    and append their records to ``leaderboard/results`` (run from the repository root)."""
+    from barc_bench.evaluation import evaluate_run, policy_path
+
+    repo = HERE.parent.parent
+    for name in PUBLISH:
+        for seed_dir in sorted((root / name).glob("seed*")):
+            if not (seed_dir / "log.jsonl").is_file():
+                continue
+            dst = repo / "leaderboard" / "runs" / "car_study" / name / seed_dir.name
+            (dst / "policies").mkdir(parents=True, exist_ok=True)
+            for f in ("config.json", "log.jsonl"):
+                shutil.copy2(seed_dir / f, dst / f)
+            last = policy_path(seed_dir)
+            shutil.copy2(last, dst / "policies" / last.name)
+            rec = evaluate_run(dst.relative_to(repo), results_dir=repo / "leaderboard" / "results")
+            print(f"{name} {seed_dir.name}: {rec['method']} on {rec['task']}, success {rec['success_rate']:.2f}")
+
+
 def figure(logs_dir: Path, out: Path) -> None:
     import matplotlib
 
@@ -151,7 +175,7 @@ def figure(logs_dir: Path, out: Path) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("action", choices=["list", "run", "summarize"])
+    ap.add_argument("action", choices=["list", "run", "summarize", "publish"])
     ap.add_argument("--only", nargs="*", help="experiment names (default: all)")
     ap.add_argument("--lane", type=int, default=0)
     ap.add_argument("--lanes", type=int, default=1)
@@ -167,6 +191,9 @@ def main() -> int:
         return 0
     if args.action == "run":
         return run(names[args.lane::args.lanes], args.root)
+    if args.action == "publish":
+        publish(args.root)
+        return 0
     summarize(args.root)
     return 0
 
