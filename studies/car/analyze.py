@@ -75,7 +75,7 @@ def main() -> None:
     lines = ["| experiment | seed | iterations | final (best) test success | selected starts | test starts covered "
              "| median distance to a selected start (m) | selected starts' distance from the goal, median / p90 (m) "
              "| selected at rest | test starts in the last BRS |", "|---|---:|---:|---|---:|---:|---:|---|---:|---:|"]
-    for exp in sorted(p for p in args.root.iterdir() if p.is_dir()):
+    for exp in sorted(p for p in args.root.iterdir() if p.is_dir() and not p.name.startswith("quad_")):
         for run in sorted(exp.glob("seed*")):
             s = seed_stats(run)
             if s is None or "covered" not in s:

@@ -49,13 +49,24 @@ EXPERIMENTS: dict[str, tuple[str, str, dict, dict, str, str]] = {
     "barc_reset_adam": ("barc_bench/Car-v0", "barc", {"reset_adam": True}, {}, "H5",
                         "Adam reset every TrainPolicy (released)"),
     "ppo_default": ("barc_bench/Car-v0", "none", {}, {}, "-", "PPO alone from the test starts"),
+    # the quadrotor, same spirit, smaller (3 seeds): hypotheses 3 and 4
+    "quad_barc_default": ("barc_bench/PlanarQuad-v0", "barc", {}, {}, "-", "quad: the default"),
+    "quad_barc_contour_edges": ("barc_bench/PlanarQuad-v0", "barc", {}, {"sampler": "contour_edges"}, "H3",
+                                "quad: released contour_edges sampler"),
+    "quad_barc_released_pass": ("barc_bench/PlanarQuad-v0", "barc", {},
+                                {"pass_criterion": "selected", "max_rounds": 0}, "H4",
+                                "quad: released pass test, no round cap"),
 }
+
+
+def seeds_of(name: str) -> str:
+    return "0-2" if name.startswith("quad_") else SEEDS
 
 
 def command(name: str, root: Path) -> list[str]:
     task, curriculum, ppo, cur, _, _ = EXPERIMENTS[name]
     return [sys.executable, "-m", "barc_bench.cli", "train", "--task", task, "--curriculum", curriculum,
-            "--seeds", SEEDS, "--out", str(root / name), "--resume", "--threads", "1",
+            "--seeds", seeds_of(name), "--out", str(root / name), "--resume", "--threads", "1",
             "--max-iters", str(MAX_ITERS[curriculum]), "--max-frames", str(MAX_FRAMES),
             "--ppo", json.dumps(ppo), "--curriculum-config", json.dumps(cur)]
 
