@@ -419,7 +419,7 @@ class Population:
             own[j] += time.perf_counter() - t0
             m.open["episodes"] += smap.total_episodes
             m.open["returns"] += float(smap.returns.sum())
-            stats = {k: v for k, v in self.trainer.last_stats[j].items()}
+            stats = dict(self.trainer.last_stats[j])
             m.open["rounds"].append({**result.log, "rho": len(smap.starts), "train_episodes": smap.total_episodes,
                                      "train_success": float(np.nansum(smap.successes) / max(smap.total_episodes, 1)),
                                      "ppo": stats})

@@ -113,12 +113,12 @@ class RunningNorms:
         """Recompute the (K, 1, d) shift and scale that :meth:`of` hands out (in torch's default dtype, float32
         unless a caller chose otherwise)."""
         dtype = torch.get_default_dtype()
-        self._mean32 = self.mean.to(dtype)[:, None, :]
-        self._std32 = torch.sqrt(self.var).clamp_min(1e-8).to(dtype)[:, None, :]
+        self._shift = self.mean.to(dtype)[:, None, :]
+        self._scale = torch.sqrt(self.var).clamp_min(1e-8).to(dtype)[:, None, :]
 
     def of(self, rows: list[int]) -> tuple[torch.Tensor, torch.Tensor]:
         """(shift, scale) (K', 1, d) of seeds ``rows`` for :func:`normalize`."""
-        return self._mean32[rows], self._std32[rows]
+        return self._shift[rows], self._scale[rows]
 
     @torch.no_grad()
     def update(self, k: int, x: torch.Tensor) -> None:

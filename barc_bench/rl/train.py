@@ -103,9 +103,8 @@ class PopulationTrainer:
         for _ in range(iterations):
             t0 = time.perf_counter()
             norm = self.policy.norms.of(members)
-            with torch.no_grad():
-                log_scale = work.views["log_std"] + self.policy.log_half  # (a, 1, m)
-                scale = torch.stack([torch.exp(log_scale[j]) for j in range(a)])  # (a, 1, m), per seed
+            log_scale = work.views["log_std"] + self.policy.log_half  # (a, 1, m)
+            scale = torch.stack([torch.exp(log_scale[j]) for j in range(a)])  # (a, 1, m), per seed
             obs_buf = torch.empty(a, n, T, d)
             next_buf = torch.empty(a, n, T, d)
             eps_buf = torch.empty(a, n, T, act)
@@ -116,8 +115,7 @@ class PopulationTrainer:
             sim_time = 0.0
             for t in range(T):
                 obs_t = torch.from_numpy(obs.astype(np.float32)).view(a, n, d)
-                with torch.no_grad():
-                    loc, _, _ = self.policy.forward(work.views, self.policy.normalize(obs_t, norm))
+                loc, _, _ = self.policy.forward(work.views, self.policy.normalize(obs_t, norm))
                 eps = torch.stack([torch.randn(n, act, generator=g) for g in gens])
                 action = loc + scale * eps
                 s0 = time.perf_counter()
@@ -157,9 +155,8 @@ class PopulationTrainer:
             for j, k in enumerate(members):
                 self.frames[k] += cfg.frames_per_iter
                 self.last_stats[k].update(stats[j])
-        with torch.no_grad():
-            self.policy.flat[members] = work.unpack(work.data)
-            self.adam.m[members], self.adam.v[members] = work.unpack(m), work.unpack(v)
+        self.policy.flat[members] = work.unpack(work.data)
+        self.adam.m[members], self.adam.v[members] = work.unpack(m), work.unpack(v)
         for j, k in enumerate(members):
             self.adam.steps[k] = steps[j]
             for key, t in (("simulation", t_sim), ("inference", t_infer), ("update", t_update)):
@@ -185,23 +182,23 @@ class PopulationTrainer:
     def _update(self, work, m, v, steps, members, obs, next_obs, action, eps, reward, terminated, done,
                 log_scale) -> list[dict[str, float]]:
         """GAE, per-seed advantage standardization, PPO epochs over the batch; then the observation norms
-        absorb it. Buffers are (a, N, T, ...); returns per-seed means of the loss diagnostics."""
+        absorb it (runs under ``train_policy``'s ``no_grad``). Buffers are (a, N, T, ...); returns per-seed
+        means of the loss diagnostics."""
         cfg = self.cfg
         a, n, T, d = obs.shape
         b, act = n * T, action.shape[-1]
         norm = self.policy.norms.of(members)
-        with torch.no_grad():
-            value = self.policy.forward(work.views, self.policy.normalize(obs.view(a, b, d), norm))[2]
-            next_value = self.policy.forward(work.views, self.policy.normalize(next_obs.view(a, b, d), norm))[2]
-            value, next_value = value.view(a, n, T, 1), next_value.view(a, n, T, 1)
-            adv, target = generalized_advantage_estimate(
-                self.gamma, cfg.gae_lambda, value, next_value, reward[..., None], done[..., None],
-                terminated[..., None], time_dim=-2)
-            adv, target = adv.reshape(a, b), target.reshape(a, b)
-            adv = torch.stack([(adv[j] - adv[j].mean()) / (adv[j].std() + 1e-8) for j in range(a)])
-            # the collecting Gaussian's log-density of its own sample: the noise alone determines it
-            old_log_prob = ((-0.5) * (eps * eps) - log_scale[:, None]).sum(-1).reshape(a, b)  # without -m log(2 pi)/2
-            fields = (obs.reshape(a, b, d), action.reshape(a, b, act), old_log_prob, adv, target)
+        value = self.policy.forward(work.views, self.policy.normalize(obs.view(a, b, d), norm))[2]
+        next_value = self.policy.forward(work.views, self.policy.normalize(next_obs.view(a, b, d), norm))[2]
+        value, next_value = value.view(a, n, T, 1), next_value.view(a, n, T, 1)
+        adv, target = generalized_advantage_estimate(
+            self.gamma, cfg.gae_lambda, value, next_value, reward[..., None], done[..., None],
+            terminated[..., None], time_dim=-2)
+        adv, target = adv.reshape(a, b), target.reshape(a, b)
+        adv = torch.stack([(adv[j] - adv[j].mean()) / (adv[j].std() + 1e-8) for j in range(a)])
+        # the collecting Gaussian's log-density of its own sample: the noise alone determines it
+        old_log_prob = ((-0.5) * (eps * eps) - log_scale[:, None]).sum(-1).reshape(a, b)  # without -m log(2 pi)/2
+        fields = (obs.reshape(a, b, d), action.reshape(a, b, act), old_log_prob, adv, target)
         gens = [self.generators[k] for k in members]
         rows = torch.arange(a)[:, None]
         mbs = cfg.minibatch_size
@@ -230,13 +227,12 @@ class PopulationTrainer:
     def member_state(self, k: int) -> dict[str, Any]:
         """Everything seed ``k``'s learner needs to continue exactly (tensors and plain data only)."""
         p = self.policy
-        n = self.cfg.num_envs
         return {
             "seed": self.seeds[k],
             "agent": p.export_agent(k),
             "adam": {"m": p.unflatten(self.adam.m[k]), "v": p.unflatten(self.adam.v[k]), "step": self.adam.steps[k]},
             "generator": self.generators[k].get_state(),
-            "envs": [self.sim.rngs[i].bit_generator.state for i in self.sim.group_rows(k)][:n],
+            "envs": [self.sim.rngs[i].bit_generator.state for i in self.sim.group_rows(k)],
             "frames": self.frames[k],
             "timings": dict(self.timings[k]),
         }
