@@ -145,6 +145,38 @@ def _sweep(p: argparse.ArgumentParser):
     return run
 
 
+@command("reproduce", "one paper experiment on the full protocol: train the grid (resumable), evaluate, verify, "
+                      "rebuild the leaderboard page, figures and claims table")
+def _reproduce(p: argparse.ArgumentParser):
+    from barc_bench.reproduce import EXPERIMENTS
+
+    p.add_argument("experiment", choices=list(EXPERIMENTS),
+                   help="; ".join(f"{k}: {e.what}" for k, e in EXPERIMENTS.items()))
+    p.add_argument("--out", default="runs/reproduce", help="root of the grid's run folders (with checkpoints)")
+    p.add_argument("--board", default="leaderboard",
+                   help="leaderboard folder: runs/reproduce (published runs), results, figures, claims.md")
+    p.add_argument("--root", help="folder the records' run_dir fields start from (default: the repository)")
+    p.add_argument("--seeds", type=_seeds_arg, help="seeds (default: the experiment's, from the task spec)")
+    p.add_argument("--methods", nargs="+", help="only these curricula of the experiment (default: all)")
+    p.add_argument("--workers", type=int, default=1, help="populations trained at once")
+    p.add_argument("--launcher", choices=["local", "ray"], default="local")
+    p.add_argument("--address", help="with --launcher ray: join this cluster")
+    p.add_argument("--retries", type=int, default=3, help="with --launcher ray: re-runs of a population that died")
+    p.add_argument("--no-train", dest="train", action="store_false",
+                   help="only publish, evaluate, verify and rebuild the page, figures and claims")
+    p.add_argument("--no-verify", dest="verify", action="store_false", help="skip barc-bench verify --update")
+    p.add_argument("--no-brs", dest="brs", action="store_false", help="skip the BRS evolution figure")
+    _add_run_args(p)
+    p.set_defaults(threads=1)
+
+    def run(args: argparse.Namespace) -> int:
+        from barc_bench.reproduce import reproduce
+
+        return reproduce(args)
+
+    return run
+
+
 DEMO_MARKER = ".barc-bench-demo"  # written into a demo folder; --fresh deletes only folders that hold it
 
 

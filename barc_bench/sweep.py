@@ -106,10 +106,19 @@ def sweep(args: argparse.Namespace) -> int:
         raise ValueError(f"--launcher must be one of {LAUNCHERS}, got {launcher!r}")
     if getattr(args, "address", None) and launcher != "ray":
         raise ValueError("--address needs --launcher ray")
-    jobs = [(t, c) for t in args.tasks for c in args.curricula]
-    names = [(load_spec(t).name, c) for t, c in jobs]  # unknown ids fail before anything starts
+    names = [load_spec(t).name for t in args.tasks]  # unknown ids fail before anything starts
     if len(set(names)) != len(names):
         raise ValueError(f"--tasks names a task twice: {args.tasks}")
+    return launch(args, [(t, c) for t in args.tasks for c in args.curricula])
+
+
+def launch(args: argparse.Namespace, jobs: list[tuple[str, str]]) -> int:
+    """Train the populations ``jobs`` ((task, curriculum) pairs) with the settings of ``args`` (those of
+    ``barc-bench sweep``); returns 1 if any failed."""
+    launcher = getattr(args, "launcher", "local")
+    names = [(load_spec(t).name, c) for t, c in jobs]  # unknown ids fail before anything starts
+    if len(set(names)) != len(names):
+        raise ValueError(f"a (task, curriculum) population is listed twice: {names}")
     print(f"sweep: {len(jobs)} populations of {len(args.seeds)} seeds ({launcher} launcher) under {args.out}",
           flush=True)
     if launcher == "local":

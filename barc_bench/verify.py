@@ -6,7 +6,9 @@ policy ``RUN_DIR/policies/iter_NNNN.pt`` must exist with the recorded SHA-256; a
 (:func:`barc_bench.evaluation.build_record`) must give the same value for every field that can be derived:
 the task, method, seed and goal, the success rate and number of test starts, the mean return (to 1e-6),
 solved, iterations and frames to solve, the run's iterations, frames and budget. Provenance fields
-(versions, commit, machine, timestamp, run_dir) and the log's wall time are not re-derived.
+(versions, commit, machine, timestamp, run_dir) and the log's wall time are not re-derived. A record followed
+by a later one of the same (task, method, seed) is skipped: the page shows only the latest, and an earlier
+record of a run that trained on has a log that grew since.
 
 ``--update`` writes ``verified.json`` beside each results file: the SHA-256 of every record line that
 verified. The leaderboard page marks a (task, method) row *unverified* unless all its records are listed
@@ -83,8 +85,12 @@ def verify(paths: list[str | Path], root: Path | None = None, update: bool = Fal
             failed += 1
             continue
         good = []
+        last = {(r["task"], r["method"], r["seed"]): i for i, r in enumerate(records)}
         for lineno, record in enumerate(records, start=1):
             name = f"{path.name} record {lineno} ({record['method']}, seed {record['seed']})"
+            if last[(record["task"], record["method"], record["seed"])] != lineno - 1:
+                out(f"skip {name}: superseded by a later record of the same task, method and seed")
+                continue
             problems = verify_record(record, root)
             if problems:
                 failed += 1

@@ -19,6 +19,7 @@ class EvalResult:
     success: np.ndarray  # bool per start
     returns: np.ndarray  # undiscounted return per start
     lengths: np.ndarray  # steps until the episode ended (horizon when truncated)
+    final_states: np.ndarray | None = None  # curriculum-model state per start when its episode ended
 
     @property
     def success_rate(self) -> float:
@@ -92,7 +93,8 @@ def rollouts(spec: TaskSpec, groups: list[tuple[np.ndarray, Any, int]], act) -> 
         alive[rows[term]] = False
         if not alive.any():
             break
+    final = sim.curriculum_state()  # rows whose episode ended were not stepped since
     sim.physics.close()
     bounds = np.concatenate([[0], np.cumsum(sizes)])
-    return [EvalResult(success[lo:hi], returns[lo:hi], lengths[lo:hi])
+    return [EvalResult(success[lo:hi], returns[lo:hi], lengths[lo:hi], final[lo:hi])
             for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)]

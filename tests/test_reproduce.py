@@ -1,0 +1,114 @@
+"""``barc-bench reproduce``: the grid trains, resumes, publishes small run folders, evaluates each finished
+run once, verifies, and the claims table follows the logs."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from barc_bench.reproduce import EXPERIMENTS, claims, is_finished, read_rows, seeds_of
+from barc_bench.results import read_all
+from barc_bench.spec import load_spec
+
+TINY = ["--max-iters", "1", "--ppo", '{"frames_per_iter": 256, "num_envs": 8, "minibatch_size": 64, "epochs": 1}',
+        "--curriculum-config", '{"ppo_iters": 1}', "--no-brs"]
+
+
+def _reproduce(tmp: Path, *extra: str) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-m", "barc_bench.cli", "reproduce", "car", "--seeds", "0", "--out", str(tmp / "runs"),
+           "--board", str(tmp / "board"), "--root", str(tmp), *TINY, *extra]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp)
+
+
+def test_experiments_cover_the_paper_grid():
+    car = {t for t, _ in EXPERIMENTS["car-mismatch"].jobs}
+    kinds = {load_spec(t)["disturbance"]["kind"] for t in car}
+    assert kinds == {"velocity_noise", "control_noise", "oversteer"}  # the bias variant is biased control noise
+    assert {c for _, c in EXPERIMENTS["car"].jobs} == {"barc", "random", "none"}
+    quad = EXPERIMENTS["quad"]
+    assert len(seeds_of(quad)) == 10  # "every time" is a claim about many runs
+    assert ("barc_bench/PlanarQuadDense-v0", "none") in quad.jobs
+
+
+def test_reproduce_end_to_end_resumes_and_publishes_once(tmp_path):
+    res = _reproduce(tmp_path, "--methods", "barc", "none")
+    assert res.returncode == 0, res.stdout + res.stderr
+    board = tmp_path / "board"
+    records = read_all(board / "results")["Car"]
+    assert sorted(r["curriculum"] for r in records) == ["barc", "none"]
+    for r in records:
+        run = tmp_path / r["run_dir"]
+        assert run.is_relative_to(board / "runs" / "reproduce")
+        assert sorted(p.name for p in run.iterdir()) == ["config.json", "log.jsonl", "policies"]  # no checkpoint
+        assert len(list((run / "policies").iterdir())) == 1
+        assert not r["budget"]["protocol"]  # the tiny budget is marked as below the protocol's
+    verified = json.loads((board / "results" / "verified.json").read_text())["records"]["Car.jsonl"]
+    assert len(verified) == 2
+    assert (board / "figures" / "reproduce_car.png").is_file()
+    text = (board / "claims.md").read_text()
+    assert "| Car: PPO alone stays near 0 | ~0 | final success 0.00 [0.00, 0.00], 1 seeds" in text
+
+    # Again with a larger budget: the runs resume (the first row is unchanged) and the new final policies get
+    # new records; a report-only pass adds nothing.
+    first = read_rows(tmp_path / "runs" / "Car" / "none" / "seed0")
+    res = _reproduce(tmp_path, "--methods", "none", "--max-iters", "2")
+    assert res.returncode == 0, res.stdout + res.stderr  # the earlier records still verify
+    rows = read_rows(tmp_path / "runs" / "Car" / "none" / "seed0")
+    assert len(rows) == 2 and rows[0] == first[0]
+    assert len(read_all(board / "results")["Car"]) == 3
+    res = _reproduce(tmp_path, "--methods", "none", "--no-train")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert len(read_all(board / "results")["Car"]) == 3
+    res = _reproduce(tmp_path, "--methods", "ppo")
+    assert res.returncode == 2 and "has no method 'ppo'" in res.stderr
+
+
+def _fake_run(board: Path, task: str, curriculum: str, seed: int, successes: list[float], seconds: float,
+              max_iters: int = 100) -> None:
+    spec = load_spec(task)
+    d = board / "runs" / "reproduce" / spec.name / curriculum / f"seed{seed}"
+    d.mkdir(parents=True)
+    threshold = spec["protocol"]["solved_threshold"]
+    cfg = {"run": {"task": spec.id, "curriculum": curriculum, "seed": seed, "max_iters": max_iters,
+                   "max_frames": 8_000_000, "stop_when_solved": True}}
+    (d / "config.json").write_text(json.dumps(cfg))
+    rows = [{"iteration": i, "frames": 40960 * (i + 1), "test_success": s, "test_return": s, "solved": s >= threshold,
+             "wall_time": seconds * (i + 1)} for i, s in enumerate(successes)]
+    (d / "log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+
+
+def test_claims_follow_the_logs(tmp_path):
+    board = tmp_path / "board"
+    # Quad BaRC: 10 seeds, solved at iteration 5 each (within 4-8) -> reproduced.
+    for seed in range(10):
+        _fake_run(board, "barc_bench/PlanarQuad-v0", "barc", seed, [0.0] * 4 + [1.0], 60.0)
+    # Car BaRC: 5 seeds, one solves by iteration 30, the others do not -> partly; iterations take 3x PPO's.
+    for seed in range(5):
+        _fake_run(board, "barc_bench/Car-v0", "barc", seed, [0.96 if seed == 0 else 0.5] * 30, 30.0, max_iters=30)
+        _fake_run(board, "barc_bench/Car-v0", "none", seed, [0.0] * 30, 10.0, max_iters=30)
+    rows, costs = claims(board, tmp_path)
+    by = {r[0]: r for r in rows}
+    quad = by["PlanarQuad: BaRC solves the task every time, in 4-8 outer iterations"]
+    assert quad[3].startswith("reproduced") and "solved 10/10" in quad[2]
+    car = by["Car: BaRC reaches > 95 % test success within 30 outer iterations"]
+    assert car[3].startswith("partly") and "1/5 seeds" in car[2]
+    ratio = by["Car: a BaRC outer iteration costs 2-3x a PPO iteration"]
+    assert ratio[3] == "reproduced: 3.0x"
+    assert by["CarOversteer: BaRC has the highest success"][2] == "not run yet"
+    total = costs[-1]
+    assert total[0] == "all" and total[4] == f"{(10 * 5 * 60 + 5 * 30 * 30 + 5 * 30 * 10) / 3600:.2f} h"
+
+
+@pytest.mark.parametrize("rows,max_iters,finished", [
+    ([{"frames": 10, "solved": False}], 1, True),
+    ([{"frames": 10, "solved": False}], 2, False),
+    ([{"frames": 10, "solved": True}], 5, True),
+    ([], 5, False),
+])
+def test_is_finished_is_the_runners_rule(tmp_path, rows, max_iters, finished):
+    (tmp_path / "config.json").write_text(json.dumps({"run": {"max_iters": max_iters, "max_frames": 100}}))
+    assert is_finished(tmp_path, rows) is finished
