@@ -8,8 +8,13 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from barc_bench.registry import get_spec, make, register_all, task_ids  # noqa: E402
-from barc_bench.spec import load_spec  # noqa: E402
+from barc_bench.spec import (  # noqa: E402
+    get_spec,
+    load_spec,  # noqa: E402
+    make,
+    register_all,
+    task_ids,
+)
 
 __version__ = "0.1.0"
 __all__ = ["get_spec", "load_spec", "make", "register_all", "task_ids"]

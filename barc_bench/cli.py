@@ -6,6 +6,8 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 
+from barc_bench.curricula import CURRICULA
+
 Runner = Callable[[argparse.Namespace], int]
 MAX_SEEDS = 256  # seeds of one population or sweep (each holds num_envs environments and a network)
 # name -> (help, function that adds the sub-command's arguments and returns its runner)
@@ -89,7 +91,7 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
 @command("train", "train one run: a curriculum (barc, random, none) around PPO on a task")
 def _train(p: argparse.ArgumentParser):
     p.add_argument("--task", required=True, help="task id or name, e.g. barc_bench/Car-v0")
-    p.add_argument("--curriculum", required=True, choices=["barc", "random", "none"])
+    p.add_argument("--curriculum", required=True, choices=list(CURRICULA))
     seeds = p.add_mutually_exclusive_group()
     seeds.add_argument("--seed", type=int, help="one seed: --out is its run folder (default: seed 0)")
     seeds.add_argument("--seeds", type=_seeds_arg,
@@ -101,7 +103,7 @@ def _train(p: argparse.ArgumentParser):
     _add_run_args(p)
 
     def run(args: argparse.Namespace) -> int:
-        from barc_bench.runner import Population, RunConfig, population_dirs
+        from barc_bench.experiment.runner import Population, RunConfig, population_dirs
 
         seeds = args.seeds if args.seeds is not None else [0 if args.seed is None else args.seed]
         outs = population_dirs(args.out, seeds) if args.seeds is not None else [args.out]
@@ -126,7 +128,7 @@ def _train(p: argparse.ArgumentParser):
 @command("sweep", "train one population of seeds per (task, curriculum), spread over local processes; resumable")
 def _sweep(p: argparse.ArgumentParser):
     p.add_argument("--tasks", nargs="+", required=True)
-    p.add_argument("--curricula", nargs="+", required=True, choices=["barc", "random", "none"])
+    p.add_argument("--curricula", nargs="+", required=True, choices=list(CURRICULA))
     p.add_argument("--seeds", type=_seeds_arg, default=[0], help="seeds of every population, e.g. 0-4")
     p.add_argument("--workers", type=int, default=2,
                    help="populations trained at once (local: processes; ray: CPUs of the local Ray instance)")
@@ -138,7 +140,7 @@ def _sweep(p: argparse.ArgumentParser):
     _add_run_args(p)
 
     def run(args: argparse.Namespace) -> int:
-        from barc_bench.sweep import sweep
+        from barc_bench.experiment.sweep import sweep
 
         return sweep(args)
 
@@ -148,7 +150,7 @@ def _sweep(p: argparse.ArgumentParser):
 @command("reproduce", "one paper experiment on the full protocol: train the grid (resumable), evaluate, verify, "
                       "rebuild the leaderboard page, figures and claims table")
 def _reproduce(p: argparse.ArgumentParser):
-    from barc_bench.reproduce import EXPERIMENTS
+    from barc_bench.benchmark.reproduce import EXPERIMENTS
 
     p.add_argument("experiment", choices=list(EXPERIMENTS),
                    help="; ".join(f"{k}: {e.what}" for k, e in EXPERIMENTS.items()))
@@ -170,7 +172,7 @@ def _reproduce(p: argparse.ArgumentParser):
     p.set_defaults(threads=1)
 
     def run(args: argparse.Namespace) -> int:
-        from barc_bench.reproduce import reproduce
+        from barc_bench.benchmark.reproduce import reproduce
 
         return reproduce(args)
 
@@ -194,10 +196,10 @@ def _demo(p: argparse.ArgumentParser):
         import shutil
         from pathlib import Path
 
-        from barc_bench.evaluation import evaluate_run
-        from barc_bench.plots import plot_runs
-        from barc_bench.runner import Population, RunConfig, population_dirs
-        from barc_bench.video import render_video
+        from barc_bench.benchmark.scoring import evaluate_run
+        from barc_bench.experiment.runner import Population, RunConfig, population_dirs
+        from barc_bench.viz.curves import plot_runs
+        from barc_bench.viz.video import render_video
 
         out = Path(args.out)
         if out.exists() and not out.is_dir():
@@ -244,8 +246,8 @@ def _evaluate(p: argparse.ArgumentParser):
                    help="folder of <task name>.jsonl files (default: ./leaderboard/results of the project here)")
 
     def run(args: argparse.Namespace) -> int:
-        from barc_bench.evaluation import default_results_dir, evaluate_run
-        from barc_bench.results import results_path
+        from barc_bench.benchmark.results import results_path
+        from barc_bench.benchmark.scoring import default_results_dir, evaluate_run
 
         results_dir = args.results_dir or default_results_dir()
         rec = evaluate_run(args.run_dir, iteration=args.iteration, results_dir=results_dir)
@@ -266,8 +268,8 @@ def _leaderboard(p: argparse.ArgumentParser):
                                  "with --results-dir, --out is required)")
 
     def run(args: argparse.Namespace) -> int:
-        from barc_bench.evaluation import default_results_dir
-        from barc_bench.leaderboard import write_leaderboard
+        from barc_bench.benchmark.page import write_leaderboard
+        from barc_bench.benchmark.scoring import default_results_dir
 
         if args.results_dir and not args.out:
             raise ValueError("--results-dir needs --out: the default page is built from the default results only")
@@ -290,8 +292,8 @@ def _verify(p: argparse.ArgumentParser):
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
 
-        from barc_bench.evaluation import default_results_dir
-        from barc_bench.verify import verify
+        from barc_bench.benchmark.scoring import default_results_dir
+        from barc_bench.benchmark.verify import verify
 
         failed = verify(args.results or [default_results_dir()], Path(args.root) if args.root else None, args.update)
         print(f"verify: {'all records verified' if not failed else f'{failed} record(s) failed'}")
@@ -314,7 +316,7 @@ def _video(p: argparse.ArgumentParser):
                    help="rollouts one after another, or side by side in tiles")
 
     def run(args: argparse.Namespace) -> int:
-        from barc_bench.video import render_video
+        from barc_bench.viz.video import render_video
 
         out = render_video(args.run_dir, args.out, starts=args.starts, iteration=args.iteration, width=args.width,
                            height=args.height, max_steps=args.max_steps, camera=args.camera, layout=args.layout)
@@ -348,7 +350,7 @@ def _view(p: argparse.ArgumentParser):
         import barc_bench
 
         if args.run_dir:
-            from barc_bench.evaluation import load_policy
+            from barc_bench.experiment.rundir import load_policy
 
             policy = load_policy(args.run_dir, args.iteration)
             env, act = barc_bench.make(policy.spec.id, goal=policy.goal), lambda obs: policy.act(obs[None])[0]
@@ -388,7 +390,7 @@ def _plot(p: argparse.ArgumentParser):
                    help="BRS horizons in s (the quad's sets grow fast: try 0.1 0.2 0.4)")
 
     def run(args: argparse.Namespace) -> int:
-        from barc_bench.plots import plot_runs, plot_task_brs
+        from barc_bench.viz.curves import plot_runs, plot_task_brs
 
         if not args.runs and not args.brs:
             print("barc-bench plot: give run folders and/or --brs TASK", file=sys.stderr)
@@ -402,20 +404,7 @@ def _plot(p: argparse.ArgumentParser):
     return run
 
 
-def _add_extra_commands() -> None:
-    """Sub-commands implemented in other modules register themselves on import."""
-    import importlib
-
-    for module in ("barc_bench.leaderboard_cli",):
-        try:
-            importlib.import_module(module)
-        except ModuleNotFoundError as exc:
-            if exc.name != module:
-                raise
-
-
 def build_parser() -> argparse.ArgumentParser:
-    _add_extra_commands()
     parser = argparse.ArgumentParser(
         prog="barc-bench",
         description="MuJoCo benchmark suite for curriculum RL: BaRC (backward reachability curriculum) and baselines.",

@@ -7,8 +7,11 @@ simulators, curricula, tests and docs read it from a :class:`TaskSpec`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
+import types
+import typing
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
@@ -45,55 +48,101 @@ _COMMON: dict[str, dict[str, Any]] = {
     },
     "disturbance": {"kind": str},
 }
-_BY_KIND: dict[str, dict[str, dict[str, Any]]] = {
-    "car": {
-        "dynamics": {
-            "accel_limit": _NUM, "kappa_rate_limit": _NUM, "v_limit": _NUM, "kappa_limit": _NUM,
-            "wheelbase": _NUM, "chassis_mass": _NUM, "chassis_yaw_inertia": _NUM, "drive_gain": _NUM,
-            "lateral_gain": _NUM, "steer_kp": _NUM, "steer_kv": _NUM, "steer_inertia": _NUM,
-        },
-        "arena": {"half_width": _NUM},
-        "goal": {"pos_tol": _NUM, "v_tol": _NUM, "theta_tol": _NUM, "theta_range": _LIST, "v_range": _LIST},
-        "reward": {"success": _NUM},
-        "test_starts": {
-            "count": int, "seed": int, "angle_halfwidth": _NUM, "radius_max": _NUM, "box_half": _NUM,
-            "heading_halfwidth": _NUM,
-        },
-    },
-    "planar_quad": {
-        "dynamics": {
-            "mass": _NUM, "inertia": _NUM, "arm": _NUM, "gravity": _NUM, "drag_v": _NUM, "drag_phi": _NUM,
-            "thrust_to_weight": _NUM,
-        },
-        "arena": {"walls": _LIST, "body_radius": _NUM, "obstacles": _LIST},
-        "sensors": {"count": int, "max_range": _NUM},
-        "goal": {"region": _LIST},
-        "start": {"state": _LIST, "speed_bound": _NUM, "omega_bound": _NUM},
-        "reward": {"control_cost": _NUM, "goal_bonus": _NUM, "dense_goal_cost": _NUM},
-    },
+# Model-mismatch disturbances (``[disturbance]`` table): kind -> (the class in barc_bench.sim.disturbances,
+# its keys and their types; the keys are the class's constructor arguments).
+DISTURBANCES: dict[str, tuple[str, dict[str, Any]]] = {
+    "none": ("Disturbance", {}),
+    "velocity_noise": ("VelocityNoise", {"mean": _NUM, "std": _NUM}),
+    "control_noise": ("ControlNoise", {"mean": _NUM, "std": _NUM}),
+    "oversteer": ("Oversteer", {"kappa_rate_scale": _NUM}),
 }
-_DISTURBANCES = {
-    "none": {},
-    "velocity_noise": {"mean": _NUM, "std": _NUM},
-    "control_noise": {"mean": _NUM, "std": _NUM},
-    "oversteer": {"kappa_rate_scale": _NUM},
+_DISTURBANCES = {kind: keys for kind, (_, keys) in DISTURBANCES.items()}
+
+
+@dataclass(frozen=True)
+class TaskKind:
+    """One kind of task (``task.kind`` of a spec), its parts named in one place: the MuJoCo simulator
+    (``barc_bench.sim``), the task logic (``barc_bench.envs``: observation, reward, starts, episode end), the
+    curriculum models it offers (``barc_bench.models``), its state layout, and the spec tables it needs.
+    The MJCF file is the spec's ``task.asset`` (``assets/``). Parts are ``module:name``, imported on use."""
+
+    name: str
+    state: tuple[str, ...]  # curriculum state, in order: sim, task and model all use this layout
+    physics: str
+    task: str
+    models: tuple[str, ...]
+    subsystems: tuple[str, ...]  # BRS subsystems of its models: keys of ``[curriculum.grid]``
+    tables: dict[str, dict[str, Any]]  # required keys and their types, per table
+    optional: frozenset[str]  # keys a spec may add (dotted), beyond the common optional ones
+
+    def load(self, part: str) -> Any:
+        """The ``physics`` or ``task`` class (imported now)."""
+        import importlib
+
+        module, attr = getattr(self, part).split(":")
+        return getattr(importlib.import_module(module), attr)
+
+
+_CURRICULUM_OPTIONAL = frozenset({
+    "task.suite_task", "ppo.gamma", "curriculum.model", "curriculum.horizon", "curriculum.mode", "curriculum.scheme",
+    "curriculum.dtype", "curriculum.sampler", "curriculum.certify"})
+
+
+def _kind(name: str, state: tuple[str, ...], physics: str, task: str, models: tuple[str, ...],
+          subsystems: tuple[str, ...], tables: dict, extra: set[str]) -> TaskKind:
+    optional = _CURRICULUM_OPTIONAL | {f"curriculum.radius.{n}" for n in state} | \
+        {f"curriculum.grid.{n}" for n in subsystems} | extra
+    return TaskKind(name, state, physics, task, models, subsystems, tables, frozenset(optional))
+
+
+KINDS: dict[str, TaskKind] = {
+    "car": _kind(
+        "car", ("x", "y", "theta", "v", "kappa"), "barc_bench.sim.car:CarPhysics", "barc_bench.envs.car_task:CarTask",
+        ("car5d",), ("x_theta", "y_theta", "v", "kappa"),
+        {
+            "dynamics": {
+                "accel_limit": _NUM, "kappa_rate_limit": _NUM, "v_limit": _NUM, "kappa_limit": _NUM,
+                "wheelbase": _NUM, "chassis_mass": _NUM, "chassis_yaw_inertia": _NUM, "drive_gain": _NUM,
+                "lateral_gain": _NUM, "steer_kp": _NUM, "steer_kv": _NUM, "steer_inertia": _NUM,
+            },
+            "arena": {"half_width": _NUM},
+            "goal": {"pos_tol": _NUM, "v_tol": _NUM, "theta_tol": _NUM, "theta_range": _LIST, "v_range": _LIST},
+            "reward": {"success": _NUM},
+            "test_starts": {
+                "count": int, "seed": int, "angle_halfwidth": _NUM, "radius_max": _NUM, "box_half": _NUM,
+                "heading_halfwidth": _NUM,
+            },
+        },
+        # the curriculum model may keep other control bounds than the env (CarWideControl)
+        {"protocol.goals", "curriculum.accel_limit", "curriculum.kappa_rate_limit", "curriculum.kappa_limit"},
+    ),
+    "planar_quad": _kind(
+        "planar_quad", ("x", "vx", "y", "vy", "phi", "omega"), "barc_bench.sim.quad:QuadPhysics",
+        "barc_bench.envs.quad_task:QuadTask", ("quad6d",), ("vx_phi", "vy_phi", "x", "y", "omega"),
+        {
+            "dynamics": {
+                "mass": _NUM, "inertia": _NUM, "arm": _NUM, "gravity": _NUM, "drag_v": _NUM, "drag_phi": _NUM,
+                "thrust_to_weight": _NUM,
+            },
+            "arena": {"walls": _LIST, "body_radius": _NUM, "obstacles": _LIST},
+            "sensors": {"count": int, "max_range": _NUM},
+            "goal": {"region": _LIST},
+            "start": {"state": _LIST, "speed_bound": _NUM, "omega_bound": _NUM},
+            "reward": {"control_cost": _NUM, "goal_bonus": _NUM, "dense_goal_cost": _NUM},
+        },
+        {f"curriculum.range.{n}" for n in ("vx", "vy", "omega")},  # grid ranges of unbounded states
+    ),
 }
 
 
-# Keys a spec may have beyond the required ones above, per kind (dotted; "<table>.*" = any key of that
-# table is checked by the code that reads it). Anything else is a typo and fails the loader.
-_OPTIONAL: dict[str, set[str]] = {
-    "car": {"task.suite_task", "protocol.goals", "ppo.gamma", "curriculum.model", "curriculum.horizon",
-            "curriculum.mode", "curriculum.scheme", "curriculum.dtype", "curriculum.sampler", "curriculum.certify",
-            "curriculum.accel_limit", "curriculum.kappa_rate_limit", "curriculum.kappa_limit",
-            *(f"curriculum.radius.{n}" for n in ("x", "y", "theta", "v", "kappa")),
-            *(f"curriculum.grid.{n}" for n in ("x_theta", "y_theta", "v", "kappa"))},
-    "planar_quad": {"task.suite_task", "ppo.gamma", "curriculum.model", "curriculum.horizon", "curriculum.mode",
-                    "curriculum.scheme", "curriculum.dtype", "curriculum.sampler", "curriculum.certify",
-                    *(f"curriculum.radius.{n}" for n in ("x", "vx", "y", "vy", "phi", "omega")),
-                    *(f"curriculum.range.{n}" for n in ("vx", "vy", "omega")),
-                    *(f"curriculum.grid.{n}" for n in ("vx_phi", "vy_phi", "x", "y", "omega"))},
-}
+def task_kind(spec_or_kind: TaskSpec | str) -> TaskKind:
+    """The :class:`TaskKind` of a spec (or a kind name); ValueError naming the known kinds."""
+    name = spec_or_kind if isinstance(spec_or_kind, str) else spec_or_kind.kind
+    if name not in KINDS:
+        raise ValueError(f"unknown task kind {name!r}; known: {sorted(KINDS)}")
+    return KINDS[name]
+
+
 MAX_SUBSTEPS = 10_000  # physics steps per control step at most (a typo like physics_dt = 1e-12 fails here)
 
 
@@ -105,8 +154,8 @@ def _dotted(d: dict, prefix: str = "") -> list[str]:
 
 
 def _check_known(where: str, data: dict, kind: str) -> None:
-    known = {f"{t}.{k}" for t, keys in (*_COMMON.items(), *_BY_KIND[kind].items()) for k in keys}
-    known |= {f"disturbance.{k}" for keys in _DISTURBANCES.values() for k in keys} | _OPTIONAL[kind]
+    known = {f"{t}.{k}" for t, keys in (*_COMMON.items(), *KINDS[kind].tables.items()) for k in keys}
+    known |= {f"disturbance.{k}" for keys in _DISTURBANCES.values() for k in keys} | KINDS[kind].optional
     tables = {k.split(".")[0] for k in known}
     for key in _dotted(data):
         if key not in known:
@@ -149,7 +198,7 @@ def _check_values(where: str, data: dict, kind: str) -> None:
     if data["disturbance"]["kind"] in ("velocity_noise", "control_noise"):
         _positive(where, data, ["disturbance.std"], allow_zero=True)
     if kind == "car":
-        _positive(where, data, [f"dynamics.{k}" for k in _BY_KIND["car"]["dynamics"]])
+        _positive(where, data, [f"dynamics.{k}" for k in KINDS["car"].tables["dynamics"]])
         _positive(where, data, ["arena.half_width", "goal.pos_tol", "goal.v_tol", "goal.theta_tol",
                                 "test_starts.count", "test_starts.radius_max", "test_starts.box_half",
                                 "test_starts.angle_halfwidth", "test_starts.heading_halfwidth"])
@@ -258,9 +307,9 @@ def validate(path: Path, data: dict[str, Any]) -> TaskSpec:
     for table, required in _COMMON.items():
         _check_table(where, table, data, required)
     kind = data["task"]["kind"]
-    if kind not in _BY_KIND:
-        raise SpecError(f"{where}: key 'task.kind' is {kind!r}; known kinds: {sorted(_BY_KIND)}")
-    for table, required in _BY_KIND[kind].items():
+    if kind not in KINDS:
+        raise SpecError(f"{where}: key 'task.kind' is {kind!r}; known kinds: {sorted(KINDS)}")
+    for table, required in KINDS[kind].tables.items():
         _check_table(where, table, data, required)
     dist = data["disturbance"]["kind"]
     if dist not in _DISTURBANCES:
@@ -302,11 +351,108 @@ def all_specs() -> dict[str, TaskSpec]:
     return specs
 
 
-def load_spec(name_or_id: str) -> TaskSpec:
-    """Spec by task name (``"Car"``) or gymnasium id (``"barc_bench/Car-v0"``)."""
+def load_spec(name_or_id: str | TaskSpec) -> TaskSpec:
+    """Spec by task name (``"Car"``) or gymnasium id (``"barc_bench/Car-v0"``); a TaskSpec is returned as it is
+    (a run resolves its task once, at the top, and passes the spec down)."""
+    if isinstance(name_or_id, TaskSpec):
+        return name_or_id
     specs = all_specs()
     for spec in specs.values():
         if name_or_id in (spec.name, spec.id):
             return spec
     valid = ", ".join(s.id for s in specs.values())
     raise KeyError(f"unknown task {name_or_id!r}; registered ids: {valid}")
+
+
+# -- the protocol ------------------------------------------------------------------------------------------
+def goal_for_seed(spec: TaskSpec, seed: int) -> Any:
+    """The task goal a run with ``seed`` uses: the protocol's goal list is one goal per protocol seed (seeds
+    outside the list cycle through it); tasks without a goal list (the quad) return None."""
+    goals = spec["protocol"].get("goals")
+    if not goals:
+        return None
+    seeds = spec["protocol"]["seeds"]
+    i = seeds.index(seed) if seed in seeds else seed % len(goals)
+    return tuple(goals[i])
+
+
+def is_solved(spec: TaskSpec, success_rate: float) -> bool:
+    """Whether a test-start success rate meets the task's solved threshold."""
+    return success_rate >= spec["protocol"]["solved_threshold"]
+
+
+# -- gymnasium registration (built from the spec files, no second list) ------------------------------------
+ENTRY_POINT = "barc_bench.envs.env:BarcEnv"
+VECTOR_ENTRY_POINT = "barc_bench.envs.vector:BarcVectorEnv"
+
+
+def register_all() -> list[str]:
+    """Register every spec with gymnasium (idempotent); returns the ids."""
+    import gymnasium as gym
+
+    ids = []
+    for spec in all_specs().values():
+        if spec.id not in gym.registry:
+            gym.register(
+                id=spec.id,
+                entry_point=ENTRY_POINT,
+                vector_entry_point=VECTOR_ENTRY_POINT,
+                max_episode_steps=spec["time"]["horizon"],
+                kwargs={"task": spec.name},
+            )
+        ids.append(spec.id)
+    return ids
+
+
+def task_ids(tag: str | None = None) -> list[str]:
+    """Registered ids, optionally only those whose spec has ``tag`` in ``task.tags``."""
+    return [s.id for s in all_specs().values() if tag is None or tag in s["task"]["tags"]]
+
+
+def get_spec(env_id: str) -> TaskSpec:
+    """Spec of a registered id; ``KeyError`` listing the valid ids for an unknown one."""
+    return load_spec(env_id)
+
+
+def make(env_id: str, **kwargs) -> Any:
+    """``gymnasium.make`` with a clear error naming every valid id for an unknown one."""
+    import gymnasium as gym
+
+    get_spec(env_id)
+    return gym.make(env_id, **kwargs)
+
+
+# -- typed configs from user input (``--ppo``, ``--curriculum-config``, config.json) -----------------------
+# Unknown keys and wrongly typed values fail with one clear message naming the key.
+def _allowed(hint: Any) -> tuple[type, ...]:
+    """Python types a field annotated ``hint`` accepts (int for float fields; tuples as lists from JSON)."""
+    if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
+        return tuple(t for arg in typing.get_args(hint) for t in _allowed(arg))
+    origin = typing.get_origin(hint) or hint
+    if hint is type(None):
+        return (type(None),)
+    if origin is float:
+        return (float, int)
+    if origin is tuple:
+        return (tuple, list)
+    return (origin,)
+
+
+def build_config(cls: type, values: dict[str, Any], what: str) -> Any:
+    """``cls(**values)`` after checking every key exists and every value has the field's type."""
+    if not isinstance(values, dict):
+        raise ValueError(f"{what} must be a JSON object of settings, got {values!r}")
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(values) - set(names))
+    if unknown:
+        raise ValueError(f"unknown {what} keys {unknown}; known: {names}")
+    for key, value in values.items():
+        allowed = _allowed(hints[key])
+        if isinstance(value, bool) and bool not in allowed:
+            raise ValueError(f"{what} key {key!r} must be {hints[key]}, got {value!r}")
+        if not isinstance(value, allowed):
+            raise ValueError(f"{what} key {key!r} must be {hints[key]}, got {value!r}")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ValueError(f"{what} key {key!r} must be finite, got {value!r}")
+    return cls(**values)

@@ -18,7 +18,7 @@ import json
 import tempfile
 from pathlib import Path
 
-from barc_bench.runner import Population, RunConfig, population_dirs
+from barc_bench.experiment.runner import Population, RunConfig, population_dirs
 
 TARGET_SHARE = 0.10
 

@@ -28,10 +28,10 @@ import torch
 
 import barc_bench
 from barc_bench.envs.core import TaskSimulator
-from barc_bench.protocol import goal_for_seed
 from barc_bench.rl import PopulationTrainer, PPOConfig
-from barc_bench.rl.evaluate import evaluate_population
+from barc_bench.rl.rollouts import evaluate_population
 from barc_bench.sim.core import set_thread_cap
+from barc_bench.spec import goal_for_seed
 
 CFG = PPOConfig()
 

@@ -14,14 +14,14 @@ import pytest
 import torch
 
 import barc_bench  # noqa: F401
-from barc_bench import checkpoint
+from barc_bench.benchmark.results import read_results, validate_record
+from barc_bench.benchmark.scoring import evaluate_run
 from barc_bench.cli import main
-from barc_bench.evaluation import EvaluationError, evaluate_run
-from barc_bench.plots import plot_run, plot_runs
-from barc_bench.protocol import goal_for_seed
-from barc_bench.results import read_results, validate_record
-from barc_bench.runner import Run, RunConfig
-from barc_bench.spec import load_spec
+from barc_bench.experiment import checkpoint
+from barc_bench.experiment.rundir import EvaluationError
+from barc_bench.experiment.runner import Run, RunConfig
+from barc_bench.spec import goal_for_seed, load_spec
+from barc_bench.viz.curves import plot_run, plot_runs
 
 TINY_PPO = {"num_envs": 4, "frames_per_iter": 256, "epochs": 1}
 REPO = Path(__file__).resolve().parent.parent

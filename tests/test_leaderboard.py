@@ -9,10 +9,10 @@ import pytest
 from scipy import stats as sps
 
 import barc_bench  # noqa: F401
-from barc_bench import stats
+from barc_bench.benchmark import stats
+from barc_bench.benchmark.page import build_page, write_leaderboard
+from barc_bench.benchmark.results import read_all
 from barc_bench.cli import main
-from barc_bench.leaderboard import build_page, write_leaderboard
-from barc_bench.results import read_all
 
 FIXTURES = Path(__file__).parent / "fixtures" / "leaderboard_results"
 BARC_CAR = [1.0, 0.97, 0.99, 0.90, 0.96]  # seeds 0-4 (line 1's older seed-3 record, 0.5, is superseded)
@@ -121,7 +121,7 @@ def test_no_results_yet_and_cli(tmp_path, capsys):
 
 
 def test_committed_page_matches_committed_results():
-    from barc_bench.verify import read_verified
+    from barc_bench.benchmark.verify import read_verified
 
     root = Path(__file__).resolve().parent.parent / "leaderboard"
     verified = {d for ds in read_verified(root / "results").values() for d in ds}
@@ -131,7 +131,7 @@ def test_committed_page_matches_committed_results():
 def test_committed_results_verify():
     """CI re-derives every committed record from its committed run folder and policy, and every one of them
     is in the committed verification list."""
-    from barc_bench.verify import read_verified, record_digest, verify
+    from barc_bench.benchmark.verify import read_verified, record_digest, verify
 
     repo = Path(__file__).resolve().parent.parent
     lines = []

@@ -12,10 +12,10 @@ from tensordict import TensorDict
 from torchrl.objectives import ClipPPOLoss
 
 import barc_bench
+from barc_bench.experiment.runner import Population, RunConfig, population_dirs, strip_timing
 from barc_bench.rl import PPOConfig
 from barc_bench.rl.ppo import HALF_LOG_2PI, Minibatch, ppo_losses_and_grads
 from barc_bench.rl.stacked import StackedPolicy, Working
-from barc_bench.runner import Population, RunConfig, population_dirs, strip_timing
 
 SPEC = barc_bench.load_spec("Car")
 
@@ -147,7 +147,7 @@ def test_seed_in_population_is_bit_identical_to_seed_alone(tmp_path, curriculum)
 
 
 def test_population_folders_are_ordinary_runs(tmp_path):
-    from barc_bench.evaluation import evaluate_run
+    from barc_bench.benchmark.scoring import evaluate_run
 
     _population(tmp_path, "random", [0, 1], iters=1)
     for s in (0, 1):

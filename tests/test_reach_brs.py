@@ -8,8 +8,8 @@ import pytest
 
 from barc_bench import models
 from barc_bench.reach import expand_backwards
-from barc_bench.reach.plot import plot_brs
 from barc_bench.spec import load_spec
+from barc_bench.viz.brs import plot_brs
 
 
 def car_goals() -> np.ndarray:

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from barc_bench.reproduce import EXPERIMENTS, claims, is_finished, read_rows, seeds_of
-from barc_bench.results import read_all
+from barc_bench.benchmark.reproduce import EXPERIMENTS, claims, is_finished, read_rows, seeds_of
+from barc_bench.benchmark.results import read_all
 from barc_bench.spec import load_spec
 
 TINY = ["--max-iters", "1", "--ppo", '{"frames_per_iter": 256, "num_envs": 8, "minibatch_size": 64, "epochs": 1}',

@@ -7,7 +7,15 @@ from pathlib import Path
 import pytest
 
 import barc_bench  # noqa: F401
-from barc_bench.results import ResultsError, append_record, encode, latest, read_all, read_results, validate_record
+from barc_bench.benchmark.results import (
+    ResultsError,
+    append_record,
+    encode,
+    latest,
+    read_all,
+    read_results,
+    validate_record,
+)
 
 FIXTURES = Path(__file__).parent / "fixtures" / "leaderboard_results"
 

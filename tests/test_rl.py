@@ -5,8 +5,8 @@ import pytest
 import torch
 
 import barc_bench
-from barc_bench.protocol import goal_for_seed
 from barc_bench.rl import PopulationTrainer, PPOConfig, SuccessMap, evaluate
+from barc_bench.spec import goal_for_seed
 
 SPEC = barc_bench.load_spec("Car")
 SMALL = dict(num_envs=4, frames_per_iter=256, epochs=1, minibatch_size=64)

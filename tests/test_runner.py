@@ -9,8 +9,8 @@ import time
 
 import pytest
 
-from barc_bench.checkpoint import CheckpointError
-from barc_bench.runner import Run, RunConfig, strip_timing
+from barc_bench.experiment.checkpoint import CheckpointError
+from barc_bench.experiment.runner import Run, RunConfig, strip_timing
 
 TINY_PPO = {"num_envs": 4, "frames_per_iter": 128, "epochs": 1, "minibatch_size": 64}
 TINY_CUR = {"ppo_iters": 1, "max_rounds": 2, "n_new": 20, "n_old": 10}

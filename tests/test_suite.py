@@ -7,7 +7,7 @@ from absl.testing import absltest
 from dm_env import test_utils
 
 import barc_bench
-from barc_bench import suite
+from barc_bench.envs import suite
 
 
 def _conformance(domain, task):

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from barc_bench.runner import strip_timing
+from barc_bench.experiment.runner import strip_timing
 
 pytest.importorskip("ray", reason="the dev extra installs ray; CI runs this test")
 

@@ -11,13 +11,14 @@ import numpy as np
 import pytest
 
 import barc_bench
-from barc_bench.checkpoint import CheckpointError
+from barc_bench.benchmark.results import ResultsError, encode, read_results
+from barc_bench.benchmark.scoring import build_record, evaluate_run
+from barc_bench.benchmark.verify import verify
 from barc_bench.cli import main
-from barc_bench.evaluation import EvaluationError, build_record, evaluate_run
-from barc_bench.results import ResultsError, encode, read_results
-from barc_bench.runner import Population, Run, RunConfig, RunLockedError, population_dirs
+from barc_bench.experiment.checkpoint import CheckpointError
+from barc_bench.experiment.rundir import EvaluationError
+from barc_bench.experiment.runner import Population, Run, RunConfig, RunLockedError, population_dirs
 from barc_bench.spec import SpecError, load_spec_file
-from barc_bench.verify import verify
 
 REPO = Path(__file__).resolve().parent.parent
 TINY_PPO = {"num_envs": 4, "frames_per_iter": 128, "epochs": 1, "minibatch_size": 64}

@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 
 import barc_bench  # noqa: F401
+from barc_bench.benchmark.protocol import protocol_starts
 from barc_bench.cli import main
-from barc_bench.evaluation import load_policy, protocol_starts
-from barc_bench.rl.evaluate import evaluate
-from barc_bench.runner import Run, RunConfig
-from barc_bench.video import render_video, set_ffmpeg
+from barc_bench.experiment.rundir import load_policy
+from barc_bench.experiment.runner import Run, RunConfig
+from barc_bench.rl.rollouts import evaluate
+from barc_bench.viz.video import render_video, set_ffmpeg
 
 SIZE = 96
 
@@ -65,7 +66,7 @@ def test_odd_size_rejected(runs, tmp_path):
 
 
 def test_grid_layout_tiles_rollouts_with_captions_and_a_framing_camera(runs, tmp_path):
-    from barc_bench.video import render_rollouts
+    from barc_bench.viz.video import render_rollouts
 
     grid = render_rollouts(runs["car"], starts=3, width=SIZE, height=SIZE, max_steps=6, layout="grid", pause=2)
     frames = np.stack(grid.frames)

@@ -1,30 +1,76 @@
 """Curricula: choose the start states ``rho`` the learner trains from.
 
-``barc`` (backward reachability curriculum, Algorithm 1 of the paper), ``random`` (Florensa et al. 2017's
-reverse curriculum by random-action rollouts) and ``none`` (plain PPO from the task's own starts).
+:data:`CURRICULA` is the one registry of curricula: the CLI's choices, record validation, the leaderboard page
+and the figures all read it. Adding a curriculum is one module here plus one entry below.
 """
 
-from barc_bench.curricula.barc import BaRC, BaRCConfig
-from barc_bench.curricula.base import Curriculum, StageResult
-from barc_bench.curricula.none import NoCurriculum, NoneConfig
-from barc_bench.curricula.random import RandomConfig, RandomCurriculum
+from __future__ import annotations
 
-CURRICULA = {"barc": (BaRC, BaRCConfig), "random": (RandomCurriculum, RandomConfig), "none": (NoCurriculum, NoneConfig)}
+import importlib
+from dataclasses import dataclass
+from typing import Any
 
 
-def make_curriculum(name: str, spec, task, rng, config: dict | None = None) -> Curriculum:
-    """Curriculum ``name`` for a task, with config overrides (dict of its config dataclass's fields)."""
+@dataclass(frozen=True)
+class CurriculumEntry:
+    """One registered curriculum: its class and config dataclass (``module:name``, imported on use) and how
+    pages and figures name it."""
+
+    name: str
+    impl: str
+    config_impl: str
+    label: str  # figure legends
+    description: str  # the leaderboard page
+    colour: str  # matplotlib colour on figures
+
+    def _load(self, path: str) -> Any:
+        module, attr = path.split(":")
+        return getattr(importlib.import_module(module), attr)
+
+    @property
+    def cls(self) -> type:
+        return self._load(self.impl)
+
+    @property
+    def config(self) -> type:
+        return self._load(self.config_impl)
+
+
+CURRICULA: dict[str, CurriculumEntry] = {
+    e.name: e
+    for e in (
+        CurriculumEntry("barc", "barc_bench.curricula.barc:BaRC", "barc_bench.curricula.barc:BaRCConfig", "BaRC",
+                        "BaRC (backward reachability curriculum, Algorithm 1 of the paper)", "tab:blue"),
+        CurriculumEntry("random", "barc_bench.curricula.random:RandomCurriculum",
+                        "barc_bench.curricula.random:RandomConfig", "random curriculum",
+                        "random curriculum (Florensa et al. 2017: starts from random-action rollouts)", "tab:orange"),
+        CurriculumEntry("none", "barc_bench.curricula.none:NoCurriculum", "barc_bench.curricula.none:NoneConfig", "PPO",
+                        "PPO only (from the task's own starts)", "tab:green"),
+    )
+}
+NAMES = tuple(CURRICULA)  # in page and figure order
+
+
+def entry(name: str) -> CurriculumEntry:
     if name not in CURRICULA:
         raise ValueError(f"unknown curriculum {name!r}; choose from {sorted(CURRICULA)}")
-    from barc_bench.configs import build
+    return CURRICULA[name]
 
-    cls, cfg_cls = CURRICULA[name]
-    cfg = build(cfg_cls, dict(config or {}), f"{name} curriculum config")
+
+def build_curriculum_config(name: str, config: dict | None = None) -> Any:
+    """The config dataclass of curriculum ``name`` from overrides; bad keys, types or sizes fail here."""
+    from barc_bench.spec import build_config
+
+    cfg = build_config(entry(name).config, dict(config or {}), f"{name} curriculum config")
     for key in ("n_new", "n_old", "ppo_iters", "brownian_steps", "visited"):
         if hasattr(cfg, key) and getattr(cfg, key) < (1 if key in ("ppo_iters", "n_new", "visited") else 0):
             raise ValueError(f"{name} curriculum config key {key!r} is {getattr(cfg, key)}: too small")
-    return cls(spec, task, cfg, rng)
+    return cfg
 
 
-__all__ = ["CURRICULA", "BaRC", "BaRCConfig", "Curriculum", "NoCurriculum", "RandomCurriculum", "StageResult",
-           "make_curriculum"]
+def make_curriculum(name: str, spec, task, rng, config: dict | None = None):
+    """Curriculum ``name`` for a task, with config overrides (dict of its config dataclass's fields)."""
+    return entry(name).cls(spec, task, build_curriculum_config(name, config), rng)
+
+
+__all__ = ["CURRICULA", "NAMES", "CurriculumEntry", "build_curriculum_config", "entry", "make_curriculum"]

@@ -6,26 +6,20 @@ no autoreset (the callers decide what happens when an episode ends).
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Sequence
 
 import numpy as np
 
 from barc_bench.sim.disturbances import make_disturbance
-from barc_bench.spec import TaskSpec
-
-# spec ``task.kind`` -> the task class implementing it (imported on first use)
-TASK_KINDS: dict[str, str] = {
-    "car": "barc_bench.envs.car_task:CarTask",
-    "planar_quad": "barc_bench.envs.quad_task:QuadTask",
-}
+from barc_bench.spec import TaskSpec, task_kind
 
 
-def _task_class(spec: TaskSpec) -> type:
-    if spec.kind not in TASK_KINDS:
-        raise ValueError(f"{spec.path.name}: no task implementation for kind {spec.kind!r}")
-    module, name = TASK_KINDS[spec.kind].split(":")
-    return getattr(importlib.import_module(module), name)
+def task_class(spec: TaskSpec) -> type:
+    """The task logic class of the spec's kind (:data:`barc_bench.spec.KINDS`)."""
+    try:
+        return task_kind(spec).load("task")
+    except ValueError:
+        raise ValueError(f"{spec.path.name}: no task implementation for kind {spec.kind!r}") from None
 
 
 class TaskSimulator:
@@ -41,7 +35,7 @@ class TaskSimulator:
                  goals: Sequence | None = None, group_sizes: Sequence[int] | None = None, **task_kwargs):
         self.spec = spec
         self.num_envs = num_envs
-        cls = _task_class(spec)
+        cls = task_class(spec)
         goals = [goal] if goals is None else list(goals)
         if group_sizes is None:
             if not goals or num_envs % len(goals):

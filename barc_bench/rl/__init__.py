@@ -3,7 +3,7 @@ TrainPolicy and Evaluate."""
 
 from barc_bench.rl.agent import Agent
 from barc_bench.rl.config import PPOConfig
-from barc_bench.rl.evaluate import EvalResult, evaluate
+from barc_bench.rl.rollouts import EvalResult, evaluate
 from barc_bench.rl.success import SuccessMap
 from barc_bench.rl.train import PopulationTrainer
 

@@ -69,6 +69,6 @@ class PPOConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> PPOConfig:
-        from barc_bench.configs import build
+        from barc_bench.spec import build_config
 
-        return build(cls, dict(d), "PPO config")
+        return build_config(cls, dict(d), "PPO config")

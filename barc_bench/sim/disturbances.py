@@ -65,14 +65,11 @@ class VelocityNoise(Disturbance):
 
 
 def make_disturbance(table: dict) -> Disturbance:
-    """Build the disturbance of a spec's ``[disturbance]`` table."""
+    """Build the disturbance of a spec's ``[disturbance]`` table (kinds: :data:`barc_bench.spec.DISTURBANCES`)."""
+    from barc_bench.spec import DISTURBANCES
+
     kind = table["kind"]
-    if kind == "none":
-        return Disturbance()
-    if kind == "control_noise":
-        return ControlNoise(table["mean"], table["std"])
-    if kind == "oversteer":
-        return Oversteer(table["kappa_rate_scale"])
-    if kind == "velocity_noise":
-        return VelocityNoise(table["mean"], table["std"])
-    raise ValueError(f"unknown disturbance kind {kind!r}")
+    if kind not in DISTURBANCES:
+        raise ValueError(f"unknown disturbance kind {kind!r}; known: {sorted(DISTURBANCES)}")
+    cls_name, keys = DISTURBANCES[kind]
+    return globals()[cls_name](**{k: table[k] for k in keys})

@@ -27,9 +27,9 @@ from scipy.spatial import cKDTree
 
 import barc_bench
 from barc_bench.models import from_spec
-from barc_bench.protocol import goal_for_seed
 from barc_bench.reach import expand_backwards
 from barc_bench.sim.car import wrap_angle
+from barc_bench.spec import goal_for_seed
 
 HERE = Path(__file__).resolve().parent
 NEAR = np.array([0.3, 0.3, 0.3, 0.3])  # x, y (m), theta (rad), v (m/s)

@@ -141,7 +141,8 @@ PUBLISH = ("barc_default", "random_default", "ppo_default", "barc_wide_control",
 def publish(root: Path) -> None:
     """Copy the default methods' run folders (config, log, final policy) into ``leaderboard/runs/car_study``
     and append their records to ``leaderboard/results`` (run from the repository root)."""
-    from barc_bench.evaluation import evaluate_run, policy_path
+    from barc_bench.benchmark.scoring import evaluate_run
+    from barc_bench.experiment.rundir import policy_path
 
     repo = HERE.parent.parent
     for name in PUBLISH:

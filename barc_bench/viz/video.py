@@ -81,7 +81,7 @@ def render_rollouts(run_dir: str | Path, starts: int = 3, iteration: int | None 
     "grid" plays them side by side in tiles of ``width`` x ``height``."""
     import gymnasium as gym
 
-    from barc_bench.evaluation import load_policy
+    from barc_bench.experiment.rundir import load_policy
 
     if starts < 1:
         raise ValueError(f"starts must be >= 1, got {starts}")

@@ -44,8 +44,9 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
+from barc_bench.curricula import CURRICULA
+
 SCHEMA = "barc-bench-result-v1"
-CURRICULA = ("barc", "random", "none")
 VERSION_KEYS = ("barc_bench", "torch", "torchrl", "mujoco", "gymnasium", "numpy")
 
 
@@ -96,7 +97,7 @@ FIELDS: dict[str, tuple[Callable[[Any], bool], str]] = {
     "task": (_task_id, "a registered task id such as 'barc_bench/Car-v0'"),
     "train_task": (_task_id, "a registered task id"),
     "method": (_str, "a non-empty string"),
-    "curriculum": (lambda v: v in CURRICULA, f"one of {list(CURRICULA)}"),
+    "curriculum": (lambda v: v in CURRICULA, f"one of {list(CURRICULA)}"),  # the curricula registry
     "seed": (_int, "an integer"),
     "goal": (_goal, "null or [theta_g, v_g] (finite numbers)"),
     "success_rate": (lambda v: _num(v) and 0 <= v <= 1, "a number in [0, 1]"),
@@ -146,9 +147,8 @@ def validate_record(record: Any, where: str = "record") -> dict[str, Any]:
 
 def _check_consistent(r: dict[str, Any], where: str) -> None:
     """What one field says must agree with the others and with the task's protocol."""
-    from barc_bench.evaluation import benchmark_task, method_name, protocol_count
-    from barc_bench.protocol import goal_for_seed
-    from barc_bench.spec import load_spec
+    from barc_bench.benchmark.protocol import benchmark_task, method_name, protocol_count
+    from barc_bench.spec import goal_for_seed, load_spec
 
     def bad(field: str, why: str) -> ResultsError:
         return ResultsError(f"{where}: field {field!r} {why}")

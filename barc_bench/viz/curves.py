@@ -21,12 +21,20 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from barc_bench import stats  # noqa: E402
+from barc_bench.benchmark import stats  # noqa: E402
+from barc_bench.curricula import CURRICULA, NAMES  # noqa: E402
 from barc_bench.spec import TaskSpec, load_spec  # noqa: E402
 
-COLOURS = {"barc": "tab:blue", "random": "tab:orange", "none": "tab:green"}
-LABELS = {"barc": "BaRC", "random": "random curriculum", "none": "PPO"}
 GRID_POINTS = 200
+
+
+def colour(curriculum: str) -> str | None:
+    """The curriculum's colour from the registry (None: matplotlib's next)."""
+    return CURRICULA[curriculum].colour if curriculum in CURRICULA else None
+
+
+def label(curriculum: str) -> str:
+    return CURRICULA[curriculum].label if curriculum in CURRICULA else curriculum
 
 
 def read_run(run_dir: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
@@ -95,7 +103,7 @@ def plot_run(run_dir: str | Path, out_png: str | Path) -> Path:
     fig, axes = plt.subplots(1, 4, figsize=(17, 3.8))
     for ax, (xkey, xlabel, panel_y) in zip(axes, PANELS, strict=True):
         key = panel_y or ykey
-        ax.plot(_x(rows, xkey), _series(rows, key), "o-", ms=3, color=COLOURS.get(cfg["run"]["curriculum"]))
+        ax.plot(_x(rows, xkey), _series(rows, key), "o-", ms=3, color=colour(cfg["run"]["curriculum"]))
         _decorate(ax, spec, xlabel, key, "training-episode return" if panel_y else ylabel)
     solved = next((r for r in rows if r["solved"]), None)
     status = f"solved after {solved['iteration'] + 1} iterations" if solved else "not solved"
@@ -131,11 +139,10 @@ def plot_task(spec: TaskSpec, by_method: dict[str, list[list[dict[str, Any]]]], 
     fig, axes = plt.subplots(1, 4, figsize=(17, 3.8))
     for ax, (xkey, xlabel, panel_y) in zip(axes, PANELS, strict=True):
         key = panel_y or ykey
-        for method in sorted(by_method, key=lambda m: (list(COLOURS).index(m) if m in COLOURS else len(COLOURS), m)):
+        for method in sorted(by_method, key=lambda m: (NAMES.index(m) if m in NAMES else len(NAMES), m)):
             runs = by_method[method]
             grid, m, lo, hi = method_curves(runs, xkey, key)
-            colour = COLOURS.get(method)
-            ax.plot(grid, m, color=colour, label=f"{LABELS.get(method, method)} (n={len(runs)})")
+            ax.plot(grid, m, color=colour(method), label=f"{label(method)} (n={len(runs)})")
             ax.fill_between(grid, lo, hi, color=ax.lines[-1].get_color(), alpha=0.2, lw=0)
         _decorate(ax, spec, xlabel, key, "training-episode return" if panel_y else ylabel)
     axes[0].legend(fontsize=8, loc="best")
@@ -166,8 +173,8 @@ def plot_task_brs(task: str, out_dir: str | Path, horizons: Sequence[float] = (0
     goal state (the first protocol goal for the car) for each horizon (s), with samples of the largest."""
     from barc_bench.envs.core import TaskSimulator
     from barc_bench.models import from_spec
-    from barc_bench.protocol import goal_for_seed
-    from barc_bench.reach.plot import plot_brs
+    from barc_bench.spec import goal_for_seed
+    from barc_bench.viz.brs import plot_brs
 
     spec = load_spec(task)
     seed = spec["protocol"]["seeds"][0] if seed is None else seed

@@ -1,7 +1,7 @@
 """``barc-bench reproduce car|car-mismatch|quad``: one paper experiment on the full protocol, end to end.
 
 1. **Train** the grid (every (task, method) population with the experiment's seeds and the tasks' protocol
-   budgets) with the sweep launchers (:func:`barc_bench.sweep.launch`); every population resumes from its
+   budgets) with the sweep launchers (:func:`barc_bench.experiment.sweep.launch`); every population resumes from its
    checkpoints, so running the command again continues where it stopped and skips finished runs.
 2. **Publish** each run into the leaderboard folder: ``runs/reproduce/<Task>/<method>/seed<k>`` gets the
    config and log of every run (finished or not, for the figures) and the final policy of a finished one,
@@ -27,10 +27,11 @@ from typing import Any
 
 import numpy as np
 
+from barc_bench.curricula import NAMES
 from barc_bench.spec import load_spec
 
-METHODS = ("barc", "random", "none")
-SOURCE_ROOT = Path(__file__).resolve().parent.parent
+METHODS = NAMES  # every curriculum of the registry
+SOURCE_ROOT = Path(__file__).resolve().parents[2]
 PUBLISHED = Path("runs") / "reproduce"  # inside the leaderboard folder
 
 
@@ -96,8 +97,9 @@ def is_finished(run_dir: Path, rows: list[dict[str, Any]] | None = None) -> bool
 def publish(exp: Experiment, out: Path, board: Path, root: Path, say=print) -> list[dict[str, Any]]:
     """Copy every run of ``exp`` under ``out`` into ``board/runs/reproduce`` and evaluate the finished ones
     that have no record for their final policy yet; returns the new records."""
-    from barc_bench.evaluation import evaluate_run, policy_path
-    from barc_bench.results import read_all
+    from barc_bench.benchmark.results import read_all
+    from barc_bench.benchmark.scoring import evaluate_run
+    from barc_bench.experiment.rundir import policy_path
 
     known = {(r["run_dir"], r["policy_sha256"]) for recs in read_all(board / "results").values() for r in recs}
     new = []
@@ -144,7 +146,7 @@ def figures(exp: Experiment, board: Path) -> list[Path]:
     """The experiment's figures from its published logs (mean and 95 % bootstrap band over seeds)."""
     import matplotlib.pyplot as plt
 
-    from barc_bench.plots import COLOURS, LABELS, method_curves
+    from barc_bench.viz.curves import colour, label, method_curves
 
     runs = runs_of(exp, board)
     if not runs:
@@ -158,20 +160,20 @@ def figures(exp: Experiment, board: Path) -> list[Path]:
         line, = ax.plot(grid * scale, m, color=colour, label=label)
         ax.fill_between(grid * scale, lo, hi, color=line.get_color(), alpha=0.2, lw=0)
 
-    def label(method, task_name, entries):
+    def legend(method, task_name, entries):
         done = sum(f for _, _, f in entries)
         suffix = "" if done == len(entries) else f", {len(entries) - done} in progress"
-        base = LABELS.get(method, method) + (" (smoothed reward)" if task_name.endswith("Dense") else "")
+        base = label(method) + (" (smoothed reward)" if task_name.endswith("Dense") else "")
         return f"{base} (n={len(entries)}{suffix})"
 
     written = []
     if exp.name == "quad":
         fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
         for (name, method), entries in runs.items():
-            colour = "tab:red" if name.endswith("Dense") else COLOURS.get(method)
+            c = "tab:red" if name.endswith("Dense") else colour(method)
             rows = [r for _, r, _ in entries]
-            band(axes[0], rows, "iteration", "test_return", label(method, name, entries), colour)
-            band(axes[1], rows, "iteration", "test_success", label(method, name, entries), colour)
+            band(axes[0], rows, "iteration", "test_return", legend(method, name, entries), c)
+            band(axes[1], rows, "iteration", "test_success", legend(method, name, entries), c)
         axes[0].set_ylabel("return from the start (deterministic policy)")
         axes[1].set_ylabel("goal reached (0/1)")
         for ax in axes:
@@ -188,8 +190,8 @@ def figures(exp: Experiment, board: Path) -> list[Path]:
             for method in METHODS:
                 entries = runs.get((task_name, method))
                 if entries:
-                    band(ax, [r for _, r, _ in entries], xkey, "test_success", label(method, task_name, entries),
-                         COLOURS.get(method), scale=1 / 60 if xkey == "wall_time" else 1.0)
+                    band(ax, [r for _, r, _ in entries], xkey, "test_success", legend(method, task_name, entries),
+                         colour(method), scale=1 / 60 if xkey == "wall_time" else 1.0)
             spec = load_spec(task_name)
             ax.axhline(spec["protocol"]["solved_threshold"], color="grey", ls=":", lw=1)
             ax.set_ylim(-0.03, 1.03)
@@ -209,7 +211,7 @@ def figures(exp: Experiment, board: Path) -> list[Path]:
 
 def brs_figures(exp: Experiment, board: Path) -> list[Path]:
     """The BRS evolution figure of the experiment's first task (the car's or the quad's curriculum model)."""
-    from barc_bench.plots import plot_task_brs
+    from barc_bench.viz.curves import plot_task_brs
 
     task = exp.jobs[0][0]
     horizons = (0.1, 0.2, 0.4) if load_spec(task)["task"]["kind"] == "quad" else (0.5, 1.0, 2.0)
@@ -219,7 +221,7 @@ def brs_figures(exp: Experiment, board: Path) -> list[Path]:
 # -- claims ------------------------------------------------------------------------------------------------
 def _records(board: Path) -> dict[tuple[str, str], list[dict[str, Any]]]:
     """Latest records of published grid runs by (training task name, curriculum)."""
-    from barc_bench.results import latest, read_all
+    from barc_bench.benchmark.results import latest, read_all
 
     out: dict[tuple[str, str], list] = {}
     for recs in read_all(board / "results").values():
@@ -230,7 +232,7 @@ def _records(board: Path) -> dict[tuple[str, str], list[dict[str, Any]]]:
 
 
 def _ci(values: list[float]) -> str:
-    from barc_bench import stats
+    from barc_bench.benchmark import stats
 
     if not values:
         return "-"
@@ -375,8 +377,9 @@ NEAR_OBSTACLE = 1.0  # m: "near the obstacle", the gap from the body disc to an 
 def behaviour(record: dict[str, Any], root: Path) -> dict[str, Any]:
     """How the evaluated quad policy's episode from the start ends: outcome (goal / timeout / crash) and the
     final gap between the body disc and the nearest obstacle."""
-    from barc_bench.evaluation import benchmark_task, load_policy, protocol_starts
-    from barc_bench.rl.evaluate import evaluate
+    from barc_bench.benchmark.protocol import benchmark_task, protocol_starts
+    from barc_bench.experiment.rundir import load_policy
+    from barc_bench.rl.rollouts import evaluate
     from barc_bench.sim.quad import STATE_NAMES
 
     policy = load_policy(root / record["run_dir"])  # an absolute run_dir stays as it is
@@ -456,7 +459,7 @@ def reproduce(args: argparse.Namespace, say=print) -> int:
     root = (Path(args.root) if args.root else SOURCE_ROOT).resolve()
     rc = 0
     if args.train:
-        from barc_bench.sweep import launch
+        from barc_bench.experiment.sweep import launch
 
         sweep_args = argparse.Namespace(
             seeds=seeds, out=str(out), threads=args.threads, workers=args.workers, launcher=args.launcher,
@@ -464,8 +467,8 @@ def reproduce(args: argparse.Namespace, say=print) -> int:
             max_iters=args.max_iters, max_frames=args.max_frames, stop_when_solved=args.stop_when_solved)
         rc = launch(sweep_args, list(exp.jobs))
     publish(exp, out, board, root, say)
-    from barc_bench.leaderboard import write_leaderboard
-    from barc_bench.verify import verify
+    from barc_bench.benchmark.page import write_leaderboard
+    from barc_bench.benchmark.verify import verify
 
     if args.verify and verify([board / "results"], root=root, update=True, out=say) != 0:
         say("reproduce: some records do not verify (see above); the page marks them unverified")

@@ -1,4 +1,4 @@
-"""The barc-bench tasks as a dm_control suite: ``barc_bench.suite.load(domain_name, task_name)``.
+"""The barc-bench tasks as a dm_control suite: ``barc_bench.envs.suite.load(domain_name, task_name)``.
 
 In the style of ``dm_control.suite``: a domain is a task kind (``car``, ``planar_quad``), a task is a spec's
 ``task.suite_task`` (``nominal``, ``velocity_noise``, ``control_bias``, ``oversteer``, ``control_noise``,

@@ -31,14 +31,13 @@ from typing import Any
 import numpy as np
 import torch
 
-from barc_bench import checkpoint
-from barc_bench.curricula import CURRICULA, make_curriculum
-from barc_bench.protocol import goal_for_seed, is_solved
+from barc_bench.curricula import build_curriculum_config, entry, make_curriculum
+from barc_bench.experiment import checkpoint
 from barc_bench.rl.config import PPOConfig
-from barc_bench.rl.evaluate import evaluate_population
+from barc_bench.rl.rollouts import evaluate_population
 from barc_bench.rl.train import PopulationTrainer
 from barc_bench.sim.core import set_thread_cap
-from barc_bench.spec import load_spec
+from barc_bench.spec import goal_for_seed, is_solved, load_spec
 
 TIMING_KEYS = ("wall_time", "time")  # log fields that legitimately differ between identical runs
 SHARED_KEYS = ("task", "curriculum", "ppo", "curriculum_config", "threads")  # equal within a population
@@ -64,8 +63,7 @@ class RunConfig:
 
     def resolved(self) -> RunConfig:
         spec = load_spec(self.task)
-        if self.curriculum not in CURRICULA:
-            raise ValueError(f"unknown curriculum {self.curriculum!r}; choose from {sorted(CURRICULA)}")
+        entry(self.curriculum)  # an unknown name fails here
         for key in ("seed", "max_iters", "max_frames", "threads"):
             value = getattr(self, key)
             if value is not None and (not isinstance(value, int) or isinstance(value, bool) or value < 0
@@ -73,9 +71,7 @@ class RunConfig:
                 raise ValueError(f"{key} must be a {'positive' if key == 'threads' else 'non-negative'} integer, "
                                  f"got {value!r}")
         PPOConfig.from_dict(dict(self.ppo or {}))  # bad settings fail here, before any folder is touched
-        from barc_bench.configs import build
-
-        build(CURRICULA[self.curriculum][1], dict(self.curriculum_config or {}), f"{self.curriculum} curriculum config")
+        build_curriculum_config(self.curriculum, self.curriculum_config)
         return RunConfig(
             task=spec.id, curriculum=self.curriculum, seed=int(self.seed),
             max_iters=self.max_iters if self.max_iters is not None else spec["protocol"]["max_outer_iters"],

@@ -1,9 +1,9 @@
 """``barc-bench verify``: re-derive every leaderboard record from its run folder and policy file.
 
 For every record of the given results files (or folders of them): the file must pass strict validation (the
-schema and the cross-field rules of :func:`barc_bench.results.validate_record`, with its line number); the
+schema and the cross-field rules of :func:`barc_bench.benchmark.results.validate_record`, with its line number); the
 policy ``RUN_DIR/policies/iter_NNNN.pt`` must exist with the recorded SHA-256; and a fresh evaluation
-(:func:`barc_bench.evaluation.build_record`) must give the same value for every field that can be derived:
+(:func:`barc_bench.benchmark.scoring.build_record`) must give the same value for every field that can be derived:
 the task, method, seed and goal, the success rate and number of test starts, the mean return (to 1e-6),
 solved, iterations and frames to solve, the run's iterations, frames and budget. Provenance fields
 (versions, commit, machine, timestamp, run_dir) and the log's wall time are not re-derived. A record followed
@@ -22,7 +22,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from barc_bench.results import ResultsError, encode, read_results
+from barc_bench.benchmark.results import ResultsError, encode, read_results
 
 DERIVED = ("task", "train_task", "method", "curriculum", "seed", "goal", "success_rate", "n_test_starts", "solved",
            "evaluated_iteration", "iterations_to_solve", "frames_to_solve", "total_iterations", "total_frames",
@@ -50,7 +50,8 @@ def results_files(paths: list[str | Path]) -> list[Path]:
 
 def verify_record(record: dict[str, Any], root: Path) -> list[str]:
     """Problems of one record (empty when it verifies); ``root`` resolves a relative ``run_dir``."""
-    from barc_bench.evaluation import EvaluationError, build_record
+    from barc_bench.benchmark.scoring import build_record
+    from barc_bench.experiment.rundir import EvaluationError
 
     run_dir = Path(record["run_dir"])
     if not run_dir.is_absolute():
@@ -102,7 +103,7 @@ def verify(paths: list[str | Path], root: Path | None = None, update: bool = Fal
             listing = path.parent / VERIFIED_NAME
             known = read_verified(path.parent)
             known[path.name] = sorted(set(good))
-            from barc_bench.checkpoint import atomic_write_json
+            from barc_bench.experiment.checkpoint import atomic_write_json
 
             atomic_write_json(listing, {"records": known})
     return failed

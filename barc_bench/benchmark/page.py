@@ -1,7 +1,7 @@
 """The leaderboard page (``leaderboard/README.md``), rebuilt from the result records by ``barc-bench leaderboard``.
 
 Per task and method: mean and IQM of the per-seed success rate (and, for tasks whose protocol metric is the
-return, of the mean return) with 95 % stratified percentile-bootstrap intervals (:mod:`barc_bench.stats`, a
+return, of the mean return) with 95 % stratified percentile-bootstrap intervals (:mod:`barc_bench.benchmark.stats`, a
 fixed seed), how many seeds solved the task, and the median over seeds of frames and outer iterations to
 solve (a seed that never solved counts as infinity, so the median is "not reached" when half or more never
 did). Only the latest record per (task, method, seed) counts: the last line of the results file. The page
@@ -15,24 +15,23 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from barc_bench import stats
-from barc_bench.checkpoint import atomic_write_bytes
-from barc_bench.results import latest, read_all
+from barc_bench.benchmark import stats
+from barc_bench.benchmark.results import latest, read_all
+from barc_bench.curricula import CURRICULA, NAMES
+from barc_bench.experiment.checkpoint import atomic_write_bytes
 from barc_bench.spec import TaskSpec, load_spec
 
-METHOD_ORDER = ("barc", "random", "none")
-METHOD_NAMES = {"barc": "BaRC", "random": "random curriculum (Florensa et al. 2017)", "none": "PPO only"}
 CONFIDENCE = 0.95
 
 
 def method_key(method: str) -> tuple:
     base = method.split("@")[0]
-    return (METHOD_ORDER.index(base) if base in METHOD_ORDER else len(METHOD_ORDER), method)
+    return (NAMES.index(base) if base in NAMES else len(NAMES), method)
 
 
 def describe_method(method: str) -> str:
     base, _, variant = method.partition("@")
-    text = METHOD_NAMES.get(base, base)
+    text = CURRICULA[base].description if base in CURRICULA else base
     if variant:
         spec = load_spec(variant)
         text += (f", trained on {spec.name} ({spec['task']['description']}) and evaluated with the original "
@@ -54,7 +53,7 @@ def summarize(spec: TaskSpec, method: str, records: list[dict[str, Any]],
               verified: set[str] | None = None) -> dict[str, str]:
     """The table cells of one (task, method) from its latest records (one per seed); ``verified``: digests of
     the records ``barc-bench verify`` re-derived (others mark the row unverified)."""
-    from barc_bench.verify import record_digest
+    from barc_bench.benchmark.verify import record_digest
 
     records = sorted(records, key=lambda r: r["seed"])
     seeds = [r["seed"] for r in records]
@@ -173,7 +172,7 @@ def build_page(records_by_file: dict[str, list[dict[str, Any]]], verified: set[s
 
 def write_leaderboard(results_dir: str | Path, out: str | Path) -> Path:
     """Read ``results_dir`` (raises ResultsError on a malformed line) and write the page to ``out``."""
-    from barc_bench.verify import read_verified
+    from barc_bench.benchmark.verify import read_verified
 
     verified = {d for digests in read_verified(Path(results_dir)).values() for d in digests}
     page = build_page(read_all(results_dir), verified)

@@ -1,0 +1,140 @@
+"""A run folder on disk: its config, log rows and per-iteration policy files, read and checked.
+
+Run folder (one per seed): ``config.json`` (everything that defines the run), ``log.jsonl`` (one row per outer
+iteration), ``checkpoint.pt`` (latest full state), ``policies/iter_NNNN.pt`` (policy after each iteration).
+Policy files are read with ``torch.load(weights_only=True)`` (never executes code from the file).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from barc_bench.experiment import checkpoint
+from barc_bench.spec import TaskSpec, load_spec
+
+POLICY_FIELDS = ("task", "iteration", "goal", "obs_dim", "act_dim", "ppo", "agent")
+_POLICY_NAME = re.compile(r"iter_(\d{4,})\.pt")
+
+
+class EvaluationError(ValueError):
+    """A run folder or policy file cannot be read or evaluated; the message says which file and why."""
+
+
+def read_config(run_dir: Path) -> dict[str, Any]:
+    path = run_dir / "config.json"
+    if not path.is_file():
+        raise EvaluationError(f"{run_dir}: not a run folder (no config.json)")
+    try:
+        cfg = json.loads(path.read_text())
+        run = cfg["run"]
+        for key, typ in (("task", str), ("curriculum", str), ("seed", int)):
+            if not isinstance(run[key], typ):
+                raise TypeError(f"run.{key} is {run[key]!r}")
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as exc:
+        raise EvaluationError(f"{path}: malformed run config ({type(exc).__name__}: {exc})") from None
+    from barc_bench.curricula import CURRICULA
+
+    if run["curriculum"] not in CURRICULA:
+        raise EvaluationError(f"{path}: unknown curriculum {run['curriculum']!r}")
+    return cfg
+
+
+def read_log(run_dir: Path) -> list[dict[str, Any]]:
+    path = run_dir / "log.jsonl"
+    if not path.is_file():
+        raise EvaluationError(f"{run_dir}: no log.jsonl (the run has not finished an outer iteration)")
+    rows = []
+    for lineno, line in enumerate(path.read_text().splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+            for key in ("iteration", "frames", "solved", "wall_time"):
+                row[key]  # noqa: B018  (presence check)
+        except (json.JSONDecodeError, KeyError, TypeError) as exc:
+            raise EvaluationError(f"{path}:{lineno}: malformed log row ({type(exc).__name__}: {exc})") from None
+        rows.append(row)
+    if not rows:
+        raise EvaluationError(f"{path}: empty log")
+    return rows
+
+
+def policy_path(run_dir: Path, iteration: int | None = None) -> Path:
+    """``policies/iter_NNNN.pt`` of ``iteration`` (default: the highest iteration present)."""
+    folder = run_dir / "policies"
+    if iteration is not None:
+        path = folder / f"iter_{int(iteration):04d}.pt"
+        if not path.is_file():
+            have = sorted(p.name for p in folder.glob("iter_*.pt")) if folder.is_dir() else []
+            raise EvaluationError(f"{path}: no policy for iteration {iteration}; the run has {have or 'none'}")
+        return path
+    found = sorted((int(m.group(1)), p) for p in folder.glob("iter_*.pt") if (m := _POLICY_NAME.fullmatch(p.name)))
+    if not found:
+        raise EvaluationError(f"{folder}: no policy files")
+    return found[-1][1]
+
+
+@dataclass
+class LoadedPolicy:
+    agent: Any  # barc_bench.rl.agent.Agent
+    iteration: int
+    path: Path
+    sha256: str
+    config: dict[str, Any]
+    spec: TaskSpec  # the task the run trained on
+    goal: tuple[float, float] | None
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.agent.act_deterministic(obs)
+
+
+def _same_goal(a, b) -> bool:
+    if a is None or b is None:
+        return a is None and b is None
+    return len(a) == len(b) and np.allclose(np.asarray(a, float), np.asarray(b, float), rtol=0, atol=1e-12)
+
+
+def load_policy(run_dir: str | Path, iteration: int | None = None) -> LoadedPolicy:
+    """The run's policy after ``iteration`` (default: the last), checked against the run's config."""
+    from barc_bench.rl.agent import Agent
+    from barc_bench.rl.config import PPOConfig
+
+    run_dir = Path(run_dir)
+    cfg = read_config(run_dir)
+    path = policy_path(run_dir, iteration)
+    try:
+        spec = load_spec(cfg["run"]["task"])
+    except KeyError as exc:
+        raise EvaluationError(f"{run_dir / 'config.json'}: {exc.args[0]}") from None
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    try:
+        payload = checkpoint.load(path, "policy", required=POLICY_FIELDS)
+    except checkpoint.CheckpointError as exc:
+        raise EvaluationError(f"rejected policy file: {exc}") from None
+    if payload["task"] != spec.id:
+        raise EvaluationError(f"{path}: policy for task {payload['task']!r}, but the run is on {spec.id!r}")
+    want_iter = int(_POLICY_NAME.fullmatch(path.name).group(1)) if _POLICY_NAME.fullmatch(path.name) else None
+    if not isinstance(payload["iteration"], int) or payload["iteration"] != want_iter:
+        raise EvaluationError(f"{path}: file holds iteration {payload['iteration']!r}, its name says {want_iter}")
+    for key in ("curriculum", "seed"):  # policy files since the population runner carry the run's identity
+        if key in payload and payload[key] != cfg["run"][key]:
+            raise EvaluationError(f"{path}: policy of a run with {key}={payload[key]!r}, but {run_dir / 'config.json'} "
+                                  f"says {cfg['run'][key]!r}")
+    goal = cfg.get("goal")
+    if not _same_goal(payload["goal"], goal):
+        raise EvaluationError(f"{path}: policy goal {payload['goal']!r} differs from the run's goal {goal!r}")
+    try:
+        ppo = PPOConfig.from_dict(dict(payload["ppo"]))
+        agent = Agent(int(payload["obs_dim"]), int(payload["act_dim"]), ppo)
+        agent.load_state_dict(payload["agent"])
+    except Exception as exc:  # wrong shapes, missing keys, non-tensors: not a policy of this code
+        raise EvaluationError(f"{path}: policy does not fit the agent ({type(exc).__name__}: {exc})") from None
+    agent.eval()
+    return LoadedPolicy(agent, want_iter, path, digest, cfg, spec, None if goal is None else tuple(goal))
