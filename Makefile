@@ -37,7 +37,8 @@ test: $(STAMP)
 	MUJOCO_GL=egl $(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 lint: $(STAMP)
-	$(BIN)/ruff check barc_bench tests bench leaderboard
+	$(BIN)/ruff check barc_bench tests bench studies
+	$(BIN)/ruff format --check barc_bench tests bench studies
 
 bench: $(STAMP)
 	$(BIN)/python bench/throughput.py

@@ -14,7 +14,7 @@ MAX_SEEDS = 256  # seeds of one population or sweep (each holds num_envs environ
 COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], Runner]]] = {}
 
 
-def command(name: str, help: str):
+def command(name: str, help: str) -> Callable[[Callable], Callable]:
     """Register a sub-command: the decorated function adds its arguments and returns the runner."""
 
     def wrap(fn):
@@ -79,13 +79,23 @@ def _seeds_arg(text: str) -> list[int]:
 def _add_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-iters", type=int, help="outer iterations at most (default: the task's protocol)")
     p.add_argument("--max-frames", type=int, help="environment frames at most (default: the task's protocol)")
-    p.add_argument("--ppo", type=_json_arg, help='PPO config overrides as JSON, e.g. \'{"num_envs": 8}\' '
-                   "(on --resume: default the run's own)")
-    p.add_argument("--curriculum-config", type=_json_arg,
-                   help='curriculum config overrides as JSON, e.g. \'{"ppo_iters": 5}\'')
+    p.add_argument(
+        "--ppo",
+        type=_json_arg,
+        help="PPO config overrides as JSON, e.g. '{\"num_envs\": 8}' (on --resume: default the run's own)",
+    )
+    p.add_argument(
+        "--curriculum-config", type=_json_arg, help="curriculum config overrides as JSON, e.g. '{\"ppo_iters\": 5}'"
+    )
     p.add_argument("--threads", type=int, help="torch and MuJoCo threads (default: all cores)")
-    p.add_argument("--no-stop-when-solved", dest="stop_when_solved", action="store_const", const=False, default=None,
-                   help="spend the whole budget even once solved")
+    p.add_argument(
+        "--no-stop-when-solved",
+        dest="stop_when_solved",
+        action="store_const",
+        const=False,
+        default=None,
+        help="spend the whole budget even once solved",
+    )
 
 
 @command("train", "train one run: a curriculum (barc, random, none) around PPO on a task")
@@ -94,12 +104,18 @@ def _train(p: argparse.ArgumentParser):
     p.add_argument("--curriculum", required=True, choices=list(CURRICULA))
     seeds = p.add_mutually_exclusive_group()
     seeds.add_argument("--seed", type=int, help="one seed: --out is its run folder (default: seed 0)")
-    seeds.add_argument("--seeds", type=_seeds_arg,
-                       help="a population trained together, e.g. 0-4: --out holds one run folder seed<k> per seed")
+    seeds.add_argument(
+        "--seeds",
+        type=_seeds_arg,
+        help="a population trained together, e.g. 0-4: --out holds one run folder seed<k> per seed",
+    )
     p.add_argument("--out", required=True, help="run folder (config.json, log.jsonl, checkpoints)")
     p.add_argument("--resume", action="store_true", help="continue the run(s) in --out (starts them if absent)")
-    p.add_argument("--allow-config-change", action="store_true",
-                   help="on --resume, continue with PPO / curriculum settings other than the run's (recorded)")
+    p.add_argument(
+        "--allow-config-change",
+        action="store_true",
+        help="on --resume, continue with PPO / curriculum settings other than the run's (recorded)",
+    )
     _add_run_args(p)
 
     def run(args: argparse.Namespace) -> int:
@@ -107,9 +123,20 @@ def _train(p: argparse.ArgumentParser):
 
         seeds = args.seeds if args.seeds is not None else [0 if args.seed is None else args.seed]
         outs = population_dirs(args.out, seeds) if args.seeds is not None else [args.out]
-        cfgs = [RunConfig(task=args.task, curriculum=args.curriculum, seed=s, max_iters=args.max_iters,
-                          max_frames=args.max_frames, ppo=args.ppo, curriculum_config=args.curriculum_config,
-                          threads=args.threads, stop_when_solved=args.stop_when_solved) for s in seeds]
+        cfgs = [
+            RunConfig(
+                task=args.task,
+                curriculum=args.curriculum,
+                seed=s,
+                max_iters=args.max_iters,
+                max_frames=args.max_frames,
+                ppo=args.ppo,
+                curriculum_config=args.curriculum_config,
+                threads=args.threads,
+                stop_when_solved=args.stop_when_solved,
+            )
+            for s in seeds
+        ]
         population = Population(outs, cfgs, resume=args.resume, allow_changes=args.allow_config_change)
         try:
             logs = population.run()
@@ -118,8 +145,10 @@ def _train(p: argparse.ArgumentParser):
         for out, member, rows in zip(outs, population.members, logs, strict=True):
             if rows:
                 last = rows[-1]
-                print(f"{out}: {len(rows)} iterations, {last['frames']} frames, test success "
-                      f"{last['test_success']:.3f}, solved: {member.solved_at}")
+                print(
+                    f"{out}: {len(rows)} iterations, {last['frames']} frames, test success "
+                    f"{last['test_success']:.3f}, solved: {member.solved_at}"
+                )
         return 0
 
     return run
@@ -130,10 +159,18 @@ def _sweep(p: argparse.ArgumentParser):
     p.add_argument("--tasks", nargs="+", required=True)
     p.add_argument("--curricula", nargs="+", required=True, choices=list(CURRICULA))
     p.add_argument("--seeds", type=_seeds_arg, default=[0], help="seeds of every population, e.g. 0-4")
-    p.add_argument("--workers", type=int, default=2,
-                   help="populations trained at once (local: processes; ray: CPUs of the local Ray instance)")
-    p.add_argument("--launcher", choices=["local", "ray"], default="local",
-                   help="local processes, or Ray tasks (pip install 'barc-bench[ray]')")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        help="populations trained at once (local: processes; ray: CPUs of the local Ray instance)",
+    )
+    p.add_argument(
+        "--launcher",
+        choices=["local", "ray"],
+        default="local",
+        help="local processes, or Ray tasks (pip install 'barc-bench[ray]')",
+    )
     p.add_argument("--address", help="with --launcher ray: join this cluster ('auto': the running one)")
     p.add_argument("--retries", type=int, default=3, help="with --launcher ray: re-runs of a population that died")
     p.add_argument("--out", default="runs", help="root folder: OUT/<task>/<curriculum>/seed<k>")
@@ -147,16 +184,23 @@ def _sweep(p: argparse.ArgumentParser):
     return run
 
 
-@command("reproduce", "one paper experiment on the full protocol: train the grid (resumable), evaluate, verify, "
-                      "rebuild the leaderboard page, figures and claims table")
+@command(
+    "reproduce",
+    "one paper experiment on the full protocol: train the grid (resumable), evaluate, verify, "
+    "rebuild the leaderboard page, figures and claims table",
+)
 def _reproduce(p: argparse.ArgumentParser):
     from barc_bench.benchmark.reproduce import EXPERIMENTS
 
-    p.add_argument("experiment", choices=list(EXPERIMENTS),
-                   help="; ".join(f"{k}: {e.what}" for k, e in EXPERIMENTS.items()))
+    p.add_argument(
+        "experiment", choices=list(EXPERIMENTS), help="; ".join(f"{k}: {e.what}" for k, e in EXPERIMENTS.items())
+    )
     p.add_argument("--out", default="runs/reproduce", help="root of the grid's run folders (with checkpoints)")
-    p.add_argument("--board", default="leaderboard",
-                   help="leaderboard folder: runs/reproduce (published runs), results, figures, claims.md")
+    p.add_argument(
+        "--board",
+        default="leaderboard",
+        help="leaderboard folder: runs/reproduce (published runs), results, figures, claims.md",
+    )
     p.add_argument("--root", help="folder the records' run_dir fields start from (default: the repository)")
     p.add_argument("--seeds", type=_seeds_arg, help="seeds (default: the experiment's, from the task spec)")
     p.add_argument("--methods", nargs="+", help="only these curricula of the experiment (default: all)")
@@ -164,8 +208,12 @@ def _reproduce(p: argparse.ArgumentParser):
     p.add_argument("--launcher", choices=["local", "ray"], default="local")
     p.add_argument("--address", help="with --launcher ray: join this cluster")
     p.add_argument("--retries", type=int, default=3, help="with --launcher ray: re-runs of a population that died")
-    p.add_argument("--no-train", dest="train", action="store_false",
-                   help="only publish, evaluate, verify and rebuild the page, figures and claims")
+    p.add_argument(
+        "--no-train",
+        dest="train",
+        action="store_false",
+        help="only publish, evaluate, verify and rebuild the page, figures and claims",
+    )
     p.add_argument("--no-verify", dest="verify", action="store_false", help="skip barc-bench verify --update")
     p.add_argument("--no-brs", dest="brs", action="store_false", help="skip the BRS evolution figure")
     _add_run_args(p)
@@ -211,11 +259,20 @@ def _demo(p: argparse.ArgumentParser):
         out.mkdir(parents=True, exist_ok=True)
         (out / DEMO_MARKER).write_text("written by barc-bench demo; --fresh may delete this folder\n")
         runs = population_dirs(out / "run", args.seeds)
-        cfgs = [RunConfig(task=args.task, curriculum="barc", seed=s, max_iters=args.max_iters,
-                          curriculum_config={"ppo_iters": args.ppo_iters, "max_rounds": args.max_rounds})
-                for s in args.seeds]
-        print(f"demo: BaRC on {args.task}, seeds {args.seeds} trained together, {args.max_iters} outer iterations of "
-              f"at most {args.max_rounds} x {args.ppo_iters} PPO iterations (a smoke-sized budget, not the paper's)")
+        cfgs = [
+            RunConfig(
+                task=args.task,
+                curriculum="barc",
+                seed=s,
+                max_iters=args.max_iters,
+                curriculum_config={"ppo_iters": args.ppo_iters, "max_rounds": args.max_rounds},
+            )
+            for s in args.seeds
+        ]
+        print(
+            f"demo: BaRC on {args.task}, seeds {args.seeds} trained together, {args.max_iters} outer iterations of "
+            f"at most {args.max_rounds} x {args.ppo_iters} PPO iterations (a smoke-sized budget, not the paper's)"
+        )
         population = Population(runs, cfgs, resume=True)
         try:
             logs = population.run()
@@ -226,12 +283,16 @@ def _demo(p: argparse.ArgumentParser):
         records = [evaluate_run(r, results_dir=out / "results") for r in runs]
         video = render_video(runs[0], out / "rollouts.mp4", starts=3)
         for s, rows in zip(args.seeds, logs, strict=True):
-            print(f"demo: seed {s}: {len(rows)} iterations, {rows[-1]['frames']} frames, test success "
-                  f"{rows[-1]['test_success']:.3f}")
+            print(
+                f"demo: seed {s}: {len(rows)} iterations, {rows[-1]['frames']} frames, test success "
+                f"{rows[-1]['test_success']:.3f}"
+            )
         print(f"demo: learning curve {out / 'curve.png'}")
         for rec in records:
-            print(f"demo: leaderboard row ({rec['method']}, seed {rec['seed']}, success {rec['success_rate']:.3f}) "
-                  f"in {out / 'results'}")
+            print(
+                f"demo: leaderboard row ({rec['method']}, seed {rec['seed']}, success {rec['success_rate']:.3f}) "
+                f"in {out / 'results'}"
+            )
         print(f"demo: video {video} (seed {args.seeds[0]})")
         return 0
 
@@ -242,8 +303,9 @@ def _demo(p: argparse.ArgumentParser):
 def _evaluate(p: argparse.ArgumentParser):
     p.add_argument("run_dir", metavar="RUN_DIR", help="run folder (config.json, log.jsonl, policies/)")
     p.add_argument("--iteration", type=int, help="outer iteration whose policy to evaluate (default: the last)")
-    p.add_argument("--results-dir",
-                   help="folder of <task name>.jsonl files (default: ./leaderboard/results of the project here)")
+    p.add_argument(
+        "--results-dir", help="folder of <task name>.jsonl files (default: ./leaderboard/results of the project here)"
+    )
 
     def run(args: argparse.Namespace) -> int:
         from barc_bench.benchmark.results import results_path
@@ -252,9 +314,11 @@ def _evaluate(p: argparse.ArgumentParser):
         results_dir = args.results_dir or default_results_dir()
         rec = evaluate_run(args.run_dir, iteration=args.iteration, results_dir=results_dir)
         path = results_path(results_dir, rec["task"])
-        print(f"{rec['task']} {rec['method']} seed {rec['seed']} iteration {rec['evaluated_iteration']}: success "
-              f"{rec['success_rate']:.3f}, return {rec['mean_return']:.2f} over {rec['n_test_starts']} test starts "
-              f"-> {path}")
+        print(
+            f"{rec['task']} {rec['method']} seed {rec['seed']} iteration {rec['evaluated_iteration']}: success "
+            f"{rec['success_rate']:.3f}, return {rec['mean_return']:.2f} over {rec['n_test_starts']} test starts "
+            f"-> {path}"
+        )
         return 0
 
     return run
@@ -262,10 +326,14 @@ def _evaluate(p: argparse.ArgumentParser):
 
 @command("leaderboard", "rebuild the leaderboard page from the result records")
 def _leaderboard(p: argparse.ArgumentParser):
-    p.add_argument("--results-dir",
-                   help="folder of <task name>.jsonl files (default: ./leaderboard/results of the project here)")
-    p.add_argument("--out", help="page to write (default: leaderboard/README.md, only from the default results; "
-                                 "with --results-dir, --out is required)")
+    p.add_argument(
+        "--results-dir", help="folder of <task name>.jsonl files (default: ./leaderboard/results of the project here)"
+    )
+    p.add_argument(
+        "--out",
+        help="page to write (default: leaderboard/README.md, only from the default results; "
+        "with --results-dir, --out is required)",
+    )
 
     def run(args: argparse.Namespace) -> int:
         from barc_bench.benchmark.page import write_leaderboard
@@ -283,10 +351,17 @@ def _leaderboard(p: argparse.ArgumentParser):
 
 @command("verify", "re-derive every result record from its run folder and policy file; non-zero exit on a mismatch")
 def _verify(p: argparse.ArgumentParser):
-    p.add_argument("results", nargs="*", metavar="RESULTS",
-                   help="results files or folders (default: ./leaderboard/results of the project here)")
-    p.add_argument("--update", action="store_true",
-                   help="write verified.json beside each results file (the leaderboard marks the rest unverified)")
+    p.add_argument(
+        "results",
+        nargs="*",
+        metavar="RESULTS",
+        help="results files or folders (default: ./leaderboard/results of the project here)",
+    )
+    p.add_argument(
+        "--update",
+        action="store_true",
+        help="write verified.json beside each results file (the leaderboard marks the rest unverified)",
+    )
     p.add_argument("--root", help="folder that relative run_dir fields start from (default: the working directory)")
 
     def run(args: argparse.Namespace) -> int:
@@ -312,14 +387,27 @@ def _video(p: argparse.ArgumentParser):
     p.add_argument("--height", type=int, default=480)
     p.add_argument("--max-steps", type=int, help="control steps per rollout at most (default: the horizon)")
     p.add_argument("--camera", help="a camera of the model (default: car: one framing the path; quad: the side view)")
-    p.add_argument("--layout", choices=["sequence", "grid"], default="sequence",
-                   help="rollouts one after another, or side by side in tiles")
+    p.add_argument(
+        "--layout",
+        choices=["sequence", "grid"],
+        default="sequence",
+        help="rollouts one after another, or side by side in tiles",
+    )
 
     def run(args: argparse.Namespace) -> int:
         from barc_bench.viz.video import render_video
 
-        out = render_video(args.run_dir, args.out, starts=args.starts, iteration=args.iteration, width=args.width,
-                           height=args.height, max_steps=args.max_steps, camera=args.camera, layout=args.layout)
+        out = render_video(
+            args.run_dir,
+            args.out,
+            starts=args.starts,
+            iteration=args.iteration,
+            width=args.width,
+            height=args.height,
+            max_steps=args.max_steps,
+            camera=args.camera,
+            layout=args.layout,
+        )
         print(f"video: {out}")
         return 0
 
@@ -342,8 +430,11 @@ def _view(p: argparse.ArgumentParser):
         if (args.run_dir is None) == (args.task is None):
             raise ValueError("give a run folder or --task ID (one of them)")
         if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
-            print("barc-bench view: no display on this machine (DISPLAY is unset); use `barc-bench video` for an "
-                  "offscreen mp4 instead", file=sys.stderr)
+            print(
+                "barc-bench view: no display on this machine (DISPLAY is unset); use `barc-bench video` for an "
+                "offscreen mp4 instead",
+                file=sys.stderr,
+            )
             return 2
         import mujoco.viewer
 
@@ -381,13 +472,24 @@ def _view(p: argparse.ArgumentParser):
 
 @command("plot", "learning curves of runs (mean and bootstrap CI over seeds per method), or a task's BRS figure")
 def _plot(p: argparse.ArgumentParser):
-    p.add_argument("runs", nargs="*", metavar="RUNS",
-                   help="sweep root(s) (ROOT/<task>/<curriculum>/seed<k>) or run folders")
+    p.add_argument(
+        "runs", nargs="*", metavar="RUNS", help="sweep root(s) (ROOT/<task>/<curriculum>/seed<k>) or run folders"
+    )
     p.add_argument("--out", default="leaderboard/figures", help="folder for the PNGs")
-    p.add_argument("--brs", metavar="TASK", action="append", default=[],
-                   help="also draw the BRS evolution figure of TASK's curriculum model (repeatable)")
-    p.add_argument("--horizons", type=float, nargs="+", default=[0.5, 1.0, 2.0],
-                   help="BRS horizons in s (the quad's sets grow fast: try 0.1 0.2 0.4)")
+    p.add_argument(
+        "--brs",
+        metavar="TASK",
+        action="append",
+        default=[],
+        help="also draw the BRS evolution figure of TASK's curriculum model (repeatable)",
+    )
+    p.add_argument(
+        "--horizons",
+        type=float,
+        nargs="+",
+        default=[0.5, 1.0, 2.0],
+        help="BRS horizons in s (the quad's sets grow fast: try 0.1 0.2 0.4)",
+    )
 
     def run(args: argparse.Namespace) -> int:
         from barc_bench.viz.curves import plot_runs, plot_task_brs

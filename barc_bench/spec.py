@@ -83,33 +83,72 @@ class TaskKind:
         return getattr(importlib.import_module(module), attr)
 
 
-_CURRICULUM_OPTIONAL = frozenset({
-    "task.suite_task", "ppo.gamma", "curriculum.model", "curriculum.horizon", "curriculum.mode", "curriculum.scheme",
-    "curriculum.dtype", "curriculum.sampler", "curriculum.certify"})
+_CURRICULUM_OPTIONAL = frozenset(
+    {
+        "task.suite_task",
+        "ppo.gamma",
+        "curriculum.model",
+        "curriculum.horizon",
+        "curriculum.mode",
+        "curriculum.scheme",
+        "curriculum.dtype",
+        "curriculum.sampler",
+        "curriculum.certify",
+    }
+)
 
 
-def _kind(name: str, state: tuple[str, ...], physics: str, task: str, models: tuple[str, ...],
-          subsystems: tuple[str, ...], tables: dict, extra: set[str]) -> TaskKind:
-    optional = _CURRICULUM_OPTIONAL | {f"curriculum.radius.{n}" for n in state} | \
-        {f"curriculum.grid.{n}" for n in subsystems} | extra
+def _kind(
+    name: str,
+    state: tuple[str, ...],
+    physics: str,
+    task: str,
+    models: tuple[str, ...],
+    subsystems: tuple[str, ...],
+    tables: dict,
+    extra: set[str],
+) -> TaskKind:
+    optional = (
+        _CURRICULUM_OPTIONAL
+        | {f"curriculum.radius.{n}" for n in state}
+        | {f"curriculum.grid.{n}" for n in subsystems}
+        | extra
+    )
     return TaskKind(name, state, physics, task, models, subsystems, tables, frozenset(optional))
 
 
 KINDS: dict[str, TaskKind] = {
     "car": _kind(
-        "car", ("x", "y", "theta", "v", "kappa"), "barc_bench.sim.car:CarPhysics", "barc_bench.envs.car_task:CarTask",
-        ("car5d",), ("x_theta", "y_theta", "v", "kappa"),
+        "car",
+        ("x", "y", "theta", "v", "kappa"),
+        "barc_bench.sim.car:CarPhysics",
+        "barc_bench.envs.car_task:CarTask",
+        ("car5d",),
+        ("x_theta", "y_theta", "v", "kappa"),
         {
             "dynamics": {
-                "accel_limit": _NUM, "kappa_rate_limit": _NUM, "v_limit": _NUM, "kappa_limit": _NUM,
-                "wheelbase": _NUM, "chassis_mass": _NUM, "chassis_yaw_inertia": _NUM, "drive_gain": _NUM,
-                "lateral_gain": _NUM, "steer_kp": _NUM, "steer_kv": _NUM, "steer_inertia": _NUM,
+                "accel_limit": _NUM,
+                "kappa_rate_limit": _NUM,
+                "v_limit": _NUM,
+                "kappa_limit": _NUM,
+                "wheelbase": _NUM,
+                "chassis_mass": _NUM,
+                "chassis_yaw_inertia": _NUM,
+                "drive_gain": _NUM,
+                "lateral_gain": _NUM,
+                "steer_kp": _NUM,
+                "steer_kv": _NUM,
+                "steer_inertia": _NUM,
             },
             "arena": {"half_width": _NUM},
             "goal": {"pos_tol": _NUM, "v_tol": _NUM, "theta_tol": _NUM, "theta_range": _LIST, "v_range": _LIST},
             "reward": {"success": _NUM},
             "test_starts": {
-                "count": int, "seed": int, "angle_halfwidth": _NUM, "radius_max": _NUM, "box_half": _NUM,
+                "count": int,
+                "seed": int,
+                "angle_halfwidth": _NUM,
+                "radius_max": _NUM,
+                "box_half": _NUM,
                 "heading_halfwidth": _NUM,
             },
         },
@@ -117,11 +156,20 @@ KINDS: dict[str, TaskKind] = {
         {"protocol.goals", "curriculum.accel_limit", "curriculum.kappa_rate_limit", "curriculum.kappa_limit"},
     ),
     "planar_quad": _kind(
-        "planar_quad", ("x", "vx", "y", "vy", "phi", "omega"), "barc_bench.sim.quad:QuadPhysics",
-        "barc_bench.envs.quad_task:QuadTask", ("quad6d",), ("vx_phi", "vy_phi", "x", "y", "omega"),
+        "planar_quad",
+        ("x", "vx", "y", "vy", "phi", "omega"),
+        "barc_bench.sim.quad:QuadPhysics",
+        "barc_bench.envs.quad_task:QuadTask",
+        ("quad6d",),
+        ("vx_phi", "vy_phi", "x", "y", "omega"),
         {
             "dynamics": {
-                "mass": _NUM, "inertia": _NUM, "arm": _NUM, "gravity": _NUM, "drag_v": _NUM, "drag_phi": _NUM,
+                "mass": _NUM,
+                "inertia": _NUM,
+                "arm": _NUM,
+                "gravity": _NUM,
+                "drag_v": _NUM,
+                "drag_phi": _NUM,
                 "thrust_to_weight": _NUM,
             },
             "arena": {"walls": _LIST, "body_radius": _NUM, "obstacles": _LIST},
@@ -177,31 +225,56 @@ def _positive(where: str, data: dict, keys: list[str], allow_zero: bool = False)
 
 
 def _numbers(where: str, key: str, v: Any, n: int) -> list[float]:
-    if not (isinstance(v, list) and len(v) == n and all(isinstance(x, _NUM) and not isinstance(x, bool)
-                                                       and math.isfinite(x) for x in v)):
+    if not (
+        isinstance(v, list)
+        and len(v) == n
+        and all(isinstance(x, _NUM) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+    ):
         raise SpecError(f"{where}: key '{key}' must be a list of {n} finite numbers, got {v!r}")
     return [float(x) for x in v]
 
 
 def _check_values(where: str, data: dict, kind: str) -> None:
     """Semantic checks: values that load but would fail later, or silently mean nonsense."""
+    model = data.get("curriculum", {}).get("model")
+    if model is not None and model not in KINDS[kind].models:
+        raise SpecError(
+            f"{where}: key 'curriculum.model' is {model!r}; a {kind} task offers {list(KINDS[kind].models)}"
+        )
     t = data["time"]
     if t["control_dt"] / t["physics_dt"] > MAX_SUBSTEPS:
-        raise SpecError(f"{where}: key 'time.physics_dt' = {t['physics_dt']} gives more than {MAX_SUBSTEPS} "
-                        "physics steps per control step")
+        raise SpecError(
+            f"{where}: key 'time.physics_dt' = {t['physics_dt']} gives more than {MAX_SUBSTEPS} "
+            "physics steps per control step"
+        )
     p = data["protocol"]
     seeds = p["seeds"]
-    if not seeds or not all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in seeds) \
-            or len(set(seeds)) != len(seeds):
+    if (
+        not seeds
+        or not all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in seeds)
+        or len(set(seeds)) != len(seeds)
+    ):
         raise SpecError(f"{where}: key 'protocol.seeds' must be distinct non-negative integers, got {seeds!r}")
     _positive(where, data, ["protocol.max_outer_iters", "protocol.max_frames"])
     if data["disturbance"]["kind"] in ("velocity_noise", "control_noise"):
         _positive(where, data, ["disturbance.std"], allow_zero=True)
     if kind == "car":
         _positive(where, data, [f"dynamics.{k}" for k in KINDS["car"].tables["dynamics"]])
-        _positive(where, data, ["arena.half_width", "goal.pos_tol", "goal.v_tol", "goal.theta_tol",
-                                "test_starts.count", "test_starts.radius_max", "test_starts.box_half",
-                                "test_starts.angle_halfwidth", "test_starts.heading_halfwidth"])
+        _positive(
+            where,
+            data,
+            [
+                "arena.half_width",
+                "goal.pos_tol",
+                "goal.v_tol",
+                "goal.theta_tol",
+                "test_starts.count",
+                "test_starts.radius_max",
+                "test_starts.box_half",
+                "test_starts.angle_halfwidth",
+                "test_starts.heading_halfwidth",
+            ],
+        )
         for key in ("theta_range", "v_range"):
             lo, hi = _numbers(where, f"goal.{key}", data["goal"][key], 2)
             if lo > hi:
@@ -209,9 +282,22 @@ def _check_values(where: str, data: dict, kind: str) -> None:
         for i, g in enumerate(p.get("goals", [])):
             _numbers(where, f"protocol.goals[{i}]", g, 2)
     if kind == "planar_quad":
-        _positive(where, data, ["dynamics.mass", "dynamics.inertia", "dynamics.arm", "dynamics.gravity",
-                                "dynamics.thrust_to_weight", "arena.body_radius", "sensors.count",
-                                "sensors.max_range", "start.speed_bound", "start.omega_bound"])
+        _positive(
+            where,
+            data,
+            [
+                "dynamics.mass",
+                "dynamics.inertia",
+                "dynamics.arm",
+                "dynamics.gravity",
+                "dynamics.thrust_to_weight",
+                "arena.body_radius",
+                "sensors.count",
+                "sensors.max_range",
+                "start.speed_bound",
+                "start.omega_bound",
+            ],
+        )
         _positive(where, data, ["dynamics.drag_v", "dynamics.drag_phi"], allow_zero=True)
         x0, x1, y0, y1 = _numbers(where, "arena.walls", data["arena"]["walls"], 4)
         if not (x0 < x1 and y0 < y1):
@@ -222,8 +308,9 @@ def _check_values(where: str, data: dict, kind: str) -> None:
                 raise SpecError(f"{where}: key 'arena.obstacles[{i}]' needs a positive radius, got {r}")
         g = _numbers(where, "goal.region", data["goal"]["region"], 4)
         if not (x0 <= g[0] < g[1] <= x1 and y0 <= g[2] < g[3] <= y1):
-            raise SpecError(f"{where}: key 'goal.region' {g} must be a non-empty box inside the walls "
-                            f"{[x0, x1, y0, y1]}")
+            raise SpecError(
+                f"{where}: key 'goal.region' {g} must be a non-empty box inside the walls {[x0, x1, y0, y1]}"
+            )
         _numbers(where, "start.state", data["start"]["state"], 6)
 
 

@@ -26,8 +26,10 @@ TARGET_SHARE = 0.10
 def one_iteration(task: str, curriculum: str, ppo_iters: int, out: Path, k: int) -> dict:
     cur = {"ppo_iters": ppo_iters, **({"max_rounds": 1} if curriculum == "barc" else {})}
     seeds = list(range(k))
-    cfgs = [RunConfig(task=task, curriculum=curriculum, seed=s, max_iters=1, threads=1, curriculum_config=cur)
-            for s in seeds]
+    cfgs = [
+        RunConfig(task=task, curriculum=curriculum, seed=s, max_iters=1, threads=1, curriculum_config=cur)
+        for s in seeds
+    ]
     pop = Population(population_dirs(out, seeds), cfgs)
     try:
         logs = pop.run(progress=False, verbose=False)
@@ -45,15 +47,19 @@ def share(t: dict) -> float:
 
 
 def summarize_runs(paths: list[str]) -> None:
-    print("\n| run | iterations | total s | curriculum s | Evaluate(rho) s | test evaluation s | BaRC share "
-          "| with test eval |")
+    print(
+        "\n| run | iterations | total s | curriculum s | Evaluate(rho) s | test evaluation s | BaRC share "
+        "| with test eval |"
+    )
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for p in paths:
         rows = [json.loads(line) for line in (Path(p) / "log.jsonl").read_text().splitlines() if line.strip()]
         keys = ("total", "curriculum", "evaluation", "evaluate_rho")
         tot = {k: sum(r["time"].get(k, 0.0) for r in rows) for k in keys}
-        print(f"| {p} | {len(rows)} | {tot['total']:.1f} | {tot['curriculum']:.1f} | {tot['evaluate_rho']:.1f} | "
-              f"{tot['evaluation'] - tot['evaluate_rho']:.1f} | {barc_share(tot):.1%} | {share(tot):.1%} |")
+        print(
+            f"| {p} | {len(rows)} | {tot['total']:.1f} | {tot['curriculum']:.1f} | {tot['evaluate_rho']:.1f} | "
+            f"{tot['evaluation'] - tot['evaluate_rho']:.1f} | {barc_share(tot):.1%} | {share(tot):.1%} |"
+        )
 
 
 def main() -> None:
@@ -66,19 +72,27 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         barc = one_iteration(args.task, "barc", args.ppo_iters, Path(tmp) / "barc", args.population)
         ppo = one_iteration(args.task, "none", args.ppo_iters, Path(tmp) / "none", args.population)
-    print(f"{args.task}, population of {args.population}, one outer iteration with one TrainPolicy round of "
-          f"{args.ppo_iters} PPO iterations (seconds summed over the seeds)\n")
-    print("| method | total s | simulation s | learning s | curriculum s | Evaluate(rho) s | test evaluation s "
-          "| BaRC share | with test eval |")
+    print(
+        f"{args.task}, population of {args.population}, one outer iteration with one TrainPolicy round of "
+        f"{args.ppo_iters} PPO iterations (seconds summed over the seeds)\n"
+    )
+    print(
+        "| method | total s | simulation s | learning s | curriculum s | Evaluate(rho) s | test evaluation s "
+        "| BaRC share | with test eval |"
+    )
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for name, t in (("barc", barc), ("none (PPO)", ppo)):
-        print(f"| {name} | {t['total']:.2f} | {t['simulation']:.2f} | {t['learning']:.2f} | {t['curriculum']:.3f} "
-              f"| {t['evaluate_rho']:.2f} | {t['evaluation'] - t['evaluate_rho']:.2f} | {barc_share(t):.1%} "
-              f"| {share(t):.1%} |")
+        print(
+            f"| {name} | {t['total']:.2f} | {t['simulation']:.2f} | {t['learning']:.2f} | {t['curriculum']:.3f} "
+            f"| {t['evaluate_rho']:.2f} | {t['evaluation'] - t['evaluate_rho']:.2f} | {barc_share(t):.1%} "
+            f"| {share(t):.1%} |"
+        )
     ok = barc_share(barc) < TARGET_SHARE
-    print(f"\nBaRC / PPO iteration wall time: {barc['total'] / ppo['total']:.2f}x; BaRC overhead share "
-          f"{barc_share(barc):.1%} (target < {TARGET_SHARE:.0%}: {'met' if ok else 'missed'}); with the test-start "
-          f"evaluation {share(barc):.1%}")
+    print(
+        f"\nBaRC / PPO iteration wall time: {barc['total'] / ppo['total']:.2f}x; BaRC overhead share "
+        f"{barc_share(barc):.1%} (target < {TARGET_SHARE:.0%}: {'met' if ok else 'missed'}); with the test-start "
+        f"evaluation {share(barc):.1%}"
+    )
     if args.runs:
         summarize_runs(args.runs)
 

@@ -44,14 +44,35 @@ def sb3_fps(task_id: str, iters: int) -> float | None:
     except ImportError:
         return None
     spec = barc_bench.load_spec(task_id)
-    env = VecNormalize(DummyVecEnv([lambda: gym.make(task_id) for _ in range(CFG.num_envs)]), norm_obs=True,
-                       norm_reward=False, clip_obs=CFG.obs_clip, gamma=spec["ppo"]["gamma"])
-    model = PPO("MlpPolicy", env, n_steps=CFG.steps_per_iter, batch_size=CFG.minibatch_size, n_epochs=CFG.epochs,
-                learning_rate=CFG.lr, gamma=spec["ppo"]["gamma"], gae_lambda=CFG.gae_lambda,
-                clip_range=CFG.clip_epsilon, ent_coef=0.0, vf_coef=CFG.critic_coeff, max_grad_norm=1e10,
-                policy_kwargs=dict(net_arch=dict(pi=list(CFG.hidden), vf=list(CFG.hidden)),
-                                   activation_fn=torch.nn.Tanh, log_std_init=CFG.init_log_std),
-                device="cpu", seed=0, verbose=0)
+    env = VecNormalize(
+        DummyVecEnv([lambda: gym.make(task_id) for _ in range(CFG.num_envs)]),
+        norm_obs=True,
+        norm_reward=False,
+        clip_obs=CFG.obs_clip,
+        gamma=spec["ppo"]["gamma"],
+    )
+    model = PPO(
+        "MlpPolicy",
+        env,
+        n_steps=CFG.steps_per_iter,
+        batch_size=CFG.minibatch_size,
+        n_epochs=CFG.epochs,
+        learning_rate=CFG.lr,
+        gamma=spec["ppo"]["gamma"],
+        gae_lambda=CFG.gae_lambda,
+        clip_range=CFG.clip_epsilon,
+        ent_coef=0.0,
+        vf_coef=CFG.critic_coeff,
+        max_grad_norm=1e10,
+        policy_kwargs=dict(
+            net_arch=dict(pi=list(CFG.hidden), vf=list(CFG.hidden)),
+            activation_fn=torch.nn.Tanh,
+            log_std_init=CFG.init_log_std,
+        ),
+        device="cpu",
+        seed=0,
+        verbose=0,
+    )
     model.learn(CFG.frames_per_iter)  # warm-up
     t0 = time.perf_counter()
     model.learn(iters * CFG.frames_per_iter, reset_num_timesteps=False)
@@ -73,12 +94,17 @@ def ours(task_id: str, k: int, iters: int, nthread: int = 0) -> dict:
     wall = time.perf_counter() - t0
     split = {key: sum(t[key] for t in tr.timings) - before[key] for key in before}
     t0 = time.perf_counter()
-    evaluate_population(tr.policy, spec, [(j, task.test_starts(), getattr(task, "goal", None), j)
-                                          for j, task in enumerate(tr.tasks)])
+    evaluate_population(
+        tr.policy, spec, [(j, task.test_starts(), getattr(task, "goal", None), j) for j, task in enumerate(tr.tasks)]
+    )
     t_eval = time.perf_counter() - t0
     tr.close()
-    return {"fps": k * iters * CFG.frames_per_iter / wall, "wall": wall, "eval": t_eval,
-            **{key: v / wall for key, v in split.items()}}
+    return {
+        "fps": k * iters * CFG.frames_per_iter / wall,
+        "wall": wall,
+        "eval": t_eval,
+        **{key: v / wall for key, v in split.items()},
+    }
 
 
 def physics_fps(task_id: str, k: int, seconds: float = 2.0) -> float:
@@ -100,16 +126,24 @@ def main() -> None:
     ap.add_argument("--iters", type=int, default=5, help="PPO iterations measured per configuration")
     ap.add_argument("--population", type=int, default=5, help="K of (c)")
     ap.add_argument("--tasks", nargs="+", default=["barc_bench/Car-v0", "barc_bench/PlanarQuad-v0"])
-    ap.add_argument("--mujoco-threads", type=int, default=0,
-                    help="also measure (c) with this many MuJoCo threads (torch stays on one thread)")
+    ap.add_argument(
+        "--mujoco-threads",
+        type=int,
+        default=0,
+        help="also measure (c) with this many MuJoCo threads (torch stays on one thread)",
+    )
     args = ap.parse_args()
     torch.set_num_threads(1)
     set_thread_cap(1)  # the evaluations' simulators too
     k = args.population
-    print(f"one thread; {args.iters} PPO iterations of {CFG.frames_per_iter} frames per configuration (after one "
-          f"warm-up); (c) and (p): K = {k} seeds x {CFG.num_envs} envs")
-    head = (f"{'task':<16} {'(a) SB3':>9} {'(b) K=1':>9} {'(c) K=' + str(k):>9} {'(p) phys':>9} {'b/a':>5} "
-            f"{'c/a':>5} {'c/p':>5}  split of (b) | (c): sim / infer / update   eval (b) | (c)")
+    print(
+        f"one thread; {args.iters} PPO iterations of {CFG.frames_per_iter} frames per configuration (after one "
+        f"warm-up); (c) and (p): K = {k} seeds x {CFG.num_envs} envs"
+    )
+    head = (
+        f"{'task':<16} {'(a) SB3':>9} {'(b) K=1':>9} {'(c) K=' + str(k):>9} {'(p) phys':>9} {'b/a':>5} "
+        f"{'c/a':>5} {'c/p':>5}  split of (b) | (c): sim / infer / update   eval (b) | (c)"
+    )
     print(head)
     for task in args.tasks:
         a = sb3_fps(task, args.iters)
@@ -123,14 +157,20 @@ def main() -> None:
         def split(r):
             return f"{r['simulation']:.0%} / {r['inference']:.0%} / {r['update']:.0%}"
 
-        print(f"{name:<16} {'-' if a is None else f'{a:,.0f}':>9} {b['fps']:>9,.0f} {c['fps']:>9,.0f} {p:>9,.0f} "
-              f"{ra:>5} {rc:>5} {c['fps'] / p:>5.2f}  {split(b)} | {split(c)}   "
-              f"{b['eval']:.2f} s | {c['eval']:.2f} s", flush=True)
+        print(
+            f"{name:<16} {'-' if a is None else f'{a:,.0f}':>9} {b['fps']:>9,.0f} {c['fps']:>9,.0f} {p:>9,.0f} "
+            f"{ra:>5} {rc:>5} {c['fps'] / p:>5.2f}  {split(b)} | {split(c)}   "
+            f"{b['eval']:.2f} s | {c['eval']:.2f} s",
+            flush=True,
+        )
         if args.mujoco_threads > 1:
             c2 = ours(task, k, args.iters, nthread=args.mujoco_threads)
             r2 = "-" if a is None else f"{c2['fps'] / a:.1f}"
-            print(f"{'':<16} (c) with {args.mujoco_threads} MuJoCo threads: {c2['fps']:,.0f} frames/s, c/a {r2}, "
-                  f"split {split(c2)}", flush=True)
+            print(
+                f"{'':<16} (c) with {args.mujoco_threads} MuJoCo threads: {c2['fps']:,.0f} frames/s, c/a {r2}, "
+                f"split {split(c2)}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

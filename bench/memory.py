@@ -36,8 +36,14 @@ def measure(task_id: str, num_envs: int, steps: int) -> dict:
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB
     env.close()
     mb = 1024 * 1024
-    return {"task": task_id, "num_envs": num_envs, "steps": steps, "built_mb": (built - before) / mb,
-            "stepped_mb": (after - before) / mb, "peak_over_baseline_mb": (peak - before) / mb}
+    return {
+        "task": task_id,
+        "num_envs": num_envs,
+        "steps": steps,
+        "built_mb": (built - before) / mb,
+        "stepped_mb": (after - before) / mb,
+        "peak_over_baseline_mb": (peak - before) / mb,
+    }
 
 
 def measure_in_subprocess(task_id: str, num_envs: int, steps: int) -> dict:
@@ -60,8 +66,10 @@ def main() -> None:
     print("|---|---:|---:|---:|---:|")
     for task_id in args.tasks:
         r = measure_in_subprocess(task_id, args.num_envs, args.steps)
-        print(f"| {task_id} | {r['num_envs']} | {r['built_mb']:.1f} | {r['stepped_mb']:.1f} "
-              f"| {r['peak_over_baseline_mb']:.1f} |")
+        print(
+            f"| {task_id} | {r['num_envs']} | {r['built_mb']:.1f} | {r['stepped_mb']:.1f} "
+            f"| {r['peak_over_baseline_mb']:.1f} |"
+        )
 
 
 if __name__ == "__main__":

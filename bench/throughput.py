@@ -29,13 +29,17 @@ N_NATIVE, N_STOCK = 64, 16
 
 
 class Policy(torch.nn.Module):
-    """The PPO actor's shape (design.md): 2x64 tanh MLP, mean action (casts float64 observations)."""
+    """The PPO actor's shape (rl/config.py defaults): 2x64 tanh MLP, mean action (casts float64 observations)."""
 
     def __init__(self, obs_dim: int, act_dim: int):
         super().__init__()
         self.net = torch.nn.Sequential(
-            torch.nn.Linear(obs_dim, 64), torch.nn.Tanh(), torch.nn.Linear(64, 64), torch.nn.Tanh(),
-            torch.nn.Linear(64, act_dim), torch.nn.Tanh(),
+            torch.nn.Linear(obs_dim, 64),
+            torch.nn.Tanh(),
+            torch.nn.Linear(64, 64),
+            torch.nn.Tanh(),
+            torch.nn.Linear(64, act_dim),
+            torch.nn.Tanh(),
         )
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
@@ -137,13 +141,17 @@ def main() -> None:
         rows.append((task_id, a, b, v, c))
         print(f"measured {task_id}", flush=True)
     print()
-    print(f"| task | (a) GymWrapper(SyncVectorEnv x{N_STOCK}) | (b) make_torchrl_env N={N_NATIVE} "
-          f"| (v) BarcVectorEnv N={N_NATIVE}, no policy | (c) mujoco.rollout N={N_NATIVE} | b/a | b/c | c/a |")
+    print(
+        f"| task | (a) GymWrapper(SyncVectorEnv x{N_STOCK}) | (b) make_torchrl_env N={N_NATIVE} "
+        f"| (v) BarcVectorEnv N={N_NATIVE}, no policy | (c) mujoco.rollout N={N_NATIVE} | b/a | b/c | c/a |"
+    )
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for task_id, a, b, v, c in rows:
         print(f"| {task_id} | {a:,.0f} | {b:,.0f} | {v:,.0f} | {c:,.0f} | {b / a:.1f} | {b / c:.2f} | {c / a:.1f} |")
-    print("\nframes/s = control steps of one env per second (targets: b/a >= 8, b/c >= 0.3); "
-          "c/a bounds what any env over this physics can gain over (a)")
+    print(
+        "\nframes/s = control steps of one env per second (targets: b/a >= 8, b/c >= 0.3); "
+        "c/a bounds what any env over this physics can gain over (a)"
+    )
 
 
 if __name__ == "__main__":

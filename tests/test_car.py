@@ -49,10 +49,15 @@ def test_fidelity_against_rk4(name, heading_tol):
     rng = np.random.default_rng(0)
     n, steps = 64, round(2.0 / DT)
     v_max, k_max = dyn["v_limit"], dyn["kappa_limit"]
-    cs = np.column_stack([
-        rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), rng.uniform(-np.pi, np.pi, n),
-        rng.uniform(-0.7, 0.7, n) * v_max, rng.uniform(-0.7, 0.7, n) * k_max,
-    ])
+    cs = np.column_stack(
+        [
+            rng.uniform(-2, 2, n),
+            rng.uniform(-2, 2, n),
+            rng.uniform(-np.pi, np.pi, n),
+            rng.uniform(-0.7, 0.7, n) * v_max,
+            rng.uniform(-0.7, 0.7, n) * k_max,
+        ]
+    )
     sim = TaskSimulator(spec, n)
     sim.set_states(np.arange(n), cs)
     ref = cs.copy()

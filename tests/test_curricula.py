@@ -5,12 +5,34 @@ import pytest
 
 import barc_bench
 from barc_bench.curricula import make_curriculum
-from barc_bench.curricula.base import valid_starts
+from barc_bench.curricula.base import Trained, valid_starts
 from barc_bench.rl.success import SuccessMap
 
 
 def _task(name):
     return barc_bench.make(f"barc_bench/{name}-v0").unwrapped.task
+
+
+class Driver:
+    """Steps a curriculum's outer iterations as the runner does: a Train request, then an answer."""
+
+    def __init__(self, cur):
+        self.cur, self.outer = cur, None
+
+    def request(self):
+        if self.outer is None:
+            self.outer = self.cur.outer_iteration()
+        return next(self.outer)
+
+    def propose(self):
+        return self.request().rho
+
+    def answer(self, smap, evaluate=None):
+        end = self.outer.send(Trained(smap, None if evaluate is None else evaluate(smap.starts)))
+        if end.done:
+            self.outer.close()
+            self.outer = None
+        return end
 
 
 def _fake_map(starts, rates, episodes=4):
@@ -24,11 +46,14 @@ def _fake_map(starts, rates, episodes=4):
 def test_barc_first_stage_samples_valid_starts_near_the_goal(name):
     spec, task = barc_bench.load_spec(name), _task(name)
     cur = make_curriculum("barc", spec, task, np.random.default_rng(0))
-    info = cur.begin_iteration()
-    rho = cur.propose()
+    run = Driver(cur)
+    req = run.request()
+    rho = req.rho
+    assert req.evaluate  # BaRC asks for Evaluate(rho)
     assert rho.shape == (cur.config.n_new, len(task.state_names))  # no old starts yet
     assert valid_starts(task, rho).all()
     assert cur.brs.contains(rho).all()
+    info = run.answer(_fake_map(rho, np.zeros(len(rho))), lambda s: np.zeros(len(s), dtype=bool)).stage
     lo, hi = info["brs_bounds"]
     assert np.all(np.asarray(lo) <= task.goal_state() + 1e-9) and np.all(task.goal_state() <= np.asarray(hi) + 1e-9)
 
@@ -36,42 +61,43 @@ def test_barc_first_stage_samples_valid_starts_near_the_goal(name):
 def test_barc_select_pass_and_replay():
     spec, task = barc_bench.load_spec("Car"), _task("Car")
     cur = make_curriculum("barc", spec, task, np.random.default_rng(1), {"max_rounds": 3})
-    cur.begin_iteration()
-    rho = cur.propose()
+    run = Driver(cur)
+    rho = run.propose()
     rates = np.zeros(len(rho))
     rates[:40] = 1.0  # 40 of 200 >= C_select
     reach = np.arange(len(rho)) < 90  # Evaluate: the policy reaches the goal from 45 % of rho < C_pass
-    res = cur.update(_fake_map(rho, rates), lambda s: reach[: len(s)])
+    res = run.answer(_fake_map(rho, rates), lambda s: reach[: len(s)])
     assert not res.done and res.log["frac_selected"] == pytest.approx(0.2)
     assert res.log["frac_successful"] == pytest.approx(0.45)
     np.testing.assert_array_equal(cur.starts, rho[:40])
     assert len(cur.old_starts) == 40
-    rho2 = cur.propose()
+    rho2 = run.propose()
     assert len(rho2) == cur.config.n_new + cur.config.n_old
     # the replayed part comes from old_starts
-    assert all(any(np.array_equal(r, o) for o in cur.old_starts) for r in rho2[cur.config.n_new:])
+    assert all(any(np.array_equal(r, o) for o in cur.old_starts) for r in rho2[cur.config.n_new :])
     evaluated = []
 
     def evaluate(starts):
         evaluated.append(starts)
         return np.arange(len(starts)) < len(starts) // 2  # exactly C_pass = 0.5: passes
 
-    res = cur.update(_fake_map(rho2, np.full(len(rho2), 0.5)), evaluate)  # all at exactly C_select: selected
+    res = run.answer(_fake_map(rho2, np.full(len(rho2), 0.5)), evaluate)  # all at exactly C_select: selected
     assert res.done and res.log["passed"]
     np.testing.assert_array_equal(evaluated[0], rho2)  # Evaluate runs on this round's rho
     # the next stage expands from the selected starts: a bigger set than from the goal alone
-    info = cur.begin_iteration()
+    rho3 = run.propose()
+    info = run.answer(_fake_map(rho3, np.zeros(len(rho3))), lambda s: np.zeros(len(s), dtype=bool)).stage
     assert info["brs_from"] == len(rho2)
 
 
 def test_barc_gives_up_after_max_rounds_and_keeps_starts():
     spec, task = barc_bench.load_spec("Car"), _task("Car")
     cur = make_curriculum("barc", spec, task, np.random.default_rng(2), {"max_rounds": 2})
-    cur.begin_iteration()
+    run = Driver(cur)
     goal = cur.starts.copy()
     for _ in range(2):
-        rho = cur.propose()
-        res = cur.update(_fake_map(rho, np.zeros(len(rho))), lambda s: np.zeros(len(s), dtype=bool))
+        rho = run.propose()
+        res = run.answer(_fake_map(rho, np.zeros(len(rho))), lambda s: np.zeros(len(s), dtype=bool))
     assert res.done and not res.log["passed"]
     np.testing.assert_array_equal(cur.starts, goal)  # nothing selected: expand from the same starts again
 
@@ -79,9 +105,9 @@ def test_barc_gives_up_after_max_rounds_and_keeps_starts():
 def test_curriculum_state_round_trip():
     spec, task = barc_bench.load_spec("Car"), _task("Car")
     a = make_curriculum("barc", spec, task, np.random.default_rng(3))
-    a.begin_iteration()
-    rho = a.propose()
-    a.update(_fake_map(rho, np.ones(len(rho))), lambda s: np.ones(len(s), dtype=bool))
+    run = Driver(a)
+    rho = run.propose()
+    run.answer(_fake_map(rho, np.ones(len(rho))), lambda s: np.ones(len(s), dtype=bool))
     b = make_curriculum("barc", spec, task, np.random.default_rng(3))
     b.load_state_dict(a.state_dict())
     np.testing.assert_array_equal(a.starts, b.starts)
@@ -91,13 +117,14 @@ def test_curriculum_state_round_trip():
 def test_random_curriculum_selects_intermediate_difficulty():
     spec, task = barc_bench.load_spec("Car"), _task("Car")
     cur = make_curriculum("random", spec, task, np.random.default_rng(4))
-    rho = cur.propose()
+    run = Driver(cur)
+    rho = run.propose()
     assert rho.shape == (cur.config.n_new, 5) and valid_starts(task, rho).all()
     # random rollouts from the goal stay within T_B steps of motion of it
     reach = cur.config.brownian_steps * spec["time"]["control_dt"] * spec["dynamics"]["v_limit"]
     assert np.all(np.hypot(rho[:, 0], rho[:, 1]) <= reach + 1e-9)
     smap = _fake_map(rho, np.linspace(0, 1, len(rho)), episodes=100)
-    res = cur.update(smap)
+    res = run.answer(smap)
     assert res.done
     good = cur.starts
     rates = smap.success_rate
@@ -115,17 +142,17 @@ def test_random_curriculum_quad_drops_colliding_states():
 
 def test_none_trains_from_task_starts():
     spec, task = barc_bench.load_spec("PlanarQuad"), _task("PlanarQuad")
-    cur = make_curriculum("none", spec, task, np.random.default_rng(0))
-    np.testing.assert_array_equal(cur.propose(), task.test_starts())
-    assert cur.update(_fake_map(task.test_starts(), [0.0])).done
+    run = Driver(make_curriculum("none", spec, task, np.random.default_rng(0)))
+    np.testing.assert_array_equal(run.propose(), task.test_starts())
+    assert run.answer(_fake_map(task.test_starts(), [0.0])).done
 
 
 def test_barc_needs_evaluate():
     spec, task = barc_bench.load_spec("Car"), _task("Car")
-    cur = make_curriculum("barc", spec, task, np.random.default_rng(0))
-    cur.begin_iteration()
+    run = Driver(make_curriculum("barc", spec, task, np.random.default_rng(0)))
+    rho = run.propose()
     with pytest.raises(ValueError, match="Evaluate"):
-        cur.update(_fake_map(cur.propose(), [1.0] * cur.config.n_new))
+        run.answer(_fake_map(rho, [1.0] * len(rho)))
 
 
 def test_unknown_curriculum_and_config_key():

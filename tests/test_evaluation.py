@@ -3,15 +3,14 @@ learning-curve figures."""
 
 import json
 import pickle
-import runpy
 import shutil
-import sys
 from pathlib import Path
 
-import matplotlib.image
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 import torch
+from png_helpers import pixels_per_panel, read_png
 
 import barc_bench  # noqa: F401
 from barc_bench.benchmark.results import read_results, validate_record
@@ -28,8 +27,12 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def _train(path: Path, task: str, iters: int, seed: int = 0) -> Path:
-    run = Run(path, RunConfig(task=task, curriculum="none", seed=seed, max_iters=iters, ppo=TINY_PPO,
-                              curriculum_config={"ppo_iters": 1}))
+    run = Run(
+        path,
+        RunConfig(
+            task=task, curriculum="none", seed=seed, max_iters=iters, ppo=TINY_PPO, curriculum_config={"ppo_iters": 1}
+        ),
+    )
     run.run(progress=False, verbose=False)
     run.close()
     return path
@@ -38,9 +41,11 @@ def _train(path: Path, task: str, iters: int, seed: int = 0) -> Path:
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("runs")
-    return {"car": _train(root / "car", "barc_bench/Car-v0", 1, seed=1),
-            "quad": _train(root / "quad", "barc_bench/PlanarQuad-v0", 2),
-            "dense": _train(root / "dense", "barc_bench/PlanarQuadDense-v0", 1)}
+    return {
+        "car": _train(root / "car", "barc_bench/Car-v0", 1, seed=1),
+        "quad": _train(root / "quad", "barc_bench/PlanarQuad-v0", 2),
+        "dense": _train(root / "dense", "barc_bench/PlanarQuadDense-v0", 1),
+    }
 
 
 @pytest.fixture
@@ -78,13 +83,6 @@ def test_quad_record_chosen_iteration_and_cli(runs, tmp_path, capsys):
     assert "no policy for iteration 7" in capsys.readouterr().err
 
 
-def test_evaluate_script(runs, tmp_path, monkeypatch):
-    monkeypatch.setattr(sys, "argv", ["evaluate.py", str(runs["quad"]), "--results-dir", str(tmp_path)])
-    with pytest.raises(SystemExit) as exc:
-        runpy.run_path(str(REPO / "leaderboard" / "evaluate.py"), run_name="__main__")
-    assert exc.value.code == 0 and len(read_results(tmp_path / "PlanarQuad.jsonl")) == 1
-
-
 def test_dense_variant_is_ranked_on_its_parent_task(runs, tmp_path):
     rec = evaluate_run(runs["dense"], results_dir=tmp_path)
     assert rec["task"] == "barc_bench/PlanarQuad-v0" and rec["train_task"] == "barc_bench/PlanarQuadDense-v0"
@@ -120,10 +118,14 @@ def _bad_files(runs) -> dict[str, bytes]:
 
 
 EXPECTED = {
-    "random bytes": "corrupt or foreign", "pickle of a non-tensor object": "corrupt or foreign",
-    "torch file of a code object": "corrupt or foreign", "foreign dict": "not a barc-bench checkpoint",
-    "run checkpoint": "holds a 'run' checkpoint", "policy for another task": "policy for task 'barc_bench/Car-v0'",
-    "non-tensor agent": "does not fit the agent", "wrong shapes": "does not fit the agent",
+    "random bytes": "corrupt or foreign",
+    "pickle of a non-tensor object": "corrupt or foreign",
+    "torch file of a code object": "corrupt or foreign",
+    "foreign dict": "not a barc-bench checkpoint",
+    "run checkpoint": "holds a 'run' checkpoint",
+    "policy for another task": "policy for task 'barc_bench/Car-v0'",
+    "non-tensor agent": "does not fit the agent",
+    "wrong shapes": "does not fit the agent",
     "wrong iteration": "holds iteration 5",
 }
 
@@ -152,19 +154,37 @@ def test_not_a_run(tmp_path):
     assert not (tmp_path / "r").exists()
 
 
+CURVES_SHAPE = (342, 1530)  # 17 x 3.8 in at 90 dpi: four panels side by side
+PPO_GREEN = "tab:green"  # the "none" curriculum's colour (barc_bench.curricula.CURRICULA)
+
+
 def test_curves(runs, tmp_path):
+    """The figures read back: four panels, each with the run's curve in its curriculum's colour (plot_run
+    marks every row; the quad runs have two rows, so plot_runs draws a line in every panel)."""
     png = plot_run(runs["quad"], tmp_path / "quad.png")
-    assert matplotlib.image.imread(png).shape[2] in (3, 4)
+    assert min(pixels_per_panel(read_png(png, CURVES_SHAPE), PPO_GREEN, 4)) >= 100
+    png = plot_run(runs["car"], tmp_path / "car.png")  # one row: one marker per panel
+    assert min(pixels_per_panel(read_png(png, CURVES_SHAPE), PPO_GREEN, 4)) >= 5
     root = tmp_path / "sweep"
     for k in range(2):  # the sweep layout ROOT/<task>/<curriculum>/seed<k>
         shutil.copytree(runs["quad"], root / "PlanarQuad" / "none" / f"seed{k}")
     pngs = plot_runs([root, runs["car"]], tmp_path / "figures")
     assert [p.name for p in pngs] == ["Car_curves.png", "PlanarQuad_curves.png"]
-    assert all(p.stat().st_size > 10_000 for p in pngs)
+    read_png(pngs[0], CURVES_SHAPE)
+    assert min(pixels_per_panel(read_png(pngs[1], CURVES_SHAPE), PPO_GREEN, 4)) >= 100
     with pytest.raises(ValueError, match="no run folders"):
         plot_runs([tmp_path / "figures"], tmp_path / "x")
 
 
+def test_curves_of_one_iteration_runs_are_visible(runs, tmp_path):
+    (png,) = plot_runs([runs["car"]], tmp_path / "figures")
+    assert min(pixels_per_panel(read_png(png, CURVES_SHAPE), PPO_GREEN, 4)) >= 5
+
+
 def test_brs_figure_cli(tmp_path):
-    assert main(["plot", "--brs", "Car", "--horizons", "0.2", "--out", str(tmp_path)]) == 0
-    assert (tmp_path / "Car_brs.png").stat().st_size > 10_000
+    """Both car panels show the zero contour of each horizon and the orange BRS samples below the legend."""
+    assert main(["plot", "--brs", "Car", "--horizons", "0.5", "1.0", "--out", str(tmp_path)]) == 0
+    rgb = read_png(tmp_path / "Car_brs.png", (400, 900))
+    for colour in [*(plt.cm.viridis(x)[:3] for x in (0.0, 0.9)), "tab:orange"]:
+        counts = pixels_per_panel(rgb, colour, 2, slice(200, 400))
+        assert min(counts) >= 20, (colour, counts)

@@ -74,8 +74,14 @@ def test_intervals_contain_the_estimate_and_are_reproducible():
 
 def test_interval_agrees_with_scipy_bootstrap():
     _, lo, hi = stats.bootstrap_ci(QUAD_RETURNS, stats.mean, reps=20000)
-    ref = sps.bootstrap((np.array(QUAD_RETURNS),), np.mean, n_resamples=20000, method="percentile",
-                        confidence_level=0.95, rng=np.random.default_rng(0)).confidence_interval
+    ref = sps.bootstrap(
+        (np.array(QUAD_RETURNS),),
+        np.mean,
+        n_resamples=20000,
+        method="percentile",
+        confidence_level=0.95,
+        rng=np.random.default_rng(0),
+    ).confidence_interval
     assert lo == pytest.approx(ref.low, abs=15) and hi == pytest.approx(ref.high, abs=15)
 
 

@@ -28,8 +28,9 @@ def test_every_spec_names_an_existing_asset():
 
 
 def test_cli_tasks_lists_every_id_with_a_description():
-    out = subprocess.run([sys.executable, "-m", "barc_bench.cli", "tasks"], capture_output=True, text=True,
-                         check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "barc_bench.cli", "tasks"], capture_output=True, text=True, check=True
+    ).stdout
     lines = out.strip().splitlines()
     assert len(lines) == len(barc_bench.task_ids())
     for env_id in barc_bench.task_ids():
@@ -42,6 +43,7 @@ def test_cli_help_and_bad_input():
     assert res.returncode == 0
     for cmd in ("tasks", "train", "sweep", "evaluate", "leaderboard", "video", "plot", "demo"):
         assert cmd in res.stdout
-    res = subprocess.run([sys.executable, "-m", "barc_bench.cli", "tasks", "--tag", "boats"], capture_output=True,
-                         text=True)
+    res = subprocess.run(
+        [sys.executable, "-m", "barc_bench.cli", "tasks", "--tag", "boats"], capture_output=True, text=True
+    )
     assert res.returncode == 2 and "boats" in res.stderr

@@ -66,35 +66,55 @@ def test_loss_and_gradients_equal_clip_ppo_loss(normalized_actions, entropy_coef
     policy = _policy(k, cfg)
     mb = _minibatch(policy, k)
     work = Working(policy.flat, policy.layout)
-    ours, grads = ppo_losses_and_grads(policy, work.views, policy.norms.of(list(range(k))), mb,
-                                       cfg.clip_epsilon, cfg.critic_coeff, entropy_coeff)
+    ours, grads = ppo_losses_and_grads(
+        policy, work.views, policy.norms.of(list(range(k))), mb, cfg.clip_epsilon, cfg.critic_coeff, entropy_coeff
+    )
     rows = work.unpack(work.gather(grads))
     clipped_somewhere = False
     for j in range(k):
         agent = policy.agent(j)
-        loss = ClipPPOLoss(agent.actor, agent.critic, clip_epsilon=cfg.clip_epsilon, entropy_bonus=entropy_coeff > 0,
-                           entropy_coeff=entropy_coeff if entropy_coeff > 0 else None, critic_coeff=cfg.critic_coeff,
-                           loss_critic_type="l2", normalize_advantage=False)
-        td = TensorDict({
-            "observation": mb.obs[j], "action": mb.action[j],
-            loss.tensor_keys.sample_log_prob: mb.log_prob[j] - policy.act_dim * HALF_LOG_2PI,
-            "advantage": mb.advantage[j][:, None], "value_target": mb.value_target[j][:, None],
-        }, batch_size=[mb.obs.shape[1]])
+        loss = ClipPPOLoss(
+            agent.actor,
+            agent.critic,
+            clip_epsilon=cfg.clip_epsilon,
+            entropy_bonus=entropy_coeff > 0,
+            entropy_coeff=entropy_coeff if entropy_coeff > 0 else None,
+            critic_coeff=cfg.critic_coeff,
+            loss_critic_type="l2",
+            normalize_advantage=False,
+        )
+        td = TensorDict(
+            {
+                "observation": mb.obs[j],
+                "action": mb.action[j],
+                loss.tensor_keys.sample_log_prob: mb.log_prob[j] - policy.act_dim * HALF_LOG_2PI,
+                "advantage": mb.advantage[j][:, None],
+                "value_target": mb.value_target[j][:, None],
+            },
+            batch_size=[mb.obs.shape[1]],
+        )
         out = loss(td)
         total = sum(v for key, v in out.items() if key.startswith("loss_"))
         agent.zero_grad()
         total.backward()
         for key in ("loss_objective", "loss_critic", "kl_approx", "clip_fraction") + (
-                ("loss_entropy",) if entropy_coeff > 0 else ()):
-            torch.testing.assert_close(ours[key][j], out[key].detach().reshape(()).to(ours[key].dtype), rtol=0,
-                                       atol=tol)
+            ("loss_entropy",) if entropy_coeff > 0 else ()
+        ):
+            torch.testing.assert_close(
+                ours[key][j], out[key].detach().reshape(()).to(ours[key].dtype), rtol=0, atol=tol
+            )
         clipped_somewhere |= float(out["clip_fraction"]) > 0
         expected = policy.unflatten(rows[j])
         for name, param in agent.named_parameters():
             if name.startswith(("actor.", "critic.")):
                 continue
-            torch.testing.assert_close(expected[name], param.grad.to(expected[name].dtype), rtol=0, atol=tol,
-                                       msg=lambda m, name=name: f"{name}: {m}")
+            torch.testing.assert_close(
+                expected[name],
+                param.grad.to(expected[name].dtype),
+                rtol=0,
+                atol=tol,
+                msg=lambda m, name=name: f"{name}: {m}",
+            )
     assert clipped_somewhere  # the clipped branch was exercised
 
 
@@ -118,13 +138,26 @@ def test_export_import_round_trip():
 
 
 TINY_PPO = {"num_envs": 16, "frames_per_iter": 512, "epochs": 2, "minibatch_size": 64}
-TINY_CUR = {"barc": {"ppo_iters": 1, "max_rounds": 3, "c_pass": 0.3, "n_new": 20, "n_old": 10},
-            "random": {"ppo_iters": 1, "n_new": 20, "n_old": 10, "visited": 100}}
+TINY_CUR = {
+    "barc": {"ppo_iters": 1, "max_rounds": 3, "c_pass": 0.3, "n_new": 20, "n_old": 10},
+    "random": {"ppo_iters": 1, "n_new": 20, "n_old": 10, "visited": 100},
+}
 
 
 def _population(root, curriculum, seeds, iters=2):
-    cfgs = [RunConfig(task=SPEC.id, curriculum=curriculum, seed=s, max_iters=iters, ppo=TINY_PPO,
-                      curriculum_config=TINY_CUR[curriculum], threads=1, stop_when_solved=False) for s in seeds]
+    cfgs = [
+        RunConfig(
+            task=SPEC.id,
+            curriculum=curriculum,
+            seed=s,
+            max_iters=iters,
+            ppo=TINY_PPO,
+            curriculum_config=TINY_CUR[curriculum],
+            threads=1,
+            stop_when_solved=False,
+        )
+        for s in seeds
+    ]
     pop = Population(population_dirs(root, seeds), cfgs)
     logs = pop.run(progress=False, verbose=False)
     pop.close()
@@ -167,9 +200,28 @@ def test_population_rejects_mixed_or_duplicate_seeds(tmp_path):
 
 
 def test_cli_trains_a_population(tmp_path):
-    cmd = [sys.executable, "-m", "barc_bench.cli", "train", "--task", SPEC.id, "--curriculum", "none", "--seeds",
-           "0-1", "--out", str(tmp_path), "--max-iters", "1", "--threads", "1", "--ppo", json.dumps(TINY_PPO),
-           "--curriculum-config", json.dumps({"ppo_iters": 1})]
+    cmd = [
+        sys.executable,
+        "-m",
+        "barc_bench.cli",
+        "train",
+        "--task",
+        SPEC.id,
+        "--curriculum",
+        "none",
+        "--seeds",
+        "0-1",
+        "--out",
+        str(tmp_path),
+        "--max-iters",
+        "1",
+        "--threads",
+        "1",
+        "--ppo",
+        json.dumps(TINY_PPO),
+        "--curriculum-config",
+        json.dumps({"ppo_iters": 1}),
+    ]
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     for s in (0, 1):

@@ -52,11 +52,16 @@ def quad_ode(s: np.ndarray, t1: float, t2: float) -> np.ndarray:
     """The paper's planar quadrotor dynamics (design.md), state (x, vx, y, vy, phi, omega)."""
     m, iyy, arm, g = DYN["mass"], DYN["inertia"], DYN["arm"], DYN["gravity"]
     _, vx, _, vy, phi, w = s
-    return np.array([
-        vx, -(DYN["drag_v"] * vx + (t1 + t2) * np.sin(phi)) / m,
-        vy, -g - DYN["drag_v"] * vy / m + (t1 + t2) * np.cos(phi) / m,
-        w, (-DYN["drag_phi"] * w + arm * (t2 - t1)) / iyy,
-    ])
+    return np.array(
+        [
+            vx,
+            -(DYN["drag_v"] * vx + (t1 + t2) * np.sin(phi)) / m,
+            vy,
+            -g - DYN["drag_v"] * vy / m + (t1 + t2) * np.cos(phi) / m,
+            w,
+            (-DYN["drag_phi"] * w + arm * (t2 - t1)) / iyy,
+        ]
+    )
 
 
 def rk4(s: np.ndarray, t1: float, t2: float, duration: float, h: float = 1e-4) -> np.ndarray:
@@ -183,11 +188,38 @@ def test_collision_between_control_steps():
     assert not task.collides(np.array(start)) and not task.collides(env.curriculum_state())
     assert info["is_failure"] and terminated and not info["is_success"]
     assert reward == pytest.approx(HOVER_COST + COLLISION_COST, rel=1e-12)
-    assert COLLISION_COST == pytest.approx(-601.48, abs=0.01)
     # a pass 2 % wider stays clear
     env, reward, terminated, info = _step([ox - 0.2, 4.0, oy - 1.02 * reach, 0.0, 0.0, 0.0])
     assert not terminated and not info["is_failure"]
     assert reward == pytest.approx(HOVER_COST, rel=1e-12)
+
+
+def test_climbing_into_the_top_wall_ends_with_the_collision_cost():
+    """Full thrust from hover climbs into the top wall. Every step before the hit costs the full-thrust control
+    cost alone; the episode ends at the step that hits, a failure whose reward adds the collision cost of
+    tasks/planar_quad.toml: horizon * control_cost * 2 * (m g)^2, the control cost of a whole episode at full
+    thrust (both rotors at T = m g when thrust_to_weight = 2)."""
+    assert DYN["thrust_to_weight"] == 2.0  # the spec's derivation of the cost assumes it
+    horizon, cost = SPEC["time"]["horizon"], SPEC["reward"]["control_cost"]
+    mg = DYN["mass"] * DYN["gravity"]
+    full_thrust = -cost * 2 * mg**2
+    collision = -horizon * cost * 2 * mg**2
+    top = SPEC["arena"]["walls"][3] - SPEC["arena"]["body_radius"]
+    env = make_env()
+    env.reset(options={"state": np.array([2.5, 0.0, 2.5, 0.0, 0.0, 0.0])})
+    rewards, heights = [], []
+    for _ in range(horizon):
+        _, reward, terminated, truncated, info = env.step(np.ones(2))
+        rewards.append(reward)
+        heights.append(env.curriculum_state()[2])
+        if terminated or truncated:
+            break
+    assert terminated and not truncated and info["is_failure"] and not info["is_success"]
+    assert 3 <= len(rewards) < 20  # about sqrt(2 * 2 m / g) = 0.64 s of climbing
+    assert heights[-2] < top <= heights[-1]  # the disc reaches the wall within the last step (none earlier)
+    np.testing.assert_allclose(rewards[:-1], full_thrust, rtol=1e-12)
+    assert rewards[-1] == pytest.approx(full_thrust + collision, rel=1e-12)
+    assert rewards[-1] - rewards[-2] == pytest.approx(collision, rel=1e-9) and collision < -100
 
 
 def test_wall_collision_goal_and_both():

@@ -1,13 +1,15 @@
 """Decomposed BRSs (ExpandBackwards) checked against the analytic curriculum models themselves."""
 
-import time
 from dataclasses import replace
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
+from png_helpers import pixels_per_panel, read_png
 
 from barc_bench import models
-from barc_bench.reach import expand_backwards
+from barc_bench.reach import Grid, expand_backwards
+from barc_bench.reach.brs import projection_range
 from barc_bench.spec import load_spec
 from barc_bench.viz.brs import plot_brs
 
@@ -98,15 +100,21 @@ def test_sample_members_reject_and_low_acceptance(name):
         rs.sample(10, rng, reject=lambda s: np.ones(len(s), bool), max_draws=20_000)
 
 
-def test_many_starts_fast_and_all_inside():
+def test_brs_of_many_starts_is_the_union_of_their_brss():
+    """The BRS of 300 starts contains every start and every single start's own BRS (node for node, and by
+    sampling), and is larger than each of them: the target is the union of all start neighbourhoods."""
     model = models.get("car5d")
     first = expand_backwards(model, car_goals()[:1])
-    starts = first.sample(300, np.random.default_rng(3))
-    t0 = time.perf_counter()
+    rng = np.random.default_rng(3)
+    starts = first.sample(300, rng)
     rs = expand_backwards(model, starts)
-    elapsed = time.perf_counter() - t0
     assert rs.contains(starts).all()
-    assert elapsed < 5.0
+    for i in (0, 150, 299):
+        one = expand_backwards(model, starts[i : i + 1])
+        assert rs.contains(one.sample(300, rng)).all()
+        for a, b in zip(one.parts, rs.parts, strict=True):
+            assert np.all(b.values[a.values <= 0] <= 0), a.subsystem.name
+        assert sum(int(np.sum(b.values <= 0)) for b in rs.parts) > sum(int(np.sum(a.values <= 0)) for a in one.parts)
 
 
 def test_tube_contains_set():
@@ -118,7 +126,89 @@ def test_tube_contains_set():
     assert tube.contains(members).all()
 
 
-def test_plot_writes_png(tmp_path):
-    out = plot_brs(models.get("car5d"), car_goals()[:1], [0.05, 0.1], tmp_path / "brs.png", samples=100)
-    data = out.read_bytes()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
+def test_plot_draws_contours_samples_and_starts(tmp_path):
+    """Two panels (the car's planar subsystems (x, theta), (y, theta)) of 9 x 4 in at 100 dpi, each with the
+    zero contour of both horizons (viridis colours) and the orange samples drawn in the plot below the legend
+    (the goal's theta is -2.2 rad: the lower half of each panel)."""
+    horizons = [0.5, 1.0]
+    out = plot_brs(models.get("car5d"), car_goals()[:1], horizons, tmp_path / "brs.png", samples=100)
+    rgb = read_png(out, (400, 900))
+    below_legend = slice(200, 400)
+    for colour in [plt.cm.viridis(x)[:3] for x in np.linspace(0, 0.9, len(horizons))] + ["tab:orange"]:
+        counts = pixels_per_panel(rgb, colour, 2, below_legend)
+        assert min(counts) >= 20, (colour, counts)
+
+
+# -- projection_range: the range of one axis over member nodes (periodic axes: arcs that may wrap) -----------
+N = 16
+CIRCLE = Grid([-np.pi, 0.0], [np.pi, 1.0], [N, 5], periodic=[True, False])  # axis 0 periodic, 16 nodes
+DX = 2 * np.pi / N
+
+
+def _members(nodes) -> np.ndarray:
+    """Member mask with the given axis-0 nodes set, each in another node of axis 1 (projected away)."""
+    m = np.zeros(CIRCLE.shape, dtype=bool)
+    for k, i in enumerate(nodes):
+        m[i, k % CIRCLE.shape[1]] = True
+    return m
+
+
+def _shortest_arc(nodes) -> tuple[int, int]:
+    """Brute force: (first node, node count) of the shortest run of consecutive nodes (cyclically) that holds
+    every member node."""
+    best = None
+    for first in range(N):
+        for count in range(1, N + 1):
+            if set(nodes) <= {(first + j) % N for j in range(count)}:
+                if best is None or count < best[1]:
+                    best = (first, count)
+                break
+    return best
+
+
+def test_projection_arc_across_the_seam():
+    """Members on both sides of the seam (nodes 14, 15, 0, 1): one arc from node 13 to node 2 + 16 (one cell of
+    widening each side): ``hi`` beyond grid.hi, 5 cells long (not the whole 16-cell circle)."""
+    lo, hi = projection_range(CIRCLE, _members([14, 15, 0, 1]), 0)
+    assert CIRCLE.lo[0] <= lo < CIRCLE.hi[0] and hi > CIRCLE.hi[0]
+    assert lo == pytest.approx(-np.pi + 13 * DX) and hi == pytest.approx(-np.pi + 18 * DX)
+    assert hi - lo == pytest.approx(5 * DX) and hi - lo < 2 * np.pi
+
+
+def test_projection_arc_whole_circle_and_single_node():
+    full = (pytest.approx(-np.pi), pytest.approx(np.pi))
+    assert projection_range(CIRCLE, _members(range(N)), 0) == full
+    assert projection_range(CIRCLE, _members(range(0, N, 2)), 0) == full  # gaps of one node: covered by widening
+    lo, hi = projection_range(CIRCLE, _members([5]), 0)  # one node: widened by one cell on each side
+    assert lo == pytest.approx(-np.pi + 4 * DX) and hi == pytest.approx(-np.pi + 6 * DX)
+    lo, hi = projection_range(CIRCLE, _members([0]), 0)  # node 0: the arc starts at node 15 and wraps
+    assert lo == pytest.approx(-np.pi + 15 * DX) and hi == pytest.approx(-np.pi + 17 * DX) and hi > np.pi
+    with pytest.raises(ValueError, match="empty"):
+        projection_range(CIRCLE, np.zeros(CIRCLE.shape, dtype=bool), 0)
+
+
+def test_projection_arc_is_the_shortest_covering_arc():
+    """Random member sets: the arc is the shortest run of nodes holding every member, one cell wider at each
+    end (the whole circle when that reaches around), and every member node lies on it."""
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        nodes = sorted(set(rng.integers(0, N, size=rng.integers(1, 6)).tolist()))
+        lo, hi = projection_range(CIRCLE, _members(nodes), 0)
+        first, count = _shortest_arc(nodes)
+        if count + 1 >= N:  # widened by one cell each side, the arc closes
+            assert (lo, hi) == (pytest.approx(-np.pi), pytest.approx(np.pi)), nodes
+            continue
+        assert CIRCLE.lo[0] <= lo < CIRCLE.hi[0], nodes
+        assert hi - lo == pytest.approx((count + 1) * DX), nodes
+        x = CIRCLE.coords[0][nodes]
+        assert np.all(lo + np.mod(x - lo, 2 * np.pi) <= hi + 1e-9), nodes
+
+
+def test_projection_range_non_periodic_axis():
+    """The non-periodic axis 1 (5 nodes on [0, 1]): one cell of widening, clipped to the grid."""
+    m = np.zeros(CIRCLE.shape, dtype=bool)
+    m[3, 2] = m[7, 3] = True
+    assert projection_range(CIRCLE, m, 1) == (pytest.approx(0.25), pytest.approx(1.0))
+    m[:] = False
+    m[0, 0] = True
+    assert projection_range(CIRCLE, m, 1) == (pytest.approx(0.0), pytest.approx(0.25))

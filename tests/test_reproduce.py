@@ -14,13 +14,35 @@ from barc_bench.benchmark.reproduce import EXPERIMENTS, claims, is_finished, rea
 from barc_bench.benchmark.results import read_all
 from barc_bench.spec import load_spec
 
-TINY = ["--max-iters", "1", "--ppo", '{"frames_per_iter": 256, "num_envs": 8, "minibatch_size": 64, "epochs": 1}',
-        "--curriculum-config", '{"ppo_iters": 1}', "--no-brs"]
+TINY = [
+    "--max-iters",
+    "1",
+    "--ppo",
+    '{"frames_per_iter": 256, "num_envs": 8, "minibatch_size": 64, "epochs": 1}',
+    "--curriculum-config",
+    '{"ppo_iters": 1}',
+    "--no-brs",
+]
 
 
 def _reproduce(tmp: Path, *extra: str) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "barc_bench.cli", "reproduce", "car", "--seeds", "0", "--out", str(tmp / "runs"),
-           "--board", str(tmp / "board"), "--root", str(tmp), *TINY, *extra]
+    cmd = [
+        sys.executable,
+        "-m",
+        "barc_bench.cli",
+        "reproduce",
+        "car",
+        "--seeds",
+        "0",
+        "--out",
+        str(tmp / "runs"),
+        "--board",
+        str(tmp / "board"),
+        "--root",
+        str(tmp),
+        *TINY,
+        *extra,
+    ]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp)
 
 
@@ -67,17 +89,35 @@ def test_reproduce_end_to_end_resumes_and_publishes_once(tmp_path):
     assert res.returncode == 2 and "has no method 'ppo'" in res.stderr
 
 
-def _fake_run(board: Path, task: str, curriculum: str, seed: int, successes: list[float], seconds: float,
-              max_iters: int = 100) -> None:
+def _fake_run(
+    board: Path, task: str, curriculum: str, seed: int, successes: list[float], seconds: float, max_iters: int = 100
+) -> None:
     spec = load_spec(task)
     d = board / "runs" / "reproduce" / spec.name / curriculum / f"seed{seed}"
     d.mkdir(parents=True)
     threshold = spec["protocol"]["solved_threshold"]
-    cfg = {"run": {"task": spec.id, "curriculum": curriculum, "seed": seed, "max_iters": max_iters,
-                   "max_frames": 8_000_000, "stop_when_solved": True}}
+    cfg = {
+        "run": {
+            "task": spec.id,
+            "curriculum": curriculum,
+            "seed": seed,
+            "max_iters": max_iters,
+            "max_frames": 8_000_000,
+            "stop_when_solved": True,
+        }
+    }
     (d / "config.json").write_text(json.dumps(cfg))
-    rows = [{"iteration": i, "frames": 40960 * (i + 1), "test_success": s, "test_return": s, "solved": s >= threshold,
-             "wall_time": seconds * (i + 1)} for i, s in enumerate(successes)]
+    rows = [
+        {
+            "iteration": i,
+            "frames": 40960 * (i + 1),
+            "test_success": s,
+            "test_return": s,
+            "solved": s >= threshold,
+            "wall_time": seconds * (i + 1),
+        }
+        for i, s in enumerate(successes)
+    ]
     (d / "log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
 
 
@@ -103,12 +143,15 @@ def test_claims_follow_the_logs(tmp_path):
     assert total[0] == "all" and total[4] == f"{(10 * 5 * 60 + 5 * 30 * 30 + 5 * 30 * 10) / 3600:.2f} h"
 
 
-@pytest.mark.parametrize("rows,max_iters,finished", [
-    ([{"frames": 10, "solved": False}], 1, True),
-    ([{"frames": 10, "solved": False}], 2, False),
-    ([{"frames": 10, "solved": True}], 5, True),
-    ([], 5, False),
-])
+@pytest.mark.parametrize(
+    "rows,max_iters,finished",
+    [
+        ([{"frames": 10, "solved": False}], 1, True),
+        ([{"frames": 10, "solved": False}], 2, False),
+        ([{"frames": 10, "solved": True}], 5, True),
+        ([], 5, False),
+    ],
+)
 def test_is_finished_is_the_runners_rule(tmp_path, rows, max_iters, finished):
     (tmp_path / "config.json").write_text(json.dumps({"run": {"max_iters": max_iters, "max_frames": 100}}))
     assert is_finished(tmp_path, rows) is finished

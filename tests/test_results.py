@@ -45,11 +45,23 @@ def test_latest_record_per_seed_wins():
     assert len(latest(recs)) == 12
 
 
-@pytest.mark.parametrize(("field", "value"), [
-    ("success_rate", 1.5), ("success_rate", "high"), ("seed", 1.0), ("seed", True), ("task", "barc_bench/Nope-v0"),
-    ("curriculum", "magic"), ("goal", [1.0]), ("policy_sha256", "abc"), ("frames_to_solve", -1),
-    ("versions", {"torch": "2"}), ("budget", {}), ("schema", "v0"),
-])
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("success_rate", 1.5),
+        ("success_rate", "high"),
+        ("seed", 1.0),
+        ("seed", True),
+        ("task", "barc_bench/Nope-v0"),
+        ("curriculum", "magic"),
+        ("goal", [1.0]),
+        ("policy_sha256", "abc"),
+        ("frames_to_solve", -1),
+        ("versions", {"torch": "2"}),
+        ("budget", {}),
+        ("schema", "v0"),
+    ],
+)
 def test_bad_field_is_named(good, field, value):
     good[field] = value
     with pytest.raises(ResultsError, match=f"field '{field}'"):

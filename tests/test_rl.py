@@ -13,8 +13,9 @@ SMALL = dict(num_envs=4, frames_per_iter=256, epochs=1, minibatch_size=64)
 
 
 def _trainer(seeds=(0,), **cfg):
-    return PopulationTrainer(SPEC, PPOConfig(**{**SMALL, **cfg}), list(seeds),
-                             [goal_for_seed(SPEC, s) for s in seeds], nthread=0)
+    return PopulationTrainer(
+        SPEC, PPOConfig(**{**SMALL, **cfg}), list(seeds), [goal_for_seed(SPEC, s) for s in seeds], nthread=0
+    )
 
 
 @pytest.fixture(scope="module")

@@ -14,13 +14,36 @@ from barc_bench.experiment.runner import Run, RunConfig, strip_timing
 
 TINY_PPO = {"num_envs": 4, "frames_per_iter": 128, "epochs": 1, "minibatch_size": 64}
 TINY_CUR = {"ppo_iters": 1, "max_rounds": 2, "n_new": 20, "n_old": 10}
-ARGS = ["--task", "barc_bench/Car-v0", "--curriculum", "barc", "--seeds", "3-4", "--threads", "1",
-        "--ppo", json.dumps(TINY_PPO), "--curriculum-config", json.dumps(TINY_CUR)]
+ARGS = [
+    "--task",
+    "barc_bench/Car-v0",
+    "--curriculum",
+    "barc",
+    "--seeds",
+    "3-4",
+    "--threads",
+    "1",
+    "--ppo",
+    json.dumps(TINY_PPO),
+    "--curriculum-config",
+    json.dumps(TINY_CUR),
+]
 
 
 def _train(out, iters, *extra):
-    cmd = [sys.executable, "-m", "barc_bench.cli", "train", *ARGS, "--out", str(out), "--max-iters", str(iters),
-           "--no-stop-when-solved", *extra]
+    cmd = [
+        sys.executable,
+        "-m",
+        "barc_bench.cli",
+        "train",
+        *ARGS,
+        "--out",
+        str(out),
+        "--max-iters",
+        str(iters),
+        "--no-stop-when-solved",
+        *extra,
+    ]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=300)
 
 
@@ -39,8 +62,18 @@ def test_sigkill_and_resume_reproduce_the_same_rows(tmp_path):
     assert all([r["iteration"] for r in rows] == [0, 1, 2, 3] for rows in expected.values())
 
     killed = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "barc_bench.cli", "train", *ARGS, "--out", str(killed), "--max-iters", "4",
-           "--no-stop-when-solved"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "barc_bench.cli",
+        "train",
+        *ARGS,
+        "--out",
+        str(killed),
+        "--max-iters",
+        "4",
+        "--no-stop-when-solved",
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 200
     while time.time() < deadline and proc.poll() is None:
@@ -65,13 +98,27 @@ def _run(out, cfg, **kw):
 
 
 def test_log_rows_have_the_documented_fields(tmp_path):
-    run = Run(tmp_path / "r", RunConfig(task="barc_bench/Car-v0", curriculum="barc", seed=0, max_iters=1,
-                                        ppo=TINY_PPO, curriculum_config=TINY_CUR))
+    run = Run(
+        tmp_path / "r",
+        RunConfig(
+            task="barc_bench/Car-v0", curriculum="barc", seed=0, max_iters=1, ppo=TINY_PPO, curriculum_config=TINY_CUR
+        ),
+    )
     rows = run.run(progress=False, verbose=False)
     run.close()
     row = rows[0]
-    for key in ("iteration", "frames", "wall_time", "test_success", "test_return", "train_episode_return",
-                "n_starts", "n_old_starts", "brs_bounds", "rounds"):
+    for key in (
+        "iteration",
+        "frames",
+        "wall_time",
+        "test_success",
+        "test_return",
+        "train_episode_return",
+        "n_starts",
+        "n_old_starts",
+        "brs_bounds",
+        "rounds",
+    ):
         assert key in row
     assert set(row["time"]) == {"total", "simulation", "learning", "curriculum", "evaluation", "evaluate_rho"}
     assert 0 < row["time"]["evaluate_rho"] < row["time"]["evaluation"]
@@ -85,8 +132,14 @@ def test_log_rows_have_the_documented_fields(tmp_path):
 
 def test_existing_run_needs_resume_and_matching_config(tmp_path):
     out = tmp_path / "r"
-    cfg = RunConfig(task="barc_bench/Car-v0", curriculum="none", seed=0, max_iters=1, ppo=TINY_PPO,
-                    curriculum_config={"ppo_iters": 1})
+    cfg = RunConfig(
+        task="barc_bench/Car-v0",
+        curriculum="none",
+        seed=0,
+        max_iters=1,
+        ppo=TINY_PPO,
+        curriculum_config={"ppo_iters": 1},
+    )
     _run(out, cfg)
     with pytest.raises(ValueError, match="--resume"):
         Run(out, cfg)
@@ -96,17 +149,40 @@ def test_existing_run_needs_resume_and_matching_config(tmp_path):
 
 def test_corrupt_checkpoint_is_reported(tmp_path):
     out = tmp_path / "r"
-    cfg = RunConfig(task="barc_bench/Car-v0", curriculum="none", seed=0, max_iters=1, ppo=TINY_PPO,
-                    curriculum_config={"ppo_iters": 1})
+    cfg = RunConfig(
+        task="barc_bench/Car-v0",
+        curriculum="none",
+        seed=0,
+        max_iters=1,
+        ppo=TINY_PPO,
+        curriculum_config={"ppo_iters": 1},
+    )
     _run(out, cfg)
     log_before = (out / "log.jsonl").read_bytes()
     (out / "checkpoint.pt").write_bytes(b"\x00garbage" * 10)
     with pytest.raises(CheckpointError, match="corrupt"):
         Run(out, cfg, resume=True)
     assert (out / "log.jsonl").read_bytes() == log_before  # nothing already written is lost
-    res = subprocess.run([sys.executable, "-m", "barc_bench.cli", "train", "--task", "barc_bench/Car-v0",
-                          "--curriculum", "none", "--seed", "0", "--out", str(out), "--resume"],
-                         capture_output=True, text=True, timeout=120)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "barc_bench.cli",
+            "train",
+            "--task",
+            "barc_bench/Car-v0",
+            "--curriculum",
+            "none",
+            "--seed",
+            "0",
+            "--out",
+            str(out),
+            "--resume",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert res.returncode != 0 and "checkpoint.pt" in res.stderr and "corrupt" in res.stderr
 
 
@@ -119,16 +195,40 @@ def test_unknown_task_and_curriculum(tmp_path):
 
 def test_sweep_runs_every_combination_and_resumes(tmp_path):
     def sweep(iters):
-        cmd = [sys.executable, "-m", "barc_bench.cli", "sweep", "--tasks", "barc_bench/Car-v0", "--curricula",
-               "none", "random", "--seeds", "0-1", "--workers", "2", "--out", str(tmp_path), "--max-iters",
-               str(iters), "--ppo", json.dumps(TINY_PPO), "--curriculum-config", json.dumps({"ppo_iters": 1})]
+        cmd = [
+            sys.executable,
+            "-m",
+            "barc_bench.cli",
+            "sweep",
+            "--tasks",
+            "barc_bench/Car-v0",
+            "--curricula",
+            "none",
+            "random",
+            "--seeds",
+            "0-1",
+            "--workers",
+            "2",
+            "--out",
+            str(tmp_path),
+            "--max-iters",
+            str(iters),
+            "--ppo",
+            json.dumps(TINY_PPO),
+            "--curriculum-config",
+            json.dumps({"ppo_iters": 1}),
+        ]
         return subprocess.run(cmd, capture_output=True, text=True, timeout=600)
 
     res = sweep(1)
     assert res.returncode == 0, res.stdout + res.stderr
     dirs = sorted(tmp_path.glob("Car/*/seed*"))
     assert [d.relative_to(tmp_path).as_posix() for d in dirs] == [
-        "Car/none/seed0", "Car/none/seed1", "Car/random/seed0", "Car/random/seed1"]
+        "Car/none/seed0",
+        "Car/none/seed1",
+        "Car/random/seed0",
+        "Car/random/seed1",
+    ]
     assert all(len(_rows(d)) == 1 for d in dirs)
     # a second sweep with a larger budget continues each run instead of starting over
     res = sweep(2)
@@ -138,8 +238,14 @@ def test_sweep_runs_every_combination_and_resumes(tmp_path):
 
 def test_resume_before_first_checkpoint_starts_over(tmp_path):
     out = tmp_path / "r"
-    cfg = RunConfig(task="barc_bench/Car-v0", curriculum="none", seed=0, max_iters=1, ppo=TINY_PPO,
-                    curriculum_config={"ppo_iters": 1})
+    cfg = RunConfig(
+        task="barc_bench/Car-v0",
+        curriculum="none",
+        seed=0,
+        max_iters=1,
+        ppo=TINY_PPO,
+        curriculum_config={"ppo_iters": 1},
+    )
     expected = [strip_timing(r) for r in _run(out, cfg)]
     (out / "checkpoint.pt").unlink()  # as if killed after the row was written, before the checkpoint
     rows = _run(out, cfg, resume=True)

@@ -2,6 +2,7 @@
 
 import pytest
 
+import barc_bench.spec as spec_module
 from barc_bench.spec import SpecError, all_specs, data_dir, load_spec, load_spec_file
 
 
@@ -11,10 +12,27 @@ def _write(tmp_path, name, text):
     return p
 
 
-def test_all_specs_valid_and_unique():
-    specs = all_specs()
-    assert "Car" in specs and "PlanarQuad" in specs
-    assert len({s.id for s in specs.values()}) == len(specs)
+def _specs_in(monkeypatch, folder):
+    """``all_specs`` read from ``folder`` instead of ``tasks/`` (the uncached body: the real cache is untouched)."""
+    monkeypatch.setattr(spec_module, "data_dir", lambda name: folder if name == "tasks" else data_dir(name))
+    return all_specs.__wrapped__()
+
+
+def test_two_spec_files_of_one_task_name_fail_to_load(tmp_path, monkeypatch):
+    tasks = data_dir("tasks")
+    car = (tasks / "car.toml").read_text()
+    _write(tmp_path, "car.toml", car)
+    _write(tmp_path, "planar_quad.toml", (tasks / "planar_quad.toml").read_text())
+    specs = _specs_in(monkeypatch, tmp_path)  # the folder itself loads: distinct names
+    assert sorted(specs) == ["Car", "PlanarQuad"] and specs["Car"].path == (tmp_path / "car.toml").resolve()
+    # a second file (here a variant that forgot to rename the task) declaring task name "Car"
+    _write(tmp_path, "car_copy.toml", 'extends = "car.toml"\n[task]\ndescription = "forgot to rename"\n')
+    with pytest.raises(SpecError, match=r"car_copy\.toml: task name 'Car' also used by car\.toml"):
+        _specs_in(monkeypatch, tmp_path)
+    # the same name with another version is still one name: refused too
+    (tmp_path / "car_copy.toml").write_text(car.replace("version = 0", "version = 1"))
+    with pytest.raises(SpecError, match="task name 'Car' also used by"):
+        _specs_in(monkeypatch, tmp_path)
 
 
 def test_variants_inherit_and_override():

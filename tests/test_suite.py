@@ -56,8 +56,11 @@ def test_default_starts_use_the_seeded_generator_like_gymnasium():
 
 def test_tasks_benchmarking_and_errors():
     assert ("car", "nominal") in suite.ALL_TASKS and ("planar_quad", "dense") in suite.ALL_TASKS
-    tagged = {(s.kind, s["task"]["suite_task"]) for s in barc_bench.spec.all_specs().values()
-              if "benchmark" in s["task"]["tags"]}
+    tagged = {
+        (s.kind, s["task"]["suite_task"])
+        for s in barc_bench.spec.all_specs().values()
+        if "benchmark" in s["task"]["tags"]
+    }
     assert set(suite.BENCHMARKING) == tagged
     with pytest.raises(ValueError, match="unknown barc-bench suite task"):
         suite.load("car", "nope")

@@ -8,21 +8,43 @@ import subprocess
 import sys
 import time
 
-import pytest
-
 from barc_bench.experiment.runner import strip_timing
 
-pytest.importorskip("ray", reason="the dev extra installs ray; CI runs this test")
-
-TINY = ["--ppo", json.dumps({"num_envs": 4, "frames_per_iter": 128, "epochs": 1, "minibatch_size": 64}),
-        "--curriculum-config", json.dumps({"ppo_iters": 1}), "--threads", "1", "--no-stop-when-solved"]
+TINY = [
+    "--ppo",
+    json.dumps({"num_envs": 4, "frames_per_iter": 128, "epochs": 1, "minibatch_size": 64}),
+    "--curriculum-config",
+    json.dumps({"ppo_iters": 1}),
+    "--threads",
+    "1",
+    "--no-stop-when-solved",
+]
 TASKS = ["barc_bench/Car-v0", "barc_bench/PlanarQuad-v0"]
 FOLDERS = [f"{t}/none/seed{s}" for t in ("Car", "PlanarQuad") for s in (0, 1)]
 
 
 def _sweep(out, launcher, iters, **kw):
-    cmd = [sys.executable, "-m", "barc_bench.cli", "sweep", "--tasks", *TASKS, "--curricula", "none", "--seeds",
-           "0-1", "--workers", "2", "--launcher", launcher, "--out", str(out), "--max-iters", str(iters), *TINY]
+    cmd = [
+        sys.executable,
+        "-m",
+        "barc_bench.cli",
+        "sweep",
+        "--tasks",
+        *TASKS,
+        "--curricula",
+        "none",
+        "--seeds",
+        "0-1",
+        "--workers",
+        "2",
+        "--launcher",
+        launcher,
+        "--out",
+        str(out),
+        "--max-iters",
+        str(iters),
+        *TINY,
+    ]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **kw)
 
 
@@ -43,8 +65,11 @@ def test_ray_sweep_equals_local_and_survives_a_killed_worker(tmp_path):
     deadline, killed = time.time() + 300, None
     while time.time() < deadline and proc.poll() is None and killed is None:
         if events.is_file() and _rows(tmp_path / "ray" / "Car" / "none" / "seed0"):
-            worker = next(json.loads(line)["pid"] for line in events.read_text().splitlines()
-                          if json.loads(line)["state"] == "running")
+            worker = next(
+                json.loads(line)["pid"]
+                for line in events.read_text().splitlines()
+                if json.loads(line)["state"] == "running"
+            )
             os.kill(worker, signal.SIGKILL)  # the Ray worker running the Car population, mid-run
             killed = worker
         time.sleep(0.05)

@@ -21,15 +21,7 @@ from barc_bench.envs.vector import StartDistribution
 CAR = "barc_bench/Car-v0"
 
 
-def _implemented(task_id: str) -> bool:
-    try:
-        gym.make(task_id).close()
-    except ModuleNotFoundError:  # task module still being written elsewhere
-        return False
-    return True
-
-
-TASKS = [t for t in barc_bench.task_ids() if _implemented(t)]
+TASKS = barc_bench.task_ids()  # every registered task: one that fails to import or build fails its tests
 
 
 @pytest.mark.parametrize("task_id", TASKS)
@@ -67,7 +59,7 @@ def test_rollout_autoresets_torchrl_style():
 EQUIV = [CAR, "barc_bench/CarControlBias-v0", "barc_bench/CarVelocityNoise-v0", "barc_bench/PlanarQuad-v0"]
 
 
-@pytest.mark.parametrize("task_id", [t for t in EQUIV if t in TASKS])
+@pytest.mark.parametrize("task_id", EQUIV)
 def test_matches_single_envs(task_id):
     """Env i == a single gym.make env seeded seed + i, across TorchRL's partial resets."""
     n, seed, horizon = 3, 21, 4

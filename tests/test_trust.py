@@ -22,8 +22,14 @@ from barc_bench.spec import SpecError, load_spec_file
 
 REPO = Path(__file__).resolve().parent.parent
 TINY_PPO = {"num_envs": 4, "frames_per_iter": 128, "epochs": 1, "minibatch_size": 64}
-CFG = dict(task="barc_bench/PlanarQuad-v0", curriculum="none", max_iters=2, ppo=TINY_PPO,
-           curriculum_config={"ppo_iters": 1}, threads=1)
+CFG = dict(
+    task="barc_bench/PlanarQuad-v0",
+    curriculum="none",
+    max_iters=2,
+    ppo=TINY_PPO,
+    curriculum_config={"ppo_iters": 1},
+    threads=1,
+)
 
 
 def _train(out, seed=0, **kw):
@@ -78,15 +84,20 @@ def test_verify_catches_a_swapped_policy_file(tmp_path, quad_run):
     assert verify([path], out=lines.append) == 1 and "SHA-256" in lines[0]
 
 
-@pytest.mark.parametrize("fields, message", [
-    ({"solved": True}, "'solved'"),
-    ({"iterations_to_solve": 9, "frames_to_solve": 100}, "'iterations_to_solve' 9 exceeds"),
-    ({"n_test_starts": 2}, "'n_test_starts'"),
-    ({"goal": [0.5, 0.5]}, "'goal'"),
-    ({"method": "barc"}, "does not start with the curriculum"),
-    ({"budget": {"max_iters": 2, "max_frames": 256, "stop_when_solved": True, "ppo_iters": 1, "protocol": True}},
-     "'budget'"),
-])
+@pytest.mark.parametrize(
+    "fields, message",
+    [
+        ({"solved": True}, "'solved'"),
+        ({"iterations_to_solve": 9, "frames_to_solve": 100}, "'iterations_to_solve' 9 exceeds"),
+        ({"n_test_starts": 2}, "'n_test_starts'"),
+        ({"goal": [0.5, 0.5]}, "'goal'"),
+        ({"method": "barc"}, "does not start with the curriculum"),
+        (
+            {"budget": {"max_iters": 2, "max_frames": 256, "stop_when_solved": True, "ppo_iters": 1, "protocol": True}},
+            "'budget'",
+        ),
+    ],
+)
 def test_inconsistent_records_are_rejected_with_their_line(tmp_path, quad_run, fields, message):
     _, path = _results(tmp_path, quad_run)
     good = path.read_bytes()
@@ -150,9 +161,24 @@ def test_a_second_writer_is_refused(tmp_path):
             Population([out, out / "."], [RunConfig(seed=0, **CFG), RunConfig(seed=1, **CFG)])
     finally:
         first.close()
-    res = subprocess.run([sys.executable, "-m", "barc_bench.cli", "sweep", "--tasks", "PlanarQuad",
-                          "barc_bench/PlanarQuad-v0", "--curricula", "none", "--out", str(tmp_path)],
-                         capture_output=True, text=True, timeout=120)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "barc_bench.cli",
+            "sweep",
+            "--tasks",
+            "PlanarQuad",
+            "barc_bench/PlanarQuad-v0",
+            "--curricula",
+            "none",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert res.returncode == 2 and "names a task twice" in res.stderr
 
 
@@ -165,8 +191,12 @@ def test_resume_refuses_changed_settings_and_records_allowed_ones(tmp_path):
     assert [r["iteration"] for r in rows] == [0, 1]
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["run"]["max_iters"] == 2 and cfg["changes"] == [{"changed": {"max_iters": [1, 2]}}]
-    run = Run(out, RunConfig(seed=0, **{**CFG, "max_iters": 3, "ppo": {**TINY_PPO, "lr": 1e-3}}), resume=True,
-              allow_changes=True)
+    run = Run(
+        out,
+        RunConfig(seed=0, **{**CFG, "max_iters": 3, "ppo": {**TINY_PPO, "lr": 1e-3}}),
+        resume=True,
+        allow_changes=True,
+    )
     run.close()
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["run"]["ppo"]["lr"] == 1e-3 and "ppo" in cfg["changes"][-1]["changed"]
@@ -206,16 +236,19 @@ def test_a_torn_log_line_is_repaired_and_temporaries_cleaned(tmp_path):
 
 
 # -- command-line errors are one line, never a traceback ----------------------------------------------------------
-@pytest.mark.parametrize("extra, message", [
-    (["--threads", "-1"], "threads must be a positive integer"),
-    (["--ppo", '{"num_envs": 0}'], "num_envs must be a positive integer"),
-    (["--ppo", '{"learning_rate": 1}'], "unknown PPO config keys"),
-    (["--curriculum-config", '{"ppo_iters": "many"}'], "'ppo_iters' must be"),
-    (["--max-iters", "-5"], "max_iters must be a non-negative integer"),
-    (["--max-frames", "-5"], "max_frames must be a non-negative integer"),
-    (["--seeds", "4-0"], "seeds must be a non-empty range"),
-    (["--seeds", "0-1000000000"], "at most 256 seeds"),
-])
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--threads", "-1"], "threads must be a positive integer"),
+        (["--ppo", '{"num_envs": 0}'], "num_envs must be a positive integer"),
+        (["--ppo", '{"learning_rate": 1}'], "unknown PPO config keys"),
+        (["--curriculum-config", '{"ppo_iters": "many"}'], "'ppo_iters' must be"),
+        (["--max-iters", "-5"], "max_iters must be a non-negative integer"),
+        (["--max-frames", "-5"], "max_frames must be a non-negative integer"),
+        (["--seeds", "4-0"], "seeds must be a non-empty range"),
+        (["--seeds", "0-1000000000"], "at most 256 seeds"),
+    ],
+)
 def test_bad_training_arguments(tmp_path, extra, message, capsys):
     with pytest.raises(SystemExit) if extra[0] == "--seeds" else _nothing():
         code = main(["train", "--task", "PlanarQuad", "--curriculum", "none", "--out", str(tmp_path / "r"), *extra])
@@ -244,7 +277,9 @@ def test_out_must_be_a_folder_of_our_own(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "not a folder" in err and "not a barc-bench run" in err
     assert (other / "notes.txt").read_text() == "mine" and sorted(p.name for p in other.iterdir()) == [
-        ".lock", "notes.txt"]
+        ".lock",
+        "notes.txt",
+    ]
 
 
 def test_corrupt_config_is_named(tmp_path, capsys):
@@ -292,20 +327,25 @@ def _variant(tmp_path, body, name="bad.toml"):
     return tmp_path / name
 
 
-@pytest.mark.parametrize("body, message", [
-    ("[dynamics]\nacel_limit = 3.0", "unknown key 'dynamics.acel_limit'"),
-    ("[dynamcs]\naccel_limit = 3.0", r"unknown table \[dynamcs\]"),
-    ("[dynamics]\nwheelbase = -0.25", "'dynamics.wheelbase' must be positive"),
-    ("[dynamics]\nchassis_mass = 0.0", "'dynamics.chassis_mass' must be positive"),
-    ("[disturbance]\nkind = \"control_noise\"\nmean = 0.0\nstd = -1.0", "'disturbance.std' must be non-negative"),
-    ("[test_starts]\ncount = 0", "'test_starts.count' must be positive"),
-    ("[goal]\nv_range = [0.1]", "'goal.v_range' must be a list of 2"),
-    ("[time]\nphysics_dt = 1e-12", "'time.physics_dt' = 1e-12 gives more than"),
-    ("[protocol]\nseeds = [0, 1.5, 2, 3, 4]", "'protocol.seeds' must be distinct non-negative integers"),
-    ("[protocol]\nmax_frames = -1", "'protocol.max_frames' must be positive"),
-    ("[disturbance]\nkind = \"oversteer\"\nkappa_rate_scale = 1.5\nstd = 1.0",
-     "'disturbance.std' does not belong to disturbance kind 'oversteer'"),
-])
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        ("[dynamics]\nacel_limit = 3.0", "unknown key 'dynamics.acel_limit'"),
+        ("[dynamcs]\naccel_limit = 3.0", r"unknown table \[dynamcs\]"),
+        ("[dynamics]\nwheelbase = -0.25", "'dynamics.wheelbase' must be positive"),
+        ("[dynamics]\nchassis_mass = 0.0", "'dynamics.chassis_mass' must be positive"),
+        ('[disturbance]\nkind = "control_noise"\nmean = 0.0\nstd = -1.0', "'disturbance.std' must be non-negative"),
+        ("[test_starts]\ncount = 0", "'test_starts.count' must be positive"),
+        ("[goal]\nv_range = [0.1]", "'goal.v_range' must be a list of 2"),
+        ("[time]\nphysics_dt = 1e-12", "'time.physics_dt' = 1e-12 gives more than"),
+        ("[protocol]\nseeds = [0, 1.5, 2, 3, 4]", "'protocol.seeds' must be distinct non-negative integers"),
+        ("[protocol]\nmax_frames = -1", "'protocol.max_frames' must be positive"),
+        (
+            '[disturbance]\nkind = "oversteer"\nkappa_rate_scale = 1.5\nstd = 1.0',
+            "'disturbance.std' does not belong to disturbance kind 'oversteer'",
+        ),
+    ],
+)
 def test_spec_typos_and_bad_values_fail_in_the_loader(tmp_path, body, message):
     with pytest.raises(SpecError, match="bad.toml: .*" + message):
         load_spec_file(_variant(tmp_path, body))

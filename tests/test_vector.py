@@ -18,16 +18,7 @@ from barc_bench.envs.vector import BarcVectorEnv, StartDistribution
 CAR = "barc_bench/Car-v0"
 
 
-def _implemented(task_id: str) -> bool:
-    """A task whose implementation module is still being written elsewhere is skipped, not failed."""
-    try:
-        gym.make(task_id).close()
-    except ModuleNotFoundError:
-        return False
-    return True
-
-
-TASKS = [t for t in barc_bench.task_ids() if _implemented(t)]
+TASKS = barc_bench.task_ids()  # every registered task: one that fails to import or build fails its tests
 
 
 def make_vec(task_id: str, n: int, **kwargs) -> BarcVectorEnv:
@@ -192,7 +183,7 @@ def test_rejects_bad_input():
     vec.close()
 
 
-@pytest.mark.parametrize("task_id", [t for t in TASKS if t in ("barc_bench/Car-v0", "barc_bench/PlanarQuad-v0")])
+@pytest.mark.parametrize("task_id", ["barc_bench/Car-v0", "barc_bench/PlanarQuad-v0"])
 def test_memory_of_256_envs(task_id):
     """N = 256 envs use under 200 MB beyond the interpreter (measured in a fresh one; typically a few MB)."""
     script = Path(__file__).resolve().parents[1] / "bench" / "memory.py"

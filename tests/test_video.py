@@ -22,9 +22,17 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("runs")
     out = {}
     for name, task in (("car", "barc_bench/Car-v0"), ("quad", "barc_bench/PlanarQuad-v0")):
-        run = Run(root / name, RunConfig(task=task, curriculum="none", seed=0, max_iters=1,
-                                         ppo={"num_envs": 4, "frames_per_iter": 256, "epochs": 1},
-                                         curriculum_config={"ppo_iters": 1}))
+        run = Run(
+            root / name,
+            RunConfig(
+                task=task,
+                curriculum="none",
+                seed=0,
+                max_iters=1,
+                ppo={"num_envs": 4, "frames_per_iter": 256, "epochs": 1},
+                curriculum_config={"ppo_iters": 1},
+            ),
+        )
         run.run(progress=False, verbose=False)
         run.close()
         out[name] = root / name
@@ -54,8 +62,25 @@ def test_car_video_frames_and_size(runs, tmp_path):
 
 def test_quad_video_has_its_single_start(runs, tmp_path):
     out = tmp_path / "quad.mp4"
-    assert main(["video", str(runs["quad"]), "--out", str(out), "--starts", "3", "--width", str(SIZE),
-                 "--height", str(SIZE), "--max-steps", "200"]) == 0
+    assert (
+        main(
+            [
+                "video",
+                str(runs["quad"]),
+                "--out",
+                str(out),
+                "--starts",
+                "3",
+                "--width",
+                str(SIZE),
+                "--height",
+                str(SIZE),
+                "--max-steps",
+                "200",
+            ]
+        )
+        == 0
+    )
     video = _read(out)
     assert video.shape == (_expected_frames(runs["quad"], 3, 200, 5), SIZE, SIZE, 3)
 
@@ -72,7 +97,7 @@ def test_grid_layout_tiles_rollouts_with_captions_and_a_framing_camera(runs, tmp
     frames = np.stack(grid.frames)
     assert frames.shape[1:] == (2 * SIZE, 2 * SIZE, 3)  # 3 rollouts in a 2 x 2 grid
     assert len(frames) == max(grid.steps) + 1 + 2
-    assert np.all(frames[:, 2 * SIZE - 4:, SIZE:] == 0)  # the fourth tile is blank
+    assert np.all(frames[:, 2 * SIZE - 4 :, SIZE:] == 0)  # the fourth tile is blank
     band = frames[0, :4, :SIZE].astype(int)  # the caption band of the first tile is dark
     assert band.mean() < 60
     # the car's default camera frames the path: it differs from the model's fixed top camera

@@ -34,8 +34,10 @@ def describe_method(method: str) -> str:
     text = CURRICULA[base].description if base in CURRICULA else base
     if variant:
         spec = load_spec(variant)
-        text += (f", trained on {spec.name} ({spec['task']['description']}) and evaluated with the original "
-                 "reward of the task that variant extends")
+        text += (
+            f", trained on {spec.name} ({spec['task']['description']}) and evaluated with the original "
+            "reward of the task that variant extends"
+        )
     return text
 
 
@@ -49,8 +51,9 @@ def _median(values: list, fmt: str) -> str:
     return "not reached" if med is None else f"{med:{fmt}}"
 
 
-def summarize(spec: TaskSpec, method: str, records: list[dict[str, Any]],
-              verified: set[str] | None = None) -> dict[str, str]:
+def summarize(
+    spec: TaskSpec, method: str, records: list[dict[str, Any]], verified: set[str] | None = None
+) -> dict[str, str]:
     """The table cells of one (task, method) from its latest records (one per seed); ``verified``: digests of
     the records ``barc-bench verify`` re-derived (others mark the row unverified)."""
     from barc_bench.benchmark.verify import record_digest
@@ -99,9 +102,11 @@ def _protocol_line(spec: TaskSpec, n_starts: int) -> str:
     p = spec["protocol"]
     seeds = ", ".join(map(str, p["seeds"]))
     goals = " (one goal per seed, from the spec)" if p.get("goals") else ""
-    return (f"Protocol: deterministic policy from {n_starts} test start(s){goals}; solved at success rate >= "
-            f"{p['solved_threshold']:g}; budget {p['max_outer_iters']} outer iterations or {p['max_frames']:,} "
-            f"frames; seeds {seeds}; primary metric: {p['metric']}.")
+    return (
+        f"Protocol: deterministic policy from {n_starts} test start(s){goals}; solved at success rate >= "
+        f"{p['solved_threshold']:g}; budget {p['max_outer_iters']} outer iterations or {p['max_frames']:,} "
+        f"frames; seeds {seeds}; primary metric: {p['metric']}."
+    )
 
 
 def aggregate(by_task: dict[str, dict[str, list[dict[str, Any]]]]) -> list[dict[str, str]]:
@@ -147,8 +152,11 @@ def build_page(records_by_file: dict[str, list[dict[str, Any]]], verified: set[s
         for r in latest(records):
             by_task.setdefault(load_spec(r["task"]).name, {}).setdefault(r["method"], []).append(r)
     if not by_task:
-        lines += ["No results yet. Evaluate a finished run with `barc-bench evaluate RUN_DIR`, then rebuild this",
-                  "page with `barc-bench leaderboard`.", ""]
+        lines += [
+            "No results yet. Evaluate a finished run with `barc-bench evaluate RUN_DIR`, then rebuild this",
+            "page with `barc-bench leaderboard`.",
+            "",
+        ]
         return "\n".join(lines)
     methods = sorted({m for ms in by_task.values() for m in ms}, key=method_key)
     lines += ["Methods:", ""] + [f"- `{m}`: {describe_method(m)}" for m in methods] + [""]
@@ -156,15 +164,25 @@ def build_page(records_by_file: dict[str, list[dict[str, Any]]], verified: set[s
         spec = load_spec(name)
         methods = by_task[name]
         n_starts = {r["n_test_starts"] for ms in methods.values() for r in ms}
-        lines += [f"## {spec.name} (`{spec.id}`)", "", spec["task"]["description"] + ".", "",
-                  _protocol_line(spec, max(n_starts)), ""]
+        lines += [
+            f"## {spec.name} (`{spec.id}`)",
+            "",
+            spec["task"]["description"] + ".",
+            "",
+            _protocol_line(spec, max(n_starts)),
+            "",
+        ]
         lines += _table([summarize(spec, m, methods[m], verified) for m in sorted(methods, key=method_key)])
         lines.append("")
     agg = aggregate(by_task)
     if agg:
-        lines += ["## All tasks (bootstrap stratified by task)", "",
-                  "Success rate over every run of a method on every task it has results for; the bootstrap",
-                  "resamples runs within each task separately (stratified, as rliable).", ""]
+        lines += [
+            "## All tasks (bootstrap stratified by task)",
+            "",
+            "Success rate over every run of a method on every task it has results for; the bootstrap",
+            "resamples runs within each task separately (stratified, as rliable).",
+            "",
+        ]
         lines += _table(agg)
         lines.append("")
     return "\n".join(lines)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import functools
 import tomllib
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -32,12 +33,12 @@ def _protocol_count(task_id: str, goal: tuple | None) -> int:
     return len(task_class(spec)(spec, goal=goal).test_starts())
 
 
-def protocol_count(spec: TaskSpec, goal) -> int:
+def protocol_count(spec: TaskSpec, goal: Sequence[float] | None) -> int:
     """How many test starts the protocol of ``spec`` has for ``goal``."""
     return _protocol_count(spec.id, None if goal is None else tuple(float(g) for g in goal))
 
 
-def protocol_starts(spec: TaskSpec, goal) -> tuple[np.ndarray, int]:
+def protocol_starts(spec: TaskSpec, goal: Sequence[float] | None) -> tuple[np.ndarray, int]:
     """The task's test starts for ``goal`` and its observation size."""
     from barc_bench.envs.core import TaskSimulator
 

@@ -21,16 +21,16 @@ import hashlib
 import json
 import re
 import shutil
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from barc_bench.curricula import NAMES
 from barc_bench.spec import load_spec
 
-METHODS = NAMES  # every curriculum of the registry
+METHODS = ("barc", "random", "none")  # the paper's methods (a new curriculum does not join the paper grid)
 SOURCE_ROOT = Path(__file__).resolve().parents[2]
 PUBLISHED = Path("runs") / "reproduce"  # inside the leaderboard folder
 
@@ -44,15 +44,28 @@ class Experiment:
 
 
 EXPERIMENTS = {
-    "car": Experiment("car", "paper Fig. 4: the 5D car, BaRC against the baselines",
-                      tuple(("barc_bench/Car-v0", m) for m in METHODS)),
+    "car": Experiment(
+        "car", "paper Fig. 4: the 5D car, BaRC against the baselines", tuple(("barc_bench/Car-v0", m) for m in METHODS)
+    ),
     "car-mismatch": Experiment(
-        "car-mismatch", "paper Fig. 5: the car under velocity noise, control bias and oversteer",
-        tuple((t, m) for t in ("barc_bench/CarVelocityNoise-v0", "barc_bench/CarControlBias-v0",
-                               "barc_bench/CarOversteer-v0") for m in METHODS)),
-    "quad": Experiment("quad", "paper Fig. 6: the planar quadrotor, with the smoothed-reward baseline",
-                       (("barc_bench/PlanarQuad-v0", "barc"), ("barc_bench/PlanarQuad-v0", "random"),
-                        ("barc_bench/PlanarQuad-v0", "none"), ("barc_bench/PlanarQuadDense-v0", "none"))),
+        "car-mismatch",
+        "paper Fig. 5: the car under velocity noise, control bias and oversteer",
+        tuple(
+            (t, m)
+            for t in ("barc_bench/CarVelocityNoise-v0", "barc_bench/CarControlBias-v0", "barc_bench/CarOversteer-v0")
+            for m in METHODS
+        ),
+    ),
+    "quad": Experiment(
+        "quad",
+        "paper Fig. 6: the planar quadrotor, with the smoothed-reward baseline",
+        (
+            ("barc_bench/PlanarQuad-v0", "barc"),
+            ("barc_bench/PlanarQuad-v0", "random"),
+            ("barc_bench/PlanarQuad-v0", "none"),
+            ("barc_bench/PlanarQuadDense-v0", "none"),
+        ),
+    ),
 }
 
 
@@ -89,12 +102,17 @@ def is_finished(run_dir: Path, rows: list[dict[str, Any]] | None = None) -> bool
         return False
     run = json.loads((run_dir / "config.json").read_text())["run"]
     last = rows[-1]
-    return bool(len(rows) >= run["max_iters"] or last["frames"] >= run["max_frames"]
-                or (run.get("stop_when_solved", True) and any(r["solved"] for r in rows)))
+    return bool(
+        len(rows) >= run["max_iters"]
+        or last["frames"] >= run["max_frames"]
+        or (run.get("stop_when_solved", True) and any(r["solved"] for r in rows))
+    )
 
 
 # -- publish -----------------------------------------------------------------------------------------------
-def publish(exp: Experiment, out: Path, board: Path, root: Path, say=print) -> list[dict[str, Any]]:
+def publish(
+    exp: Experiment, out: Path, board: Path, root: Path, say: Callable[[str], object] = print
+) -> list[dict[str, Any]]:
     """Copy every run of ``exp`` under ``out`` into ``board/runs/reproduce`` and evaluate the finished ones
     that have no record for their final policy yet; returns the new records."""
     from barc_bench.benchmark.results import read_all
@@ -157,7 +175,7 @@ def figures(exp: Experiment, board: Path) -> list[Path]:
 
     def band(ax, rows_list, xkey, ykey, label, colour, scale=1.0):
         grid, m, lo, hi = method_curves(rows_list, xkey, ykey)
-        line, = ax.plot(grid * scale, m, color=colour, label=label)
+        (line,) = ax.plot(grid * scale, m, color=colour, label=label, marker="o" if np.ptp(grid) == 0 else None)
         ax.fill_between(grid * scale, lo, hi, color=line.get_color(), alpha=0.2, lw=0)
 
     def legend(method, task_name, entries):
@@ -180,18 +198,30 @@ def figures(exp: Experiment, board: Path) -> list[Path]:
             ax.set_xlabel("outer iteration")
             ax.grid(alpha=0.3)
         axes[0].legend(fontsize=8)
-        fig.suptitle("PlanarQuad: mean and 95% bootstrap band over seeds (smoothed reward: evaluated on the "
-                     "original reward)", fontsize=10)
+        fig.suptitle(
+            "PlanarQuad: mean and 95% bootstrap band over seeds (smoothed reward: evaluated on the original reward)",
+            fontsize=10,
+        )
     else:
-        panels = [(t, xk) for t in tasks for xk in ("iteration", "wall_time")] if exp.name == "car" else \
-            [(t, "iteration") for t in tasks]
+        panels = (
+            [(t, xk) for t in tasks for xk in ("iteration", "wall_time")]
+            if exp.name == "car"
+            else [(t, "iteration") for t in tasks]
+        )
         fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 3.8), squeeze=False)
         for ax, (task_name, xkey) in zip(axes[0], panels, strict=True):
             for method in METHODS:
                 entries = runs.get((task_name, method))
                 if entries:
-                    band(ax, [r for _, r, _ in entries], xkey, "test_success", legend(method, task_name, entries),
-                         colour(method), scale=1 / 60 if xkey == "wall_time" else 1.0)
+                    band(
+                        ax,
+                        [r for _, r, _ in entries],
+                        xkey,
+                        "test_success",
+                        legend(method, task_name, entries),
+                        colour(method),
+                        scale=1 / 60 if xkey == "wall_time" else 1.0,
+                    )
             spec = load_spec(task_name)
             ax.axhline(spec["protocol"]["solved_threshold"], color="grey", ls=":", lw=1)
             ax.set_ylim(-0.03, 1.03)
@@ -214,7 +244,7 @@ def brs_figures(exp: Experiment, board: Path) -> list[Path]:
     from barc_bench.viz.curves import plot_task_brs
 
     task = exp.jobs[0][0]
-    horizons = (0.1, 0.2, 0.4) if load_spec(task)["task"]["kind"] == "quad" else (0.5, 1.0, 2.0)
+    horizons = (0.1, 0.2, 0.4) if load_spec(task).kind == "planar_quad" else (0.5, 1.0, 2.0)
     return [plot_task_brs(task, board / "figures", horizons)]
 
 
@@ -269,29 +299,39 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
         by30 = [max(r["test_success"] for r in rs[:30]) for _, rs, _ in entries]
         long_enough = [e for e in entries if e[2] or len(e[1]) >= 30]
         k = sum(b >= 0.95 for b in by30)
-        measured = (f"{k}/{len(entries)} seeds reach 0.95 by iteration 30; best success by then "
-                    f"{_ci(by30)}{_state(entries, expected[key])}")
+        measured = (
+            f"{k}/{len(entries)} seeds reach 0.95 by iteration 30; best success by then "
+            f"{_ci(by30)}{_state(entries, expected[key])}"
+        )
         if len(long_enough) < len(entries):
             verdict = "open: seeds still below 30 iterations"
         else:
-            verdict = ("reproduced" if k == len(entries) else "partly: " if k else "not reproduced: ") + \
-                      ("" if k == len(entries) else f"{len(entries) - k} of {len(entries)} seeds stay below 0.95")
+            verdict = ("reproduced" if k == len(entries) else "partly: " if k else "not reproduced: ") + (
+                "" if k == len(entries) else f"{len(entries) - k} of {len(entries)} seeds stay below 0.95"
+            )
         rows.append(["Car: BaRC reaches > 95 % test success within 30 outer iterations", "> 0.95", measured, verdict])
     else:
         not_run("Car: BaRC reaches > 95 % test success within 30 outer iterations", "> 0.95")
 
     # 2, 3. random 20-40 %, PPO ~0 (car, final success of finished runs)
     for curriculum, claim, paper, ok in (
-            ("random", "Car: the random curriculum reaches 20-40 %", "0.2-0.4", lambda m: 0.2 <= m <= 0.4),
-            ("none", "Car: PPO alone stays near 0", "~0", lambda m: m < 0.05)):
+        ("random", "Car: the random curriculum reaches 20-40 %", "0.2-0.4", lambda m: 0.2 <= m <= 0.4),
+        ("none", "Car: PPO alone stays near 0", "~0", lambda m: m < 0.05),
+    ):
         key = ("Car", curriculum)
         got = [r["success_rate"] for r in recs.get(key, [])]
         if not got:
             not_run(claim, paper)
             continue
         mean = float(np.mean(got))
-        rows.append([claim, paper, f"final success {_ci(got)}, {len(got)} seeds{_state(runs[key], expected[key])}",
-                     ("reproduced" if ok(mean) else "not reproduced") + f": mean {mean:.2f}"])
+        rows.append(
+            [
+                claim,
+                paper,
+                f"final success {_ci(got)}, {len(got)} seeds{_state(runs[key], expected[key])}",
+                ("reproduced" if ok(mean) else "not reproduced") + f": mean {mean:.2f}",
+            ]
+        )
 
     # 4. BaRC best under each mismatch
     for variant in ("CarVelocityNoise", "CarControlBias", "CarOversteer"):
@@ -304,8 +344,11 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
         others = [np.mean(v) for c, v in means.items() if c != "barc" and v]
         best = np.mean(means["barc"]) > max(others) if others else None
         state = _state(runs.get((variant, "barc"), []), expected[(variant, "barc")])
-        verdict = "open: no baseline finished" if best is None else \
-            ("reproduced (means; intervals overlap)" if best else "not reproduced")
+        verdict = (
+            "open: no baseline finished"
+            if best is None
+            else ("reproduced (means; intervals overlap)" if best else "not reproduced")
+        )
         rows.append([claim, "BaRC best", cells + state, verdict])
 
     # 5. quad solved every time in 4-8 iterations
@@ -315,21 +358,32 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
         its = [next((r["iteration"] + 1 for r in rs if r["solved"]), None) for _, rs, _ in entries]
         solved = [i for i in its if i is not None]
         in_range = sum(4 <= i <= 8 for i in solved)
-        measured = (f"solved {len(solved)}/{len(entries)} seeds; iterations to solve "
-                    f"{', '.join(str(i) if i else 'never' for i in its)}{_state(entries, expected[key])}")
-        verdict = ("reproduced" if len(solved) == len(entries) and in_range == len(solved) else
-                   "partly" if solved else "not reproduced") + \
-            f": {in_range} of {len(entries)} seeds solve within 4-8 iterations"
-        rows.append(["PlanarQuad: BaRC solves the task every time, in 4-8 outer iterations", "10/10, 4-8",
-                     measured, verdict])
+        measured = (
+            f"solved {len(solved)}/{len(entries)} seeds; iterations to solve "
+            f"{', '.join(str(i) if i else 'never' for i in its)}{_state(entries, expected[key])}"
+        )
+        verdict = (
+            "reproduced"
+            if len(solved) == len(entries) and in_range == len(solved)
+            else "partly"
+            if solved
+            else "not reproduced"
+        ) + f": {in_range} of {len(entries)} seeds solve within 4-8 iterations"
+        rows.append(
+            ["PlanarQuad: BaRC solves the task every time, in 4-8 outer iterations", "10/10, 4-8", measured, verdict]
+        )
     else:
         not_run("PlanarQuad: BaRC solves the task every time, in 4-8 outer iterations", "every time, 4-8")
 
     # 6, 7. PPO hovers; the smoothed reward hovers near the obstacle (behaviour of the final policies)
-    for name, claim, paper in (("PlanarQuad", "PlanarQuad: PPO alone learns to hover (never reaches the goal)",
-                                "hovers"),
-                               ("PlanarQuadDense", "PlanarQuad: PPO with the smoothed reward hovers near an obstacle",
-                                "hovers near the obstacle")):
+    for name, claim, paper in (
+        ("PlanarQuad", "PlanarQuad: PPO alone learns to hover (never reaches the goal)", "hovers"),
+        (
+            "PlanarQuadDense",
+            "PlanarQuad: PPO with the smoothed reward hovers near an obstacle",
+            "hovers near the obstacle",
+        ),
+    ):
         key = (name, "none")
         got = recs.get(key, [])
         if not got:
@@ -340,24 +394,33 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
         goal = sum(x["outcome"] == "goal" for x in b)
         near = sum(x["outcome"] == "timeout" and x["obstacle_gap"] <= NEAR_OBSTACLE for x in b)
         gaps = ", ".join(f"{x['obstacle_gap']:.2f}" for x in b)
-        measured = (f"{len(b)} seeds: {goal} reach the goal, {hover} stay airborne to the horizon, "
-                    f"{len(b) - goal - hover} crash; final gap to the nearest obstacle (m): {gaps}"
-                    f"{_state(runs[key], expected[key])}")
+        measured = (
+            f"{len(b)} seeds: {goal} reach the goal, {hover} stay airborne to the horizon, "
+            f"{len(b) - goal - hover} crash; final gap to the nearest obstacle (m): {gaps}"
+            f"{_state(runs[key], expected[key])}"
+        )
         if name == "PlanarQuad":
-            verdict = ("reproduced" if hover > len(b) / 2 and goal == 0 else "not reproduced") + \
-                f": {hover}/{len(b)} hover"
+            verdict = (
+                "reproduced" if hover > len(b) / 2 and goal == 0 else "not reproduced"
+            ) + f": {hover}/{len(b)} hover"
         else:
-            verdict = ("reproduced" if near > len(b) / 2 else "not reproduced") + \
-                f": {near}/{len(b)} end airborne within {NEAR_OBSTACLE} m of an obstacle"
+            verdict = (
+                "reproduced" if near > len(b) / 2 else "not reproduced"
+            ) + f": {near}/{len(b)} end airborne within {NEAR_OBSTACLE} m of an obstacle"
         rows.append([claim, paper, measured, verdict])
 
     # 8. BaRC iteration 2-3x a PPO iteration (car, wall clock per outer iteration)
     b_it, p_it = _iteration_seconds(runs.get(("Car", "barc"), [])), _iteration_seconds(runs.get(("Car", "none"), []))
     if b_it and p_it:
         ratio = float(np.median(b_it) / np.median(p_it))
-        rows.append(["Car: a BaRC outer iteration costs 2-3x a PPO iteration", "2-3x",
-                     f"median {np.median(b_it):.0f} s vs {np.median(p_it):.0f} s per outer iteration: {ratio:.1f}x",
-                     ("reproduced" if 2 <= ratio <= 3 else "not reproduced") + f": {ratio:.1f}x"])
+        rows.append(
+            [
+                "Car: a BaRC outer iteration costs 2-3x a PPO iteration",
+                "2-3x",
+                f"median {np.median(b_it):.0f} s vs {np.median(p_it):.0f} s per outer iteration: {ratio:.1f}x",
+                ("reproduced" if 2 <= ratio <= 3 else "not reproduced") + f": {ratio:.1f}x",
+            ]
+        )
     else:
         not_run("Car: a BaRC outer iteration costs 2-3x a PPO iteration", "2-3x")
     return rows, cost_rows(runs)
@@ -394,7 +457,7 @@ def behaviour(record: dict[str, Any], root: Path) -> dict[str, Any]:
     return {"outcome": outcome, "obstacle_gap": gap, "final_xy": (float(x), float(y))}
 
 
-def cost_rows(runs) -> list[list[str]]:
+def cost_rows(runs: dict[tuple[str, str], list[tuple[int, list[dict[str, Any]], bool]]]) -> list[list[str]]:
     """Per population: seeds (finished), frames, wall time (the population's, one thread), CPU hours."""
     out = []
     tot_frames = tot_wall = 0.0
@@ -404,25 +467,41 @@ def cost_rows(runs) -> list[list[str]]:
         tot_frames += frames
         tot_wall += wall
         done = sum(f for _, _, f in entries)
-        out.append([name, method, f"{done}/{len(entries)}", f"{frames / 1e6:.1f} M", f"{wall / 3600:.2f} h",
-                    f"{wall / len(entries) / 60:.0f} min", f"{wall / 3600:.2f}"])
+        out.append(
+            [
+                name,
+                method,
+                f"{done}/{len(entries)}",
+                f"{frames / 1e6:.1f} M",
+                f"{wall / 3600:.2f} h",
+                f"{wall / len(entries) / 60:.0f} min",
+                f"{wall / 3600:.2f}",
+            ]
+        )
     out.append(["all", "", "", f"{tot_frames / 1e6:.1f} M", f"{tot_wall / 3600:.2f} h", "", f"{tot_wall / 3600:.2f}"])
     return out
 
 
 def _md(header: list[str], rows: list[list[str]]) -> list[str]:
-    return ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"] + \
-        ["| " + " | ".join(c.replace("|", "/") for c in r) + " |" for r in rows]
+    return ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"] + [
+        "| " + " | ".join(c.replace("|", "/") for c in r) + " |" for r in rows
+    ]
 
 
 def claims_markdown(board: Path, root: Path) -> str:
     rows, costs = claims(board, root)
-    lines = ["Generated by `barc-bench reproduce` from the published grid runs (`leaderboard/runs/reproduce`) and",
-             "their verified records; intervals are 95 % percentile-bootstrap intervals of the mean over seeds.",
-             "", *_md(["Claim", "Paper", "Measured here", "Verdict"], rows), "",
-             "What the grid cost (one CPU thread per population, wall time as logged; work shared by a population's",
-             "seeds is split evenly between them):", "",
-             *_md(["Task", "Method", "Finished seeds", "Frames", "Wall time", "Per seed", "CPU hours"], costs), ""]
+    lines = [
+        "Generated by `barc-bench reproduce` from the published grid runs (`leaderboard/runs/reproduce`) and",
+        "their verified records; intervals are 95 % percentile-bootstrap intervals of the mean over seeds.",
+        "",
+        *_md(["Claim", "Paper", "Measured here", "Verdict"], rows),
+        "",
+        "What the grid cost (one CPU thread per population, wall time as logged; work shared by a population's",
+        "seeds is split evenly between them):",
+        "",
+        *_md(["Task", "Method", "Finished seeds", "Frames", "Wall time", "Per seed", "CPU hours"], costs),
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -436,22 +515,27 @@ def write_claims(board: Path, root: Path, readme: Path | None) -> Path:
     if readme is not None and readme.is_file():
         page = readme.read_text()
         if CLAIMS_BEGIN in page and CLAIMS_END in page:
-            page = re.sub(re.escape(CLAIMS_BEGIN) + ".*?" + re.escape(CLAIMS_END),
-                          lambda _: f"{CLAIMS_BEGIN}\n{text}{CLAIMS_END}", page, flags=re.S)
+            page = re.sub(
+                re.escape(CLAIMS_BEGIN) + ".*?" + re.escape(CLAIMS_END),
+                lambda _: f"{CLAIMS_BEGIN}\n{text}{CLAIMS_END}",
+                page,
+                flags=re.S,
+            )
             readme.write_text(page)
     return path
 
 
 # -- the command -------------------------------------------------------------------------------------------
-def reproduce(args: argparse.Namespace, say=print) -> int:
+def reproduce(args: argparse.Namespace, say: Callable[[str], object] = print) -> int:
     exp = EXPERIMENTS[args.experiment]
     seeds = seeds_of(exp) if args.seeds is None else args.seeds
     jobs = exp.jobs
     if args.methods:
         unknown = sorted(set(args.methods) - {c for _, c in exp.jobs})
         if unknown:
-            raise ValueError(f"--methods: {args.experiment} has no method {unknown[0]!r}; it has "
-                             f"{sorted({c for _, c in exp.jobs})}")
+            raise ValueError(
+                f"--methods: {args.experiment} has no method {unknown[0]!r}; it has {sorted({c for _, c in exp.jobs})}"
+            )
         jobs = tuple((t, c) for t, c in exp.jobs if c in args.methods)
     exp = Experiment(exp.name, exp.what, jobs, tuple(seeds))
     out = Path(args.out).resolve()
@@ -462,9 +546,19 @@ def reproduce(args: argparse.Namespace, say=print) -> int:
         from barc_bench.experiment.sweep import launch
 
         sweep_args = argparse.Namespace(
-            seeds=seeds, out=str(out), threads=args.threads, workers=args.workers, launcher=args.launcher,
-            address=args.address, retries=args.retries, ppo=args.ppo, curriculum_config=args.curriculum_config,
-            max_iters=args.max_iters, max_frames=args.max_frames, stop_when_solved=args.stop_when_solved)
+            seeds=seeds,
+            out=str(out),
+            threads=args.threads,
+            workers=args.workers,
+            launcher=args.launcher,
+            address=args.address,
+            retries=args.retries,
+            ppo=args.ppo,
+            curriculum_config=args.curriculum_config,
+            max_iters=args.max_iters,
+            max_frames=args.max_frames,
+            stop_when_solved=args.stop_when_solved,
+        )
         rc = launch(sweep_args, list(exp.jobs))
     publish(exp, out, board, root, say)
     from barc_bench.benchmark.page import write_leaderboard

@@ -110,17 +110,29 @@ FIELDS: dict[str, tuple[Callable[[Any], bool], str]] = {
     "total_iterations": (lambda v: _int(v) and v > 0, "a positive integer"),
     "total_frames": (_nonneg_int, "a non-negative integer"),
     "wall_time": (lambda v: _num(v) and v >= 0, "a non-negative number of seconds"),
-    "budget": (_keys({"max_iters": _nonneg_int, "max_frames": _nonneg_int,
-                      "stop_when_solved": lambda v: isinstance(v, bool), "ppo_iters": _opt(_nonneg_int),
-                      "protocol": lambda v: isinstance(v, bool)}),
-               "an object {max_iters, max_frames, stop_when_solved, ppo_iters, protocol}"),
-    "policy_sha256": (lambda v: isinstance(v, str) and len(v) == 64 and all(c in "0123456789abcdef" for c in v),
-                      "64 lowercase hex digits"),
+    "budget": (
+        _keys(
+            {
+                "max_iters": _nonneg_int,
+                "max_frames": _nonneg_int,
+                "stop_when_solved": lambda v: isinstance(v, bool),
+                "ppo_iters": _opt(_nonneg_int),
+                "protocol": lambda v: isinstance(v, bool),
+            }
+        ),
+        "an object {max_iters, max_frames, stop_when_solved, ppo_iters, protocol}",
+    ),
+    "policy_sha256": (
+        lambda v: isinstance(v, str) and len(v) == 64 and all(c in "0123456789abcdef" for c in v),
+        "64 lowercase hex digits",
+    ),
     "run_dir": (_str, "a non-empty string"),
     "versions": (_keys({k: _str for k in VERSION_KEYS}), f"an object of version strings {list(VERSION_KEYS)}"),
     "git_commit": (_str, "a commit hash, optionally with '-dirty', or 'unknown'"),
-    "machine": (_keys({"platform": _str, "cpu_count": lambda v: _int(v) and v > 0, "cpu_model": _str}),
-                "an object {platform, cpu_count, cpu_model}"),
+    "machine": (
+        _keys({"platform": _str, "cpu_count": lambda v: _int(v) and v > 0, "cpu_model": _str}),
+        "an object {platform, cpu_count, cpu_model}",
+    ),
     "timestamp": (_str, "an ISO 8601 time string"),
 }
 
@@ -139,8 +151,9 @@ def validate_record(record: Any, where: str = "record") -> dict[str, Any]:
         if not check(record[key]):
             raise ResultsError(f"{where}: field {key!r} must be {expected}, got {record[key]!r}")
     if record["curriculum"] != record["method"].split("@")[0]:
-        raise ResultsError(f"{where}: field 'method' {record['method']!r} does not start with the curriculum "
-                           f"{record['curriculum']!r}")
+        raise ResultsError(
+            f"{where}: field 'method' {record['method']!r} does not start with the curriculum {record['curriculum']!r}"
+        )
     _check_consistent(record, where)
     return record
 
@@ -155,16 +168,24 @@ def _check_consistent(r: dict[str, Any], where: str) -> None:
 
     task, train = load_spec(r["task"]), load_spec(r["train_task"])
     if benchmark_task(train).id != task.id:
-        raise bad("task", f"is {r['task']!r}, but runs on {r['train_task']!r} are ranked on "
-                          f"{benchmark_task(train).id!r}")
+        raise bad(
+            "task", f"is {r['task']!r}, but runs on {r['train_task']!r} are ranked on {benchmark_task(train).id!r}"
+        )
     if r["method"] != method_name(r["curriculum"], train, task):
-        raise bad("method", f"is {r['method']!r}; a {r['curriculum']} run on {train.name} is "
-                            f"{method_name(r['curriculum'], train, task)!r}")
+        raise bad(
+            "method",
+            f"is {r['method']!r}; a {r['curriculum']} run on {train.name} is "
+            f"{method_name(r['curriculum'], train, task)!r}",
+        )
     want_goal = goal_for_seed(train, r["seed"])
     if (want_goal is None) != (r["goal"] is None) or (
-            want_goal is not None and [round(float(g), 12) for g in want_goal] != [round(g, 12) for g in r["goal"]]):
-        raise bad("goal", f"is {r['goal']}, the protocol goal of seed {r['seed']} is "
-                          f"{None if want_goal is None else list(want_goal)}")
+        want_goal is not None and [round(float(g), 12) for g in want_goal] != [round(g, 12) for g in r["goal"]]
+    ):
+        raise bad(
+            "goal",
+            f"is {r['goal']}, the protocol goal of seed {r['seed']} is "
+            f"{None if want_goal is None else list(want_goal)}",
+        )
     proto = task["protocol"]
     count = protocol_count(task, r["goal"])
     if r["n_test_starts"] != count:
@@ -172,8 +193,9 @@ def _check_consistent(r: dict[str, Any], where: str) -> None:
     if abs(r["success_rate"] * count - round(r["success_rate"] * count)) > 1e-9:
         raise bad("success_rate", f"{r['success_rate']} is not a fraction of {count} test starts")
     if r["solved"] != (r["success_rate"] >= proto["solved_threshold"]):
-        raise bad("solved", f"is {r['solved']} with success_rate {r['success_rate']} (threshold "
-                            f"{proto['solved_threshold']})")
+        raise bad(
+            "solved", f"is {r['solved']} with success_rate {r['success_rate']} (threshold {proto['solved_threshold']})"
+        )
     if (r["iterations_to_solve"] is None) != (r["frames_to_solve"] is None):
         raise bad("frames_to_solve", "and 'iterations_to_solve' must both be null or both be set")
     if r["iterations_to_solve"] is not None and r["iterations_to_solve"] > r["total_iterations"]:
@@ -181,14 +203,18 @@ def _check_consistent(r: dict[str, Any], where: str) -> None:
     if r["frames_to_solve"] is not None and r["frames_to_solve"] > r["total_frames"]:
         raise bad("frames_to_solve", f"{r['frames_to_solve']} exceeds total_frames {r['total_frames']}")
     if r["evaluated_iteration"] >= r["total_iterations"]:
-        raise bad("evaluated_iteration", f"{r['evaluated_iteration']} is not below total_iterations "
-                                         f"{r['total_iterations']}")
+        raise bad(
+            "evaluated_iteration", f"{r['evaluated_iteration']} is not below total_iterations {r['total_iterations']}"
+        )
     b = r["budget"]
     protocol = b["max_iters"] >= proto["max_outer_iters"] and b["max_frames"] >= proto["max_frames"]
     if b["protocol"] != protocol:
-        raise bad("budget", f"says protocol={b['protocol']}, but max_iters {b['max_iters']} / max_frames "
-                            f"{b['max_frames']} against the protocol's {proto['max_outer_iters']} / "
-                            f"{proto['max_frames']}")
+        raise bad(
+            "budget",
+            f"says protocol={b['protocol']}, but max_iters {b['max_iters']} / max_frames "
+            f"{b['max_frames']} against the protocol's {proto['max_outer_iters']} / "
+            f"{proto['max_frames']}",
+        )
     if r["total_iterations"] > b["max_iters"]:
         raise bad("total_iterations", f"{r['total_iterations']} exceeds the budget's max_iters {b['max_iters']}")
 

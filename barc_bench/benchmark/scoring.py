@@ -47,17 +47,29 @@ def versions() -> dict[str, str]:
 
     import barc_bench
 
-    return {"barc_bench": barc_bench.__version__, "torch": torch.__version__, "torchrl": torchrl.__version__,
-            "mujoco": mujoco.__version__, "gymnasium": gymnasium.__version__, "numpy": np.__version__}
+    return {
+        "barc_bench": barc_bench.__version__,
+        "torch": torch.__version__,
+        "torchrl": torchrl.__version__,
+        "mujoco": mujoco.__version__,
+        "gymnasium": gymnasium.__version__,
+        "numpy": np.__version__,
+    }
 
 
 def git_commit(root: Path = SOURCE_ROOT) -> str:
     """HEAD of the checkout at ``root`` ("-dirty" if tracked files changed), "unknown" outside git."""
     try:
-        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
-                              timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+        head = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return f"{head}-dirty" if dirty else head or "unknown"
@@ -72,8 +84,11 @@ def machine() -> dict[str, Any]:
                 break
     except OSError:
         pass
-    return {"platform": platform.platform(), "cpu_count": os.cpu_count() or 1,
-            "cpu_model": model or platform.processor() or "unknown"}
+    return {
+        "platform": platform.platform(),
+        "cpu_count": os.cpu_count() or 1,
+        "cpu_model": model or platform.processor() or "unknown",
+    }
 
 
 # -- the record --------------------------------------------------------------------------------------------
@@ -88,14 +103,17 @@ def build_record(run_dir: str | Path, iteration: int | None = None) -> dict[str,
     bench = benchmark_task(train)
     starts, obs_dim = protocol_starts(bench, policy.goal)
     if policy.agent.obs_dim != obs_dim:
-        raise EvaluationError(f"{policy.path}: policy takes {policy.agent.obs_dim} observations, {bench.id} has "
-                              f"{obs_dim}")
+        raise EvaluationError(
+            f"{policy.path}: policy takes {policy.agent.obs_dim} observations, {bench.id} has {obs_dim}"
+        )
     seed = int(cfg["run"]["seed"])
     ev = evaluate(policy.act, bench, starts, goal=policy.goal, seed=seed)
     threshold = bench["protocol"]["solved_threshold"]
     if [r["iteration"] for r in rows] != list(range(len(rows))):
-        raise EvaluationError(f"{run_dir / 'log.jsonl'}: iterations {[r['iteration'] for r in rows][:10]} are not "
-                              "0, 1, 2, ... (two writers, or an edited log)")
+        raise EvaluationError(
+            f"{run_dir / 'log.jsonl'}: iterations {[r['iteration'] for r in rows][:10]} are not "
+            "0, 1, 2, ... (two writers, or an edited log)"
+        )
     if policy.iteration >= len(rows):
         raise EvaluationError(f"{policy.path}: iteration {policy.iteration} is past the log's {len(rows)} rows")
     # Solved and frames-to-solve: the first iteration whose *policy* meets the threshold. The log names the
@@ -109,12 +127,17 @@ def build_record(run_dir: str | Path, iteration: int | None = None) -> dict[str,
                 solver = load_policy(run_dir, solved_row["iteration"])
             except EvaluationError:
                 solver = None  # a pruned run folder keeps its last policy only: the log's claim stands unchecked
-            solve_success = None if solver is None else evaluate(solver.act, bench, starts, goal=policy.goal,
-                                                                 seed=seed).success_rate
+            solve_success = (
+                None
+                if solver is None
+                else evaluate(solver.act, bench, starts, goal=policy.goal, seed=seed).success_rate
+            )
         if solve_success is not None and solve_success < threshold:
-            raise EvaluationError(f"{run_dir / 'log.jsonl'}: iteration {solved_row['iteration']} is logged as "
-                                  f"solving (test success {solved_row['test_success']}), but its policy scores "
-                                  f"{solve_success:.3f} < {threshold}")
+            raise EvaluationError(
+                f"{run_dir / 'log.jsonl'}: iteration {solved_row['iteration']} is logged as "
+                f"solving (test success {solved_row['test_success']}), but its policy scores "
+                f"{solve_success:.3f} < {threshold}"
+            )
     if ev.success_rate >= threshold and (solved_row is None or solved_row["iteration"] > policy.iteration):
         solved_row = rows[policy.iteration]  # the evaluated policy solves although the log never said so
     run, proto = cfg["run"], bench["protocol"]
@@ -137,7 +160,8 @@ def build_record(run_dir: str | Path, iteration: int | None = None) -> dict[str,
         "total_frames": int(rows[-1]["frames"]),
         "wall_time": float(rows[-1]["wall_time"]),
         "budget": {
-            "max_iters": int(run["max_iters"]), "max_frames": int(run["max_frames"]),
+            "max_iters": int(run["max_iters"]),
+            "max_frames": int(run["max_frames"]),
             "stop_when_solved": bool(run.get("stop_when_solved", True)),
             "ppo_iters": (cfg.get("curriculum") or {}).get("ppo_iters"),
             "protocol": bool(run["max_iters"] >= proto["max_outer_iters"] and run["max_frames"] >= proto["max_frames"]),

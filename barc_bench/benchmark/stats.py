@@ -68,8 +68,9 @@ def bootstrap_ci(scores: Sequence[float], statistic: Statistic, **kwargs) -> tup
     return stratified_bootstrap([scores], statistic, **kwargs)
 
 
-def bootstrap_curve(values: np.ndarray, reps: int = DEFAULT_REPS, confidence: float = 0.95,
-                    seed: int = DEFAULT_SEED) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def bootstrap_curve(
+    values: np.ndarray, reps: int = DEFAULT_REPS, confidence: float = 0.95, seed: int = DEFAULT_SEED
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mean and percentile-bootstrap CI over seeds of curves ``values`` (n_seeds, n_points), per point.
 
     Seeds are resampled as whole curves (one index draw per replicate, shared by all points)."""

@@ -19,14 +19,30 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from barc_bench.benchmark.results import ResultsError, encode, read_results
 
-DERIVED = ("task", "train_task", "method", "curriculum", "seed", "goal", "success_rate", "n_test_starts", "solved",
-           "evaluated_iteration", "iterations_to_solve", "frames_to_solve", "total_iterations", "total_frames",
-           "budget", "policy_sha256")
+DERIVED = (
+    "task",
+    "train_task",
+    "method",
+    "curriculum",
+    "seed",
+    "goal",
+    "success_rate",
+    "n_test_starts",
+    "solved",
+    "evaluated_iteration",
+    "iterations_to_solve",
+    "frames_to_solve",
+    "total_iterations",
+    "total_frames",
+    "budget",
+    "policy_sha256",
+)
 RETURN_TOL = 1e-6
 VERIFIED_NAME = "verified.json"
 
@@ -66,14 +82,17 @@ def verify_record(record: dict[str, Any], root: Path) -> list[str]:
         fresh = build_record(run_dir, record["evaluated_iteration"])
     except (EvaluationError, ResultsError, ValueError) as exc:
         return [f"re-evaluation failed: {exc}"]
-    problems = [f"{key}: recorded {record[key]!r}, re-derived {fresh[key]!r}" for key in DERIVED
-                if record[key] != fresh[key]]
+    problems = [
+        f"{key}: recorded {record[key]!r}, re-derived {fresh[key]!r}" for key in DERIVED if record[key] != fresh[key]
+    ]
     if abs(record["mean_return"] - fresh["mean_return"]) > RETURN_TOL:
         problems.append(f"mean_return: recorded {record['mean_return']!r}, re-derived {fresh['mean_return']!r}")
     return problems
 
 
-def verify(paths: list[str | Path], root: Path | None = None, update: bool = False, out=print) -> int:
+def verify(
+    paths: list[str | Path], root: Path | None = None, update: bool = False, out: Callable[[str], object] = print
+) -> int:
     """Verify every record of ``paths``; prints one line per record; returns the number that failed (a file
     that does not parse counts as one failure)."""
     root = Path.cwd() if root is None else root

@@ -8,7 +8,13 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from barc_bench.curricula.base import Curriculum
+    from barc_bench.spec import TaskSpec
 
 
 @dataclass(frozen=True)
@@ -39,13 +45,30 @@ class CurriculumEntry:
 CURRICULA: dict[str, CurriculumEntry] = {
     e.name: e
     for e in (
-        CurriculumEntry("barc", "barc_bench.curricula.barc:BaRC", "barc_bench.curricula.barc:BaRCConfig", "BaRC",
-                        "BaRC (backward reachability curriculum, Algorithm 1 of the paper)", "tab:blue"),
-        CurriculumEntry("random", "barc_bench.curricula.random:RandomCurriculum",
-                        "barc_bench.curricula.random:RandomConfig", "random curriculum",
-                        "random curriculum (Florensa et al. 2017: starts from random-action rollouts)", "tab:orange"),
-        CurriculumEntry("none", "barc_bench.curricula.none:NoCurriculum", "barc_bench.curricula.none:NoneConfig", "PPO",
-                        "PPO only (from the task's own starts)", "tab:green"),
+        CurriculumEntry(
+            "barc",
+            "barc_bench.curricula.barc:BaRC",
+            "barc_bench.curricula.barc:BaRCConfig",
+            "BaRC",
+            "BaRC (backward reachability curriculum, Algorithm 1 of the paper)",
+            "tab:blue",
+        ),
+        CurriculumEntry(
+            "random",
+            "barc_bench.curricula.random:RandomCurriculum",
+            "barc_bench.curricula.random:RandomConfig",
+            "random curriculum",
+            "random curriculum (Florensa et al. 2017: starts from random-action rollouts)",
+            "tab:orange",
+        ),
+        CurriculumEntry(
+            "none",
+            "barc_bench.curricula.none:NoCurriculum",
+            "barc_bench.curricula.none:NoneConfig",
+            "PPO",
+            "PPO only (from the task's own starts)",
+            "tab:green",
+        ),
     )
 }
 NAMES = tuple(CURRICULA)  # in page and figure order
@@ -68,7 +91,9 @@ def build_curriculum_config(name: str, config: dict | None = None) -> Any:
     return cfg
 
 
-def make_curriculum(name: str, spec, task, rng, config: dict | None = None):
+def make_curriculum(
+    name: str, spec: TaskSpec, task: Any, rng: np.random.Generator, config: dict | None = None
+) -> Curriculum:
     """Curriculum ``name`` for a task, with config overrides (dict of its config dataclass's fields)."""
     return entry(name).cls(spec, task, build_curriculum_config(name, config), rng)
 

@@ -1,25 +1,38 @@
-"""BaRC: backward reachability curriculum (paper Algorithm 1).
+"""BaRC: backward reachability curriculum (paper Algorithm 1), read top to bottom in :meth:`BaRC.outer_iteration`.
 
-starts <- {s_g}; every outer iteration: starts_set <- ExpandBackwards(starts, T); repeat
-{ rho <- N_new from starts_set + N_old from old_starts; TrainPolicy(rho, N_TP) -> success map;
-starts <- Select(success >= C_select); old_starts += starts; frac <- Evaluate(rho, pi) } until frac >= C_pass.
+Algorithm 1 (paper's words)::
+
+    starts <- {s_g}; old_starts <- {}
+    for i in 1 .. N_iter:                                      (the runner: one outer iteration per log row)
+        starts_set <- ExpandBackwards(starts, T)
+        repeat:
+            rho <- Sample(starts_set, N_new) u Sample(old_starts, N_old)
+            pi, success_map <- TrainPolicy(rho, pi)            (the runner, batched over a population)
+            starts <- Select(success_map, C_select)
+            old_starts <- old_starts u starts
+            frac <- Evaluate(rho, pi)                          (the runner, batched)
+        until frac >= C_pass
 
 Evaluate is the fraction of rho from which the current policy (deterministic, mean actions) reaches the goal,
 as the paper's Algorithm 1 says; the released code used |selected| / |rho| from the training episodes
-instead, which counts every start without a finished training episode as a failure.
+instead (``pass_criterion = "selected"``), which counts every start without a finished training episode as a
+failure. ``max_rounds`` caps the repeat loop (the paper has no cap; the run's frame budget still ends it).
 """
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from barc_bench.curricula.base import GrowingCurriculum, StageResult, select, valid_starts
+from barc_bench.curricula.base import GrowingCurriculum, Round, RoundEnd, Train, select, valid_starts
 from barc_bench.models import from_spec
-from barc_bench.reach import expand_backwards
+from barc_bench.reach import ReachableSet, expand_backwards
 from barc_bench.reach.certify import reaches_target
-from barc_bench.rl.success import SuccessMap
+from barc_bench.spec import TaskSpec
 
 
 @dataclass
@@ -57,7 +70,9 @@ PASS_CRITERIA = ("evaluate", "selected")
 CERTIFY_TRIES = 20  # extra batches of 2 N_new BRS samples drawn to find N_new certified ones
 
 
-def contour_edges(brs, n: int, rng: np.random.Generator, reject) -> np.ndarray:
+def contour_edges(
+    brs: ReachableSet, n: int, rng: np.random.Generator, reject: Callable[[np.ndarray], np.ndarray]
+) -> np.ndarray:
     """The released code's default BRS sampler: 5n uniform draws in the BRS bounding box enlarged by 20 % of
     each bound's magnitude (clipped to the model's box; periodic axes as they are), minus rejected states,
     then n draws with replacement weighted by 1 / |sum of the subsystem values| (ties broken at 1e-12)."""
@@ -78,9 +93,8 @@ def contour_edges(brs, n: int, rng: np.random.Generator, reject) -> np.ndarray:
 
 class BaRC(GrowingCurriculum):
     name = "barc"
-    evaluates_rho = True
 
-    def __init__(self, spec, task, config: BaRCConfig, rng):
+    def __init__(self, spec: TaskSpec, task: Any, config: BaRCConfig, rng: np.random.Generator):
         super().__init__(spec, task, config, rng)
         self.model = from_spec(spec)
         table = spec["curriculum"]
@@ -92,25 +106,57 @@ class BaRC(GrowingCurriculum):
             raise ValueError(f"BaRC pass_criterion must be one of {PASS_CRITERIA}, got {config.pass_criterion!r}")
         if config.max_rounds < 0:
             raise ValueError(f"BaRC max_rounds must be >= 0 (0: no cap), got {config.max_rounds}")
-        self.brs = None
-        self.rounds = 0
-        self.round_info: dict = {}
+        self.brs = None  # the current outer iteration's starts_set
 
-    def begin_iteration(self) -> dict:
-        self.brs = expand_backwards(self.model, self.starts, self.config.horizon)
-        self.rounds = 0
+    def outer_iteration(self) -> Round:
+        """One outer iteration of Algorithm 1 (see the module docstring), stepped by the runner."""
+        cfg = self.config
+        # starts_set <- ExpandBackwards(starts, T)
+        self.brs = expand_backwards(self.model, self.starts, cfg.horizon)
         lo, hi = self.brs.bounds
-        return {"brs_bounds": [lo.tolist(), hi.tolist()], "brs_from": len(self.starts)}
+        stage = {"brs_bounds": [lo.tolist(), hi.tolist()], "brs_from": len(self.starts)}
+        for rounds in itertools.count(1):
+            # rho <- Sample(starts_set, N_new) u Sample(old_starts, N_old)
+            new, info = self.sample_starts_set(cfg.n_new)
+            rho = self.with_replay(new)
+            # pi, success_map <- TrainPolicy(rho, pi); frac <- Evaluate(rho, pi)
+            trained = yield Train(rho, evaluate=True)
+            success_map = trained.success_map
+            if trained.evaluated is None:
+                raise ValueError("BaRC needs Evaluate(rho, pi): the success per start of rho (the paper's Evaluate)")
+            # starts <- Select(success_map, C_select); old_starts <- old_starts u starts
+            selected = select(success_map, cfg.c_select)
+            self.keep(selected)
+            frac = float(np.mean(trained.evaluated))
+            unique = len(np.unique(success_map.starts, axis=0))
+            frac_released = len(np.unique(selected, axis=0)) / unique if len(selected) else 0.0
+            # until frac >= C_pass
+            passed = (frac if cfg.pass_criterion == "evaluate" else frac_released) >= cfg.c_pass
+            log = {
+                "round": rounds,
+                "frac_successful": frac,
+                "frac_selected": len(selected) / len(success_map.starts),
+                "frac_selected_unique": frac_released,
+                "passed": passed,
+                "n_starts": len(self.starts),
+                "n_old_starts": len(self.old_starts),
+                **info,
+            }
+            yield RoundEnd(log, done=passed or (cfg.max_rounds > 0 and rounds >= cfg.max_rounds), stage=stage)
 
-    def propose(self) -> np.ndarray:
-        n = self.config.n_new
+    def sample_starts_set(self, n: int) -> tuple[np.ndarray, dict]:
+        """``n`` new starts from the current BRS (by the configured sampler; only valid starts), and the log
+        fields: the fraction of them that truly reach the current starts within T under the full curriculum
+        model, and with ``certify`` how many certified ones were kept."""
         invalid = lambda s: ~valid_starts(self.task, s)  # noqa: E731
-        draw = (lambda k: self.brs.sample(k, self.rng, reject=invalid)) if self.sampler == "rejection" else \
-            (lambda k: contour_edges(self.brs, k, self.rng, invalid))
+        draw = (
+            (lambda k: self.brs.sample(k, self.rng, reject=invalid))
+            if self.sampler == "rejection"
+            else (lambda k: contour_edges(self.brs, k, self.rng, invalid))
+        )
         new = draw(n)
         ok = reaches_target(self.model, self.starts, new, self.brs.horizon)
-        # the fraction of the drawn BRS samples that truly reach the starts within T (logged every round)
-        self.round_info = {"certified_fraction": float(ok.mean())}
+        info = {"certified_fraction": float(ok.mean())}
         if self.certify:
             kept, tries = [new[ok]], 0
             while sum(len(k) for k in kept) < n and tries < CERTIFY_TRIES:
@@ -118,24 +164,7 @@ class BaRC(GrowingCurriculum):
                 kept.append(more[reaches_target(self.model, self.starts, more, self.brs.horizon)])
                 tries += 1
             new = np.concatenate(kept)[:n]
-            self.round_info["certified_kept"] = len(new)
+            info["certified_kept"] = len(new)
             if len(new) < n:  # too few certified states: fill with plain BRS samples (logged)
                 new = np.concatenate([new, draw(n - len(new))])
-        return self.with_replay(new)
-
-    def update(self, success_map: SuccessMap, evaluate=None) -> StageResult:
-        if evaluate is None:
-            raise ValueError("BaRC.update needs evaluate(starts) -> success per start (the paper's Evaluate)")
-        self.rounds += 1
-        selected = select(success_map, self.config.c_select)
-        self.keep(selected)
-        frac = float(np.mean(evaluate(success_map.starts)))
-        unique = len(np.unique(success_map.starts, axis=0))
-        frac_released = len(np.unique(selected, axis=0)) / unique if len(selected) else 0.0
-        crit = frac if self.config.pass_criterion == "evaluate" else frac_released
-        passed = crit >= self.config.c_pass
-        log = {"round": self.rounds, "frac_successful": frac, "frac_selected": len(selected) / len(success_map.starts),
-               "frac_selected_unique": frac_released, "passed": passed, "n_starts": len(self.starts),
-               "n_old_starts": len(self.old_starts), **self.round_info}
-        cap = self.config.max_rounds
-        return StageResult(done=passed or (cap > 0 and self.rounds >= cap), log=log)
+        return new, info

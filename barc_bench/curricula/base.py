@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Generator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -10,37 +10,54 @@ import numpy as np
 import torch
 
 from barc_bench.rl.success import SuccessMap
+from barc_bench.spec import TaskSpec
 
 
 @dataclass
-class StageResult:
-    """Outcome of one TrainPolicy round within an outer iteration."""
+class Train:
+    """A curriculum's request to the runner: TrainPolicy from the starts ``rho`` (one row per start), then,
+    if ``evaluate``, Evaluate(rho): a deterministic rollout of the trained policy from every start."""
 
-    done: bool  # the outer iteration ends (passed, or the curriculum trains once per iteration)
-    log: dict[str, Any] = field(default_factory=dict)
+    rho: np.ndarray
+    evaluate: bool = False
+
+
+@dataclass
+class Trained:
+    """The runner's answer to :class:`Train`: the training episodes' success map, and Evaluate's success
+    per start of ``success_map.starts`` (None unless asked for)."""
+
+    success_map: SuccessMap
+    evaluated: np.ndarray | None = None
+
+
+@dataclass
+class RoundEnd:
+    """What a curriculum reports after each TrainPolicy round: the round's log fields, whether the outer
+    iteration ends (``done``: the stage passed, or the curriculum trains once per iteration), and the stage's
+    own fields for the iteration's log row (BaRC: the BRS bounds)."""
+
+    log: dict[str, Any]
+    done: bool
+    stage: dict[str, Any] = field(default_factory=dict)
+
+
+Round = Generator[Train | RoundEnd, Trained | None, None]
 
 
 class Curriculum:
-    """Protocol: per outer iteration ``begin_iteration()``, then rounds of ``propose()`` (rho) ->
-    TrainPolicy -> ``update(success_map, evaluate)`` until ``StageResult.done``. ``evaluate(starts)`` rolls
-    the current policy out deterministically from each start and returns a bool per start (the paper's
-    Evaluate). State is saved as tensors/lists."""
+    """A curriculum is its outer iteration, written top to bottom as a generator (:meth:`outer_iteration`):
+    it yields :class:`Train` (the runner trains and answers with :class:`Trained`), then :class:`RoundEnd`;
+    it loops until a RoundEnd says ``done``. The runner steps every seed's generator in lock-step (one round
+    at a time) and may close one early (budget spent). State that outlives an iteration (``state_dict``) is
+    saved as tensors/lists at iteration ends."""
 
     name = "base"
-    evaluates_rho = False
-    """Whether ``update`` needs ``evaluate`` (the runner then computes Evaluate(rho) for it, batched)."""
 
-    def __init__(self, spec, task, config, rng: np.random.Generator):
+    def __init__(self, spec: TaskSpec, task: Any, config: Any, rng: np.random.Generator):
         self.spec, self.task, self.config, self.rng = spec, task, config, rng
 
-    def begin_iteration(self) -> dict[str, Any]:
-        return {}
-
-    def propose(self) -> np.ndarray:
-        raise NotImplementedError
-
-    def update(self, success_map: SuccessMap, evaluate: Callable[[np.ndarray], np.ndarray] | None = None
-               ) -> StageResult:
+    def outer_iteration(self) -> Round:
         raise NotImplementedError
 
     def state_dict(self) -> dict[str, Any]:
@@ -54,15 +71,14 @@ class GrowingCurriculum(Curriculum):
     """Shared state of BaRC and the random curriculum: ``starts`` (seeded with the task's goal state s_g)
     from which new starts are generated, and the ``old_starts`` replay buffer."""
 
-    def __init__(self, spec, task, config, rng: np.random.Generator):
+    def __init__(self, spec: TaskSpec, task: Any, config: Any, rng: np.random.Generator):
         super().__init__(spec, task, config, rng)
         self.starts = np.atleast_2d(task.goal_state()).astype(np.float64)
         self.old_starts = np.empty((0, self.starts.shape[1]))
 
     def with_replay(self, new: np.ndarray) -> np.ndarray:
         """rho: the new starts plus ``config.n_old`` replayed old starts (uniform, with replacement)."""
-        self.rho = np.concatenate([new, sample_rows(self.old_starts, self.config.n_old, self.rng)])
-        return self.rho
+        return np.concatenate([new, sample_rows(self.old_starts, self.config.n_old, self.rng)])
 
     def keep(self, selected: np.ndarray) -> None:
         """Selected starts become the next seeds and join the replay buffer (no selection: keep the seeds)."""
@@ -77,7 +93,7 @@ class GrowingCurriculum(Curriculum):
         self.starts, self.old_starts = from_tensor(state["starts"]), from_tensor(state["old_starts"])
 
 
-def valid_starts(task, states: np.ndarray) -> np.ndarray:
+def valid_starts(task: Any, states: np.ndarray) -> np.ndarray:
     """Mask of states a reset accepts: finite, inside the task's state bounds, not blocked (collisions)."""
     states = np.asarray(states, dtype=np.float64)
     ok = np.all(np.isfinite(states), axis=1)
@@ -93,10 +109,10 @@ def sample_rows(states: np.ndarray, n: int, rng: np.random.Generator) -> np.ndar
     return states[rng.integers(len(states), size=n)]
 
 
-def select(success_map: SuccessMap, lo: float, hi: float = 1.0, inclusive_hi: bool = True) -> np.ndarray:
+def select(success_map: SuccessMap, lo: float, hi: float = 1.0) -> np.ndarray:
     """Starts whose training success rate lies in [lo, hi] (starts without a finished episode are left out)."""
     rate = success_map.success_rate
-    ok = np.isfinite(rate) & (rate >= lo) & ((rate <= hi) if inclusive_hi else (rate < hi))
+    ok = np.isfinite(rate) & (rate >= lo) & (rate <= hi)
     return success_map.starts[ok]
 
 

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from barc_bench.curricula.base import Curriculum, StageResult
-from barc_bench.rl.success import SuccessMap
+from barc_bench.curricula.base import Curriculum, Round, RoundEnd, Train
 
 
 @dataclass
@@ -17,8 +16,7 @@ class NoneConfig:
 class NoCurriculum(Curriculum):
     name = "none"
 
-    def propose(self):
-        return self.task.default_starts()
-
-    def update(self, success_map: SuccessMap, evaluate=None) -> StageResult:
-        return StageResult(done=True, log={"n_starts": len(success_map.starts), "n_old_starts": 0})
+    def outer_iteration(self) -> Round:
+        """One round per outer iteration: TrainPolicy from the task's own starts."""
+        trained = yield Train(self.task.default_starts())
+        yield RoundEnd({"n_starts": len(trained.success_map.starts), "n_old_starts": 0}, done=True)

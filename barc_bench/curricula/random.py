@@ -5,12 +5,13 @@ whose training success rate lies in [R_min, R_max]; N_new new and N_old replayed
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from barc_bench.curricula.base import GrowingCurriculum, StageResult, sample_rows, select, valid_starts
+from barc_bench.curricula.base import GrowingCurriculum, Round, RoundEnd, Train, sample_rows, select, valid_starts
 from barc_bench.envs.core import TaskSimulator
-from barc_bench.rl.success import SuccessMap
+from barc_bench.spec import TaskSpec
 
 
 @dataclass
@@ -34,7 +35,7 @@ class RandomConfig:
 class RandomCurriculum(GrowingCurriculum):
     name = "random"
 
-    def __init__(self, spec, task, config: RandomConfig, rng):
+    def __init__(self, spec: TaskSpec, task: Any, config: RandomConfig, rng: np.random.Generator):
         super().__init__(spec, task, config, rng)
         self._sim = None
 
@@ -58,11 +59,14 @@ class RandomCurriculum(GrowingCurriculum):
         states = np.concatenate(visited)
         return states[valid_starts(self.task, states)]
 
-    def propose(self) -> np.ndarray:
-        return self.with_replay(sample_rows(self.sample_nearby(), self.config.n_new, self.rng))
-
-    def update(self, success_map: SuccessMap, evaluate=None) -> StageResult:
-        good = select(success_map, self.config.r_min, self.config.r_max)
+    def outer_iteration(self) -> Round:
+        """One round per outer iteration: rho <- Sample(nearby states of the good starts, N_new) u
+        Sample(old_starts, N_old); TrainPolicy(rho); good starts <- Select(success_map, R_min, R_max)."""
+        cfg = self.config
+        rho = self.with_replay(sample_rows(self.sample_nearby(), cfg.n_new, self.rng))
+        trained = yield Train(rho)
+        good = select(trained.success_map, cfg.r_min, cfg.r_max)
         self.keep(good)
-        log = {"n_good": len(good), "n_starts": len(self.starts), "n_old_starts": len(self.old_starts)}
-        return StageResult(done=True, log=log)
+        yield RoundEnd(
+            {"n_good": len(good), "n_starts": len(self.starts), "n_old_starts": len(self.old_starts)}, done=True
+        )

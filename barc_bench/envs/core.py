@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import numpy.typing as npt
 
 from barc_bench.sim.disturbances import make_disturbance
 from barc_bench.spec import TaskSpec, task_kind
@@ -31,8 +32,16 @@ class TaskSimulator:
     first group's task.
     """
 
-    def __init__(self, spec: TaskSpec, num_envs: int, goal=None, nthread: int | None = None,
-                 goals: Sequence | None = None, group_sizes: Sequence[int] | None = None, **task_kwargs):
+    def __init__(
+        self,
+        spec: TaskSpec,
+        num_envs: int,
+        goal: Sequence[float] | None = None,
+        nthread: int | None = None,
+        goals: Sequence | None = None,
+        group_sizes: Sequence[int] | None = None,
+        **task_kwargs,
+    ):
         self.spec = spec
         self.num_envs = num_envs
         cls = task_class(spec)
@@ -42,13 +51,14 @@ class TaskSimulator:
                 raise ValueError(f"num_envs={num_envs} does not split into {len(goals)} equal groups")
             group_sizes = [num_envs // len(goals)] * len(goals)
         if len(group_sizes) != len(goals) or sum(group_sizes) != num_envs or min(group_sizes) < 1:
-            raise ValueError(f"group_sizes {list(group_sizes)} must be {len(goals)} positive sizes "
-                             f"summing to {num_envs}")
+            raise ValueError(
+                f"group_sizes {list(group_sizes)} must be {len(goals)} positive sizes summing to {num_envs}"
+            )
         self.tasks = [cls(spec, goal=g, **task_kwargs) for g in goals]
         self.task = self.tasks[0]
         self.row_group = np.repeat(np.arange(len(goals)), group_sizes)
         self._group_start = np.concatenate([[0], np.cumsum(group_sizes)])
-        self.physics = self.task.physics_class(spec, num_envs, nthread)
+        self.physics = task_kind(spec).load("physics")(spec, num_envs, nthread)
         self.disturbance = make_disturbance(spec["disturbance"])
         self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(num_envs)]
         self.state_dim = len(self.task.state_names)
@@ -66,7 +76,7 @@ class TaskSimulator:
         return [(self.tasks[g], np.flatnonzero(groups == g)) for g in np.unique(groups)]
 
     # -- validation -------------------------------------------------------------------------------------
-    def check_states(self, states, count: int | None = None) -> np.ndarray:
+    def check_states(self, states: npt.ArrayLike, count: int | None = None) -> np.ndarray:
         """Validated (k, d) float64 curriculum states; ValueError names the bad component."""
         s = np.asarray(states, dtype=np.float64)
         if s.ndim == 1:
@@ -83,23 +93,22 @@ class TaskSimulator:
                 raise ValueError(f"start state component {name!r} is not finite: {col}")
             bad = (col < lo[j]) | (col > hi[j])
             if bad.any():
-                raise ValueError(
-                    f"start state component {name!r} = {col[bad][0]} outside [{lo[j]}, {hi[j]}]"
-                )
+                raise ValueError(f"start state component {name!r} = {col[bad][0]} outside [{lo[j]}, {hi[j]}]")
         blocked = self.task.start_blocked(s)
         if blocked.any():
             raise ValueError(f"start state {s[blocked][0]} is not free: {self.task.blocked_reason}")
         return s
 
-    def check_actions(self, actions, count: int) -> np.ndarray:
+    def check_actions(self, actions: npt.ArrayLike, count: int) -> np.ndarray:
         """Validated (count, m) float64 actions, clipped to the action space."""
         a = np.asarray(actions)
         if a.dtype.kind not in "iuf":
             raise ValueError(f"action must be real numbers, got dtype {a.dtype}")
         a = a.astype(np.float64)
         if a.shape not in ((count, self.action_dim),) and not (count == 1 and a.shape == (self.action_dim,)):
-            raise ValueError(f"action must have shape {(count, self.action_dim) if count > 1 else (self.action_dim,)}"
-                             f", got {a.shape}")
+            raise ValueError(
+                f"action must have shape {(count, self.action_dim) if count > 1 else (self.action_dim,)}, got {a.shape}"
+            )
         a = a.reshape(count, self.action_dim)
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action contains NaN or inf: {a}")
@@ -108,8 +117,17 @@ class TaskSimulator:
 
     # -- state --------------------------------------------------------------------------------------------
     def seed(self, rows: Sequence[int], seeds: Sequence[int | None]) -> None:
+        """Fresh RNGs for env ``rows`` (``default_rng(seed)``: the stream of gymnasium's ``np_random(seed)``)."""
         for row, seed in zip(rows, seeds, strict=True):
             self.rngs[row] = np.random.default_rng(seed)
+
+    def rng_states(self, rows: Sequence[int]) -> list[dict]:
+        """The bit-generator states of env ``rows``' RNGs (for checkpoints)."""
+        return [self.rngs[r].bit_generator.state for r in rows]
+
+    def set_rng_states(self, rows: Sequence[int], states: Sequence[dict]) -> None:
+        for r, state in zip(rows, states, strict=True):
+            self.rngs[r].bit_generator.state = state
 
     def set_states(self, rows: np.ndarray, states: np.ndarray) -> None:
         """Place env ``rows`` at validated curriculum states."""
@@ -129,8 +147,9 @@ class TaskSimulator:
         return out
 
     # -- stepping -----------------------------------------------------------------------------------------
-    def step(self, actions, rows: np.ndarray | None = None
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def step(
+        self, actions: npt.ArrayLike, rows: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Advance every env (or env ``rows``) one control step: (obs, reward, success, failure, terminated)
         of those envs; the others stay where they are."""
         k = self.num_envs if rows is None else len(rows)

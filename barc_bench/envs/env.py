@@ -6,6 +6,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import numpy.typing as npt
 
 from barc_bench.envs.core import TaskSimulator
 from barc_bench.envs.render import StateRenderer
@@ -49,15 +50,16 @@ class BarcEnv(gym.Env):
         self._renderer: StateRenderer | None = None
         self._terminated = False
         if camera is not None:
-            self._make_renderer()  # fail early on an unknown camera
+            self.renderer()  # fail early on an unknown camera
 
-    def _make_renderer(self) -> StateRenderer:
+    def renderer(self) -> StateRenderer:
+        """The env's offscreen renderer (made on first use, with the render arguments given to the env)."""
         if self._renderer is None:
             self._renderer = StateRenderer(self.sim.physics.model, *self._render_args)
             self.task.configure_renderer(self._renderer)
         return self._renderer
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         self.sim.rngs[0] = self.np_random
         options = options or {}
@@ -67,8 +69,9 @@ class BarcEnv(gym.Env):
         if "state" in options and options["state"] is not None:
             state = options["state"]
             if np.ndim(state) != 1:
-                raise ValueError(f"options['state'] must be one state of shape ({self.sim.state_dim},), "
-                                 f"got shape {np.shape(state)}")
+                raise ValueError(
+                    f"options['state'] must be one state of shape ({self.sim.state_dim},), got shape {np.shape(state)}"
+                )
         else:
             starts = self.task.default_starts()
             state = starts[self.np_random.integers(len(starts))]
@@ -76,7 +79,7 @@ class BarcEnv(gym.Env):
         self._terminated = False
         return self.sim.observe()[0], {}
 
-    def step(self, action):
+    def step(self, action: npt.ArrayLike) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if np.shape(action) != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {np.shape(action)}")
         if self._terminated:
@@ -94,12 +97,12 @@ class BarcEnv(gym.Env):
         """The task's deterministic evaluation starts (k, d)."""
         return self.task.test_starts()
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
-        return self.task.render(self._make_renderer(), self.sim.physics.state[0])
+        return self.task.render(self.renderer(), self.sim.physics.state[0])
 
-    def close(self):
+    def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import mujoco
 import numpy as np
 
@@ -24,7 +26,9 @@ class StateRenderer:
         self.extra: list[tuple] = []  # decorations drawn into every frame: ("arrow"|"sphere", ...)
         self._renderer: mujoco.Renderer | None = None
 
-    def frame(self, lookat, half_extent: float, azimuth: float = 90.0, elevation: float = -90.0) -> None:
+    def frame(
+        self, lookat: Sequence[float], half_extent: float, azimuth: float = 90.0, elevation: float = -90.0
+    ) -> None:
         """Use a free camera looking at ``lookat`` (world, m) that fits a square of half-side ``half_extent``."""
         cam = mujoco.MjvCamera()
         cam.type = mujoco.mjtCamera.mjCAMERA_FREE
@@ -34,8 +38,13 @@ class StateRenderer:
         cam.azimuth, cam.elevation = azimuth, elevation
         self.free_camera = cam
 
-    def render(self, state: np.ndarray, mocap_pos=None, mocap_quat=None, extra: list[tuple] | None = None
-               ) -> np.ndarray:
+    def render(
+        self,
+        state: np.ndarray,
+        mocap_pos: np.ndarray | None = None,
+        mocap_quat: np.ndarray | None = None,
+        extra: list[tuple] | None = None,
+    ) -> np.ndarray:
         """RGB frame of ``state``; ``extra``: per-frame decorations like :attr:`extra` (arrows: ("arrow", from,
         to, width, rgba); spheres: ("sphere", pos, radius, rgba))."""
         if self._renderer is None:
@@ -55,14 +64,27 @@ class StateRenderer:
             geom = scene.geoms[scene.ngeom]
             if item[0] == "arrow":
                 _, start, end, width, rgba = item
-                mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
-                                    np.asarray(rgba, dtype=np.float32))
-                mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, width, np.asarray(start, float),
-                                     np.asarray(end, float))
+                mujoco.mjv_initGeom(
+                    geom,
+                    mujoco.mjtGeom.mjGEOM_ARROW,
+                    np.zeros(3),
+                    np.zeros(3),
+                    np.eye(3).ravel(),
+                    np.asarray(rgba, dtype=np.float32),
+                )
+                mujoco.mjv_connector(
+                    geom, mujoco.mjtGeom.mjGEOM_ARROW, width, np.asarray(start, float), np.asarray(end, float)
+                )
             else:
                 _, pos, radius, rgba = item
-                mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_SPHERE, np.full(3, radius), np.asarray(pos, float),
-                                    np.eye(3).ravel(), np.asarray(rgba, dtype=np.float32))
+                mujoco.mjv_initGeom(
+                    geom,
+                    mujoco.mjtGeom.mjGEOM_SPHERE,
+                    np.full(3, radius),
+                    np.asarray(pos, float),
+                    np.eye(3).ravel(),
+                    np.asarray(rgba, dtype=np.float32),
+                )
             scene.ngeom += 1
         return self._renderer.render().copy()
 

@@ -29,9 +29,11 @@ controls, disturbances, reward and episode rules as the Gymnasium id of that spe
 from __future__ import annotations
 
 import collections
+from collections.abc import Sequence
 
 import mujoco
 import numpy as np
+import numpy.typing as npt
 from dm_control import mujoco as dm_mujoco
 from dm_control.rl import control
 from dm_env import specs
@@ -85,7 +87,7 @@ class Physics(dm_mujoco.Physics):
 class BarcTask(control.Task):
     """A barc-bench task (spec, task logic, disturbance) on a dm_control :class:`Physics`."""
 
-    def __init__(self, spec: TaskSpec, goal=None, random: int | None = None):
+    def __init__(self, spec: TaskSpec, goal: Sequence[float] | None = None, random: int | None = None):
         super().__init__()
         # one-env simulator: the task logic, the disturbance and the maps between curriculum states,
         # actions and MuJoCo controls; its physics array mirrors the dm_control physics' state
@@ -97,7 +99,7 @@ class BarcTask(control.Task):
         self._controls = self._token = None
 
     # -- starts ------------------------------------------------------------------------------------------
-    def set_start(self, state) -> None:
+    def set_start(self, state: npt.ArrayLike) -> None:
         """The next ``reset()`` starts exactly at curriculum state ``state`` (validated now)."""
         self._start = self.sim.check_states(state, 1)[0]
 
@@ -117,10 +119,11 @@ class BarcTask(control.Task):
     # -- stepping ----------------------------------------------------------------------------------------
     def action_spec(self, physics: Physics) -> specs.BoundedArray:
         space = self.task_logic.action_space
-        return specs.BoundedArray(space.shape, np.float64, space.low.astype(np.float64),
-                                  space.high.astype(np.float64), name="action")
+        return specs.BoundedArray(
+            space.shape, np.float64, space.low.astype(np.float64), space.high.astype(np.float64), name="action"
+        )
 
-    def before_step(self, action, physics: Physics) -> None:
+    def before_step(self, action: npt.ArrayLike, physics: Physics) -> None:
         sim = self.sim
         a = sim.check_actions(np.asarray(action), 1)
         u = sim.disturbance.controls(a, [self.rng])
@@ -147,7 +150,7 @@ class BarcTask(control.Task):
         out, i = collections.OrderedDict(), 0
         for name, width in OBSERVATIONS[self.spec_data.kind]:
             width = len(obs) - i if width is None else width
-            out[name] = obs[i:i + width].copy()
+            out[name] = obs[i : i + width].copy()
             i += width
         return out
 
@@ -163,8 +166,9 @@ class BarcTask(control.Task):
         return self._outcome[1]
 
 
-def load(domain_name: str, task_name: str, task_kwargs: dict | None = None,
-         environment_kwargs: dict | None = None) -> control.Environment:
+def load(
+    domain_name: str, task_name: str, task_kwargs: dict | None = None, environment_kwargs: dict | None = None
+) -> control.Environment:
     """A dm_control ``Environment`` of a barc-bench task (see the module docstring)."""
     key = (domain_name, task_name)
     known = _specs()
@@ -177,7 +181,13 @@ def load(domain_name: str, task_name: str, task_kwargs: dict | None = None,
     mujoco.mj_saveModel(model, None, mjb)  # the compiled model, byte for byte (dm_control wraps its own copy)
     physics = Physics.from_byte_string(mjb.tobytes())
     t = spec["time"]
-    env = control.Environment(physics, task, time_limit=t["horizon"] * t["control_dt"], n_sub_steps=spec.substeps,
-                              legacy_step=False, **(environment_kwargs or {}))
+    env = control.Environment(
+        physics,
+        task,
+        time_limit=t["horizon"] * t["control_dt"],
+        n_sub_steps=spec.substeps,
+        legacy_step=False,
+        **(environment_kwargs or {}),
+    )
     env._step_limit = t["horizon"]  # exactly the horizon (time_limit / control_timestep may round below it)
     return env

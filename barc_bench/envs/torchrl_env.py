@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import torch
 from gymnasium.vector import AutoresetMode
 from tensordict import TensorDict, TensorDictBase
@@ -12,7 +13,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from barc_bench.envs.vector import BarcVectorEnv, SamplerFn, StartDistribution
-from barc_bench.spec import load_spec
+from barc_bench.spec import TaskSpec, load_spec
 
 
 class BarcTorchEnv(EnvBase):
@@ -53,7 +54,9 @@ class BarcTorchEnv(EnvBase):
         self.action_spec = Bounded(
             low=torch.as_tensor(np.broadcast_to(act_space.low, (n, *act_space.shape)).copy()),
             high=torch.as_tensor(np.broadcast_to(act_space.high, (n, *act_space.shape)).copy()),
-            shape=(n, *act_space.shape), dtype=torch.float32, device=self.device,
+            shape=(n, *act_space.shape),
+            dtype=torch.float32,
+            device=self.device,
         )
         self.reward_spec = Unbounded(shape=(n, 1), dtype=torch.float32, device=self.device)
         self.done_spec = Composite(
@@ -66,12 +69,12 @@ class BarcTorchEnv(EnvBase):
         """See :meth:`BarcVectorEnv.set_start_sampler`; returns the sampler's ``start_version``."""
         return self.vector_env.set_start_sampler(sampler)
 
-    def reset_to(self, states) -> TensorDictBase:
+    def reset_to(self, states: npt.ArrayLike) -> TensorDictBase:
         """Reset every env to curriculum states ``(N, d)`` (``start_index`` -1)."""
         self.vector_env.reset(options={"states": states})
         for v in self._flags.values():
             v[:] = False
-        return self._out(self.vector_env._obs, None)
+        return self._out(self.vector_env.last_obs, None)
 
     # -- EnvBase ---------------------------------------------------------------------------------------------
     def _set_seed(self, seed: int | None) -> None:
@@ -79,12 +82,12 @@ class BarcTorchEnv(EnvBase):
         self._pending_seeds = [None] * n if seed is None else [int(seed) + i for i in range(n)]
 
     def _out(self, obs: np.ndarray, reward: np.ndarray | None) -> TensorDict:
-        v = self.vector_env
+        start = self.vector_env.start_fields()
         out = {
             "observation": torch.from_numpy(obs.astype(np.float32)),
-            "start_index": torch.from_numpy(v._start_index[:, None].copy()),
-            "start_version": torch.from_numpy(v._start_version[:, None].copy()),
-            "start_state": torch.from_numpy(v._start_state.copy()),
+            "start_index": torch.from_numpy(start["start_index"][:, None].copy()),
+            "start_version": torch.from_numpy(start["start_version"][:, None].copy()),
+            "start_state": torch.from_numpy(start["start_state"]),
         }
         for k, flag in self._flags.items():
             out[k] = torch.from_numpy(flag.copy())
@@ -124,13 +127,17 @@ class BarcTorchEnv(EnvBase):
 
 
 def make_torchrl_env(
-    env_id: str, num_envs: int = 1, seed: int | None = None, device: str | torch.device = "cpu", **kwargs: Any
+    env_id: str | TaskSpec,
+    num_envs: int = 1,
+    seed: int | None = None,
+    device: str | torch.device = "cpu",
+    **kwargs: Any,
 ) -> BarcTorchEnv:
     """TorchRL env of ``num_envs`` batched envs of a registered task (id or spec name).
 
     ``kwargs`` go to :class:`BarcVectorEnv` (``goal``, ``max_episode_steps``, ``nthread``, task options)."""
     spec = load_spec(env_id)
-    vector_env = BarcVectorEnv(spec.name, num_envs=num_envs, autoreset_mode=AutoresetMode.DISABLED, **kwargs)
+    vector_env = BarcVectorEnv(spec, num_envs=num_envs, autoreset_mode=AutoresetMode.DISABLED, **kwargs)
     env = BarcTorchEnv(vector_env, device=device)
     if seed is not None:
         env.set_seed(seed)

@@ -11,6 +11,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -29,7 +30,7 @@ class StartDistribution:
     ``rng.random()``. So the draws of one env never depend on the other envs.
     """
 
-    def __init__(self, states, weights=None):
+    def __init__(self, states: npt.ArrayLike, weights: npt.ArrayLike | None = None):
         self.states = np.array(states, dtype=np.float64, ndmin=2)
         if self.states.ndim != 2 or len(self.states) == 0:
             raise ValueError(f"start states must be a non-empty (k, d) array, got shape {np.shape(states)}")
@@ -192,13 +193,18 @@ class BarcVectorEnv(VectorEnv):
 
     def _start_info(self, mask: np.ndarray) -> dict[str, Any]:
         return {
-            "start_index": self._start_index.copy(), "_start_index": mask,
-            "start_version": self._start_version.copy(), "_start_version": mask,
-            "start_state": self._start_state.copy(), "_start_state": mask,
+            "start_index": self._start_index.copy(),
+            "_start_index": mask,
+            "start_version": self._start_version.copy(),
+            "_start_version": mask,
+            "start_state": self._start_state.copy(),
+            "_start_state": mask,
         }
 
     # -- gymnasium API -----------------------------------------------------------------------------------
-    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
+    def reset(
+        self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset all envs (or ``options["reset_mask"]``); see the class docstring for seeds and starts."""
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
@@ -241,7 +247,7 @@ class BarcVectorEnv(VectorEnv):
             if s is not None:
                 self.sim.rngs[r] = seeding.np_random(int(s))[0]
 
-    def step(self, actions):
+    def step(self, actions: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Advance every env one control step; finished envs autoreset (SAME_STEP) or wait (DISABLED)."""
         if self._needs_reset.any():
             raise RuntimeError(
@@ -255,14 +261,21 @@ class BarcVectorEnv(VectorEnv):
         done = terminated | truncated
         all_ = self._all
         infos: dict[str, Any] = {
-            "is_success": success, "_is_success": all_, "is_failure": failure, "_is_failure": all_,
+            "is_success": success,
+            "_is_success": all_,
+            "is_failure": failure,
+            "_is_failure": all_,
             **self._start_info(all_),
         }
         self._obs[:] = obs
         if done.any():
             rows = np.flatnonzero(done)
-            infos["episode"] = {"r": np.where(done, self._returns, 0.0), "l": np.where(done, self._steps, 0),
-                                "_r": done, "_l": done}
+            infos["episode"] = {
+                "r": np.where(done, self._returns, 0.0),
+                "l": np.where(done, self._steps, 0),
+                "_r": done,
+                "_l": done,
+            }
             infos["_episode"] = done
             infos["final_obs"], infos["_final_obs"] = obs, done
             infos["final_info"] = {k: v if k[0] != "_" else done for k, v in infos.items() if k in _FINAL_KEYS}
@@ -275,6 +288,20 @@ class BarcVectorEnv(VectorEnv):
         return self._obs.copy(), reward, terminated, truncated, infos
 
     # -- extras ------------------------------------------------------------------------------------------
+    def start_fields(self) -> dict[str, np.ndarray]:
+        """Each env's current episode start (copies): the sampler index it came from (-1: given by the caller),
+        the sampler version it was drawn under, and the start state."""
+        return {
+            "start_index": self._start_index.copy(),
+            "start_version": self._start_version.copy(),
+            "start_state": self._start_state.copy(),
+        }
+
+    @property
+    def last_obs(self) -> np.ndarray:
+        """The observations of the last reset or step (a copy; autoreset rows hold their new episode's first)."""
+        return self._obs.copy()
+
     def curriculum_state(self) -> np.ndarray:
         """Current states (N, d) in curriculum coordinates (float64, the task's ``state_names``)."""
         return self.sim.curriculum_state().copy()

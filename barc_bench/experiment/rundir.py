@@ -125,8 +125,10 @@ def load_policy(run_dir: str | Path, iteration: int | None = None) -> LoadedPoli
         raise EvaluationError(f"{path}: file holds iteration {payload['iteration']!r}, its name says {want_iter}")
     for key in ("curriculum", "seed"):  # policy files since the population runner carry the run's identity
         if key in payload and payload[key] != cfg["run"][key]:
-            raise EvaluationError(f"{path}: policy of a run with {key}={payload[key]!r}, but {run_dir / 'config.json'} "
-                                  f"says {cfg['run'][key]!r}")
+            raise EvaluationError(
+                f"{path}: policy of a run with {key}={payload[key]!r}, but {run_dir / 'config.json'} "
+                f"says {cfg['run'][key]!r}"
+            )
     goal = cfg.get("goal")
     if not _same_goal(payload["goal"], goal):
         raise EvaluationError(f"{path}: policy goal {payload['goal']!r} differs from the run's goal {goal!r}")

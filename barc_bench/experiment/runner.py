@@ -2,16 +2,16 @@
 trained together, each seed in its own run folder with a log row and an atomic checkpoint per outer
 iteration; a killed population resumes where each seed stopped and writes the same rows.
 
-Run folder (one per seed): ``config.json`` (everything that defines the run), ``log.jsonl`` (one row per
-outer iteration), ``checkpoint.pt`` (latest full state of that seed), ``policies/iter_NNNN.pt`` (policy
-after each iteration).
+Each seed writes its own run folder (layout: :mod:`barc_bench.experiment.rundir`).
 
-A population advances in lock-step *rounds*: every seed that is still training proposes its rho, one
-batched TrainPolicy trains them all, Evaluate(rho) runs batched for the seeds whose curriculum asks for it,
-and each seed's curriculum decides alone whether its outer iteration ends (a seed that passes its stage
-expands its BRS next round while another retrains). Seeds whose outer iteration ended in the same round
-are evaluated on their test starts together. A seed that is solved or out of budget stops costing anything.
-Nothing a seed computes depends on the others, so its log rows (timings aside) are those it writes alone.
+A population advances in lock-step *rounds*. Each seed's curriculum is its outer iteration written as a
+generator (``Curriculum.outer_iteration``; BaRC's is Algorithm 1 top to bottom): the runner steps every active
+seed's generator to its next ``Train(rho)`` request, trains all of them in one batched TrainPolicy, runs
+Evaluate(rho) batched for the requests that ask for it, and sends each answer back; the generator's
+``RoundEnd`` says whether that seed's outer iteration ends (a seed that passes its stage expands its BRS next
+round while another retrains). Seeds whose outer iteration ended in the same round are evaluated on their
+test starts together. A seed that is solved or out of budget stops costing anything. Nothing a seed computes
+depends on the others, so its log rows (timings aside) are those it writes alone.
 
 Timings: in a population, work shared by several seeds (a round of TrainPolicy, a batched evaluation) is
 split evenly between them in each seed's ``time`` split and ``wall_time``.
@@ -32,6 +32,7 @@ import numpy as np
 import torch
 
 from barc_bench.curricula import build_curriculum_config, entry, make_curriculum
+from barc_bench.curricula.base import Trained
 from barc_bench.experiment import checkpoint
 from barc_bench.rl.config import PPOConfig
 from barc_bench.rl.rollouts import evaluate_population
@@ -39,6 +40,7 @@ from barc_bench.rl.train import PopulationTrainer
 from barc_bench.sim.core import set_thread_cap
 from barc_bench.spec import goal_for_seed, is_solved, load_spec
 
+CURRICULUM_RNG_SALT = 2019  # a seed's curriculum RNG is default_rng([seed, salt]): apart from its torch seed
 TIMING_KEYS = ("wall_time", "time")  # log fields that legitimately differ between identical runs
 SHARED_KEYS = ("task", "curriculum", "ppo", "curriculum_config", "threads")  # equal within a population
 
@@ -66,17 +68,23 @@ class RunConfig:
         entry(self.curriculum)  # an unknown name fails here
         for key in ("seed", "max_iters", "max_frames", "threads"):
             value = getattr(self, key)
-            if value is not None and (not isinstance(value, int) or isinstance(value, bool) or value < 0
-                                      or (key == "threads" and value < 1)):
-                raise ValueError(f"{key} must be a {'positive' if key == 'threads' else 'non-negative'} integer, "
-                                 f"got {value!r}")
+            if value is not None and (
+                not isinstance(value, int) or isinstance(value, bool) or value < 0 or (key == "threads" and value < 1)
+            ):
+                raise ValueError(
+                    f"{key} must be a {'positive' if key == 'threads' else 'non-negative'} integer, got {value!r}"
+                )
         PPOConfig.from_dict(dict(self.ppo or {}))  # bad settings fail here, before any folder is touched
         build_curriculum_config(self.curriculum, self.curriculum_config)
         return RunConfig(
-            task=spec.id, curriculum=self.curriculum, seed=int(self.seed),
+            task=spec.id,
+            curriculum=self.curriculum,
+            seed=int(self.seed),
             max_iters=self.max_iters if self.max_iters is not None else spec["protocol"]["max_outer_iters"],
             max_frames=self.max_frames if self.max_frames is not None else spec["protocol"]["max_frames"],
-            ppo=dict(self.ppo or {}), curriculum_config=dict(self.curriculum_config or {}), threads=self.threads,
+            ppo=dict(self.ppo or {}),
+            curriculum_config=dict(self.curriculum_config or {}),
+            threads=self.threads,
             stop_when_solved=True if self.stop_when_solved is None else bool(self.stop_when_solved),
         )
 
@@ -139,17 +147,26 @@ class Member:
                 for key in ("task", "curriculum", "seed"):
                     if getattr(mine, key) != getattr(stored_cfg, key):
                         self.release()
-                        raise ValueError(f"{cfg_path}: run has {key}={getattr(stored_cfg, key)!r}, "
-                                         f"not {getattr(mine, key)!r}")
-                changed = {k: [getattr(stored_cfg, k), getattr(mine, k)] for k in asdict(mine)
-                           if k not in CHANGEABLE and getattr(mine, k) != getattr(stored_cfg, k)}
+                        raise ValueError(
+                            f"{cfg_path}: run has {key}={getattr(stored_cfg, key)!r}, not {getattr(mine, key)!r}"
+                        )
+                changed = {
+                    k: [getattr(stored_cfg, k), getattr(mine, k)]
+                    for k in asdict(mine)
+                    if k not in CHANGEABLE and getattr(mine, k) != getattr(stored_cfg, k)
+                }
                 if changed and not allow_changes:
                     self.release()
-                    raise ValueError(f"{cfg_path}: the run was started with other settings: "
-                                     + "; ".join(f"{k} {v[0]!r} -> {v[1]!r}" for k, v in changed.items())
-                                     + " (pass --allow-config-change to continue with the new ones; it is recorded)")
-                budget = {k: [getattr(stored_cfg, k), getattr(mine, k)] for k in CHANGEABLE
-                          if getattr(mine, k) != getattr(stored_cfg, k)}
+                    raise ValueError(
+                        f"{cfg_path}: the run was started with other settings: "
+                        + "; ".join(f"{k} {v[0]!r} -> {v[1]!r}" for k, v in changed.items())
+                        + " (pass --allow-config-change to continue with the new ones; it is recorded)"
+                    )
+                budget = {
+                    k: [getattr(stored_cfg, k), getattr(mine, k)]
+                    for k in CHANGEABLE
+                    if getattr(mine, k) != getattr(stored_cfg, k)
+                }
                 if changed or budget:
                     self.changes.append({"changed": {**changed, **budget}})
                 stored_cfg = mine
@@ -164,8 +181,10 @@ class Member:
             foreign = sorted(p.name for p in self.out.iterdir() if p.name not in RUN_FILES)
             if foreign:
                 self.release()
-                raise ValueError(f"{self.out} holds files that are not a barc-bench run ({', '.join(foreign[:3])}); "
-                                 f"choose an empty or new folder")
+                raise ValueError(
+                    f"{self.out} holds files that are not a barc-bench run ({', '.join(foreign[:3])}); "
+                    f"choose an empty or new folder"
+                )
             self.config = mine
             self.stored_hash = None
         self.resume = resume
@@ -175,7 +194,7 @@ class Member:
         self.wall_time = 0.0
         self.solved_at: dict[str, Any] | None = None
         self.curriculum = None  # set by Population (needs the trainer's task)
-        self.rng = np.random.default_rng([self.config.seed, 2019])
+        self.rng = np.random.default_rng([self.config.seed, CURRICULUM_RNG_SALT])
         self.open: dict[str, Any] | None = None  # the outer iteration in progress
         self._clean_temporaries()
 
@@ -235,8 +254,10 @@ class Member:
             rows.append((iteration, line))
         kept = [line for it, line in rows if it < keep]
         if [it for it, _ in rows if it < keep] != list(range(keep)):
-            raise ValueError(f"{log}: rows {[it for it, _ in rows]} do not match the checkpoint's {keep} "
-                             f"iterations (two writers, or an edited log)")
+            raise ValueError(
+                f"{log}: rows {[it for it, _ in rows]} do not match the checkpoint's {keep} "
+                f"iterations (two writers, or an edited log)"
+            )
         if len(kept) != len(lines):
             checkpoint.atomic_write_bytes(log, "".join(r + "\n" for r in kept).encode())
 
@@ -253,8 +274,13 @@ class Population:
     ``configs`` (one per folder, differing in ``seed`` and budgets only) start or extend runs; with
     ``resume`` a folder that holds a run continues it (``configs`` may then be None)."""
 
-    def __init__(self, outs: list[str | Path], configs: list[RunConfig] | None = None, resume: bool = False,
-                 allow_changes: bool = False):
+    def __init__(
+        self,
+        outs: list[str | Path],
+        configs: list[RunConfig] | None = None,
+        resume: bool = False,
+        allow_changes: bool = False,
+    ):
         if configs is not None and len(configs) != len(outs):
             raise ValueError(f"{len(outs)} run folders but {len(configs)} configs")
         if len({Path(o).resolve() for o in outs}) != len(outs):
@@ -274,8 +300,10 @@ class Population:
         for m in self.members[1:]:
             for key in SHARED_KEYS:
                 if getattr(m.config, key) != getattr(first, key):
-                    raise ValueError(f"a population shares {key}: {m.out} has {getattr(m.config, key)!r}, "
-                                     f"{self.members[0].out} has {getattr(first, key)!r}")
+                    raise ValueError(
+                        f"a population shares {key}: {m.out} has {getattr(m.config, key)!r}, "
+                        f"{self.members[0].out} has {getattr(first, key)!r}"
+                    )
         seeds = [m.config.seed for m in self.members]
         if len(set(seeds)) != len(seeds):
             raise ValueError(f"seeds of a population must differ, got {seeds}")
@@ -287,28 +315,43 @@ class Population:
         nthread = None if not first.threads else (0 if first.threads == 1 else first.threads)
         self.trainer = PopulationTrainer(self.spec, self.ppo_cfg, seeds, [m.goal for m in self.members], nthread)
         for j, m in enumerate(self.members):
-            m.curriculum = make_curriculum(first.curriculum, self.spec, self.trainer.tasks[j], m.rng,
-                                           first.curriculum_config)
+            m.curriculum = make_curriculum(
+                first.curriculum, self.spec, self.trainer.tasks[j], m.rng, first.curriculum_config
+            )
             m.test_starts = self.trainer.tasks[j].test_starts()
             if m.resume and (m.out / "checkpoint.pt").is_file():
                 self._restore(j)
             else:
                 m.truncate_log(0)  # a run killed before its first checkpoint starts over cleanly
-            checkpoint.atomic_write_json(m.out / "config.json", {
-                "run": asdict(m.config), "ppo": self.ppo_cfg.to_dict(),
-                "curriculum": asdict(m.curriculum.config), "goal": m.goal,
-                "gamma": self.trainer.gamma, "spec_file": self.spec.path.name, "changes": m.changes,
-            })
+            checkpoint.atomic_write_json(
+                m.out / "config.json",
+                {
+                    "run": asdict(m.config),
+                    "ppo": self.ppo_cfg.to_dict(),
+                    "curriculum": asdict(m.curriculum.config),
+                    "goal": m.goal,
+                    "gamma": self.trainer.gamma,
+                    "spec_file": self.spec.path.name,
+                    "changes": m.changes,
+                },
+            )
         self.verbose = False
 
     # -- state --------------------------------------------------------------------------------------------
     def _state(self, j: int) -> dict[str, Any]:
         m = self.members[j]
         return {
-            "iteration": m.iteration, "wall_time": m.wall_time, "solved_at": m.solved_at,
-            "identity": {"task": m.config.task, "curriculum": m.config.curriculum, "seed": m.config.seed,
-                         "config_hash": config_hash(m.config)},
-            "trainer": self.trainer.member_state(j), "curriculum": m.curriculum.state_dict(),
+            "iteration": m.iteration,
+            "wall_time": m.wall_time,
+            "solved_at": m.solved_at,
+            "identity": {
+                "task": m.config.task,
+                "curriculum": m.config.curriculum,
+                "seed": m.config.seed,
+                "config_hash": config_hash(m.config),
+            },
+            "trainer": self.trainer.member_state(j),
+            "curriculum": m.curriculum.state_dict(),
             "rng": {"curriculum": _rng_state(m.rng)},
         }
 
@@ -322,8 +365,9 @@ class Population:
                 raise ValueError("no run identity (task, curriculum, seed, config hash)")
             for key in ("task", "curriculum", "seed"):
                 if ident.get(key) != getattr(m.config, key):
-                    raise ValueError(f"checkpoint of {key}={ident.get(key)!r}, but the run has "
-                                     f"{getattr(m.config, key)!r}")
+                    raise ValueError(
+                        f"checkpoint of {key}={ident.get(key)!r}, but the run has {getattr(m.config, key)!r}"
+                    )
             if ident.get("config_hash") != m.stored_hash:
                 raise ValueError("checkpoint of a run with other settings (config hash differs)")
             self.trainer.load_member_state(j, state["trainer"])
@@ -340,8 +384,11 @@ class Population:
     def finished(self, j: int) -> bool:
         m = self.members[j]
         cfg = m.config
-        return (m.iteration >= cfg.max_iters or self.trainer.frames[j] >= cfg.max_frames
-                or (cfg.stop_when_solved and m.solved_at is not None))
+        return (
+            m.iteration >= cfg.max_iters
+            or self.trainer.frames[j] >= cfg.max_frames
+            or (cfg.stop_when_solved and m.solved_at is not None)
+        )
 
     def active(self) -> list[int]:
         return [j for j in range(len(self.members)) if not self.finished(j)]
@@ -355,8 +402,11 @@ class Population:
             from tqdm import tqdm
 
             total = sum(m.config.max_iters for m in self.members)
-            bar = tqdm(total=total, initial=sum(m.iteration for m in self.members),
-                       desc=f"{self.members[0].config.curriculum} x{len(self.members)}")
+            bar = tqdm(
+                total=total,
+                initial=sum(m.iteration for m in self.members),
+                desc=f"{self.members[0].config.curriculum} x{len(self.members)}",
+            )
         while self.active():
             for j, row in self.round():
                 m = self.members[j]
@@ -364,9 +414,12 @@ class Population:
                     bar.update(1)
                     bar.set_postfix(seed=m.config.seed, success=f"{row['test_success']:.2f}", frames=row["frames"])
                 elif verbose:
-                    print(f"[{m.config.curriculum} {self.spec.name} seed {m.config.seed}] iteration "
-                          f"{row['iteration']}: test success {row['test_success']:.3f}, return "
-                          f"{row['test_return']:.1f}, frames {row['frames']}, {row['time']['total']:.1f} s", flush=True)
+                    print(
+                        f"[{m.config.curriculum} {self.spec.name} seed {m.config.seed}] iteration "
+                        f"{row['iteration']}: test success {row['test_success']:.3f}, return "
+                        f"{row['test_return']:.1f}, frames {row['frames']}, {row['time']['total']:.1f} s",
+                        flush=True,
+                    )
         if bar is not None:
             bar.update(bar.total - bar.n)
             bar.close()
@@ -378,59 +431,89 @@ class Population:
         t_round = time.perf_counter()
         active = self.active()
         own: dict[int, float] = {}  # each seed's own curriculum time this round
-        rhos = []
-        for j in active:
+        requests = []
+        for j in active:  # each seed's curriculum, up to its next TrainPolicy
             m = self.members[j]
             t0 = time.perf_counter()
             if m.open is None:
-                stage = m.curriculum.begin_iteration()
-                m.open = {"stage": stage, "rounds": [], "episodes": 0, "returns": 0.0, "curriculum": 0.0,
-                          "evaluation": 0.0, "evaluate_rho": 0.0, "simulation": 0.0, "learning": 0.0, "total": 0.0}
-            rhos.append(m.curriculum.propose())
+                m.open = {
+                    "outer": m.curriculum.outer_iteration(),
+                    "stage": {},
+                    "rounds": [],
+                    "episodes": 0,
+                    "returns": 0.0,
+                    "curriculum": 0.0,
+                    "evaluation": 0.0,
+                    "evaluate_rho": 0.0,
+                    "simulation": 0.0,
+                    "learning": 0.0,
+                    "total": 0.0,
+                }
+            requests.append(next(m.open["outer"]))
             own[j] = time.perf_counter() - t0
+        # TrainPolicy, one batch for every active seed
         iters = self.members[active[0]].curriculum.config.ppo_iters
         before = [dict(self.trainer.timings[j]) for j in active]
-        smaps = self.trainer.train_policy(active, rhos, iters)
+        smaps = self.trainer.train_policy(active, [r.rho for r in requests], iters)
         for j, b in zip(active, before, strict=True):
             t = {key: self.trainer.timings[j][key] - b[key] for key in b}
             self.members[j].open["simulation"] += t["simulation"]
             self.members[j].open["learning"] += t["inference"] + t["update"]
         # Evaluate(rho, pi) of the seeds whose curriculum asks for it, batched
-        need = [i for i, j in enumerate(active) if self.members[j].curriculum.evaluates_rho]
+        need = [i for i, r in enumerate(requests) if r.evaluate]
         t0 = time.perf_counter()
-        evals = evaluate_population(self.trainer.policy, self.spec, [
-            (active[i], smaps[i].starts, self.members[active[i]].goal, self.members[active[i]].config.seed)
-            for i in need])
+        evals = evaluate_population(
+            self.trainer.policy,
+            self.spec,
+            [
+                (active[i], smaps[i].starts, self.members[active[i]].goal, self.members[active[i]].config.seed)
+                for i in need
+            ],
+        )
         t_eval = time.perf_counter() - t0
         rho_success = {i: r.success for i, r in zip(need, evals, strict=True)}
         ended = []
-        for i, j in enumerate(active):
+        for i, j in enumerate(active):  # each seed's curriculum, from TrainPolicy to the end of its round
             m = self.members[j]
             smap = smaps[i]
             if i in rho_success:
                 m.open["evaluation"] += t_eval / len(need)
                 m.open["evaluate_rho"] += t_eval / len(need)
             t0 = time.perf_counter()
-            result = m.curriculum.update(smap, _evaluated(smap.starts, rho_success.get(i)))
+            result = m.open["outer"].send(Trained(smap, rho_success.get(i)))
             own[j] += time.perf_counter() - t0
+            m.open["stage"] = result.stage
             m.open["episodes"] += smap.total_episodes
             m.open["returns"] += float(smap.returns.sum())
             stats = dict(self.trainer.last_stats[j])
-            m.open["rounds"].append({**result.log, "rho": len(smap.starts), "train_episodes": smap.total_episodes,
-                                     "train_success": float(np.nansum(smap.successes) / max(smap.total_episodes, 1)),
-                                     "ppo": stats})
+            m.open["rounds"].append(
+                {
+                    **result.log,
+                    "rho": len(smap.starts),
+                    "train_episodes": smap.total_episodes,
+                    "train_success": float(np.nansum(smap.successes) / max(smap.total_episodes, 1)),
+                    "ppo": stats,
+                }
+            )
             if self.verbose:
                 r = m.open["rounds"][-1]
-                print(f"  seed {m.config.seed} iteration {m.iteration} round {len(m.open['rounds'])}: "
-                      f"{r['train_episodes']} episodes, success {r['train_success']:.2f}, frames "
-                      f"{self.trainer.frames[j]}"
-                      + (f", selected {r['frac_selected']:.2f}" if "frac_selected" in r else "")
-                      + (f", evaluate {r['frac_successful']:.2f}" if "frac_successful" in r else ""), flush=True)
+                print(
+                    f"  seed {m.config.seed} iteration {m.iteration} round {len(m.open['rounds'])}: "
+                    f"{r['train_episodes']} episodes, success {r['train_success']:.2f}, frames "
+                    f"{self.trainer.frames[j]}"
+                    + (f", selected {r['frac_selected']:.2f}" if "frac_selected" in r else "")
+                    + (f", evaluate {r['frac_successful']:.2f}" if "frac_successful" in r else ""),
+                    flush=True,
+                )
             if result.done or self.trainer.frames[j] >= m.config.max_frames:  # a stage may not outlive the budget
+                m.open["outer"].close()
                 ended.append(j)
         t0 = time.perf_counter()
-        tests = evaluate_population(self.trainer.policy, self.spec, [
-            (j, self.members[j].test_starts, self.members[j].goal, self.members[j].config.seed) for j in ended])
+        tests = evaluate_population(
+            self.trainer.policy,
+            self.spec,
+            [(j, self.members[j].test_starts, self.members[j].goal, self.members[j].config.seed) for j in ended],
+        )
         t_test = time.perf_counter() - t0
         # the round's wall time not spent in a seed's own curriculum work is split evenly
         shared = (time.perf_counter() - t_round - sum(own.values())) / len(active)
@@ -480,11 +563,22 @@ class Population:
         m.iteration += 1
         m.append_row(row)
         agent = self.trainer.policy
-        checkpoint.save(m.out / "policies" / f"iter_{row['iteration']:04d}.pt",
-                        {"task": self.spec.id, "iteration": row["iteration"], "goal": m.goal,
-                         "curriculum": m.config.curriculum, "seed": m.config.seed, "frames": frames,
-                         "obs_dim": agent.obs_dim, "act_dim": agent.act_dim, "ppo": self.ppo_cfg.to_dict(),
-                         "agent": agent.export_agent(j)}, kind="policy")
+        checkpoint.save(
+            m.out / "policies" / f"iter_{row['iteration']:04d}.pt",
+            {
+                "task": self.spec.id,
+                "iteration": row["iteration"],
+                "goal": m.goal,
+                "curriculum": m.config.curriculum,
+                "seed": m.config.seed,
+                "frames": frames,
+                "obs_dim": agent.obs_dim,
+                "act_dim": agent.act_dim,
+                "ppo": self.ppo_cfg.to_dict(),
+                "agent": agent.export_agent(j),
+            },
+            kind="policy",
+        )
         checkpoint.save(m.out / "checkpoint.pt", self._state(j), kind="run")
         return row
 
@@ -494,24 +588,12 @@ class Population:
             m.release()
 
 
-def _evaluated(starts: np.ndarray, success: np.ndarray | None):
-    """The curriculum's Evaluate callback, answered from a batched evaluation of exactly ``starts``."""
-    if success is None:
-        return None
-
-    def evaluate(s: np.ndarray) -> np.ndarray:
-        if s is not starts and not np.array_equal(s, starts):
-            raise ValueError("Evaluate was computed for this round's rho only")
-        return success
-
-    return evaluate
-
-
 class Run:
     """One training run in a folder: a population of one seed."""
 
-    def __init__(self, out: str | Path, config: RunConfig | None = None, resume: bool = False,
-                 allow_changes: bool = False):
+    def __init__(
+        self, out: str | Path, config: RunConfig | None = None, resume: bool = False, allow_changes: bool = False
+    ):
         self.population = Population([out], None if config is None else [config], resume, allow_changes)
         self.member = self.population.members[0]
         self.out, self.config, self.spec = self.member.out, self.member.config, self.population.spec

@@ -41,10 +41,27 @@ def run_dir(root: str | Path, task: str, curriculum: str, seed: int) -> Path:
 
 
 def _command(args: argparse.Namespace, task: str, curriculum: str) -> list[str]:
-    cmd = [sys.executable, "-m", "barc_bench.cli", "train", "--task", task, "--curriculum", curriculum,
-           "--seeds", ",".join(str(s) for s in args.seeds), "--out", str(population_root(args.out, task, curriculum)),
-           "--resume", "--threads", str(args.threads or 1), "--ppo", json.dumps(args.ppo or {}),
-           "--curriculum-config", json.dumps(args.curriculum_config or {})]
+    cmd = [
+        sys.executable,
+        "-m",
+        "barc_bench.cli",
+        "train",
+        "--task",
+        task,
+        "--curriculum",
+        curriculum,
+        "--seeds",
+        ",".join(str(s) for s in args.seeds),
+        "--out",
+        str(population_root(args.out, task, curriculum)),
+        "--resume",
+        "--threads",
+        str(args.threads or 1),
+        "--ppo",
+        json.dumps(args.ppo or {}),
+        "--curriculum-config",
+        json.dumps(args.curriculum_config or {}),
+    ]
     for flag, value in (("--max-iters", args.max_iters), ("--max-frames", args.max_frames)):
         if value is not None:
             cmd += [flag, str(value)]
@@ -119,8 +136,9 @@ def launch(args: argparse.Namespace, jobs: list[tuple[str, str]]) -> int:
     names = [(load_spec(t).name, c) for t, c in jobs]  # unknown ids fail before anything starts
     if len(set(names)) != len(names):
         raise ValueError(f"a (task, curriculum) population is listed twice: {names}")
-    print(f"sweep: {len(jobs)} populations of {len(args.seeds)} seeds ({launcher} launcher) under {args.out}",
-          flush=True)
+    print(
+        f"sweep: {len(jobs)} populations of {len(args.seeds)} seeds ({launcher} launcher) under {args.out}", flush=True
+    )
     if launcher == "local":
         codes = _run_local(args, jobs)
     else:
@@ -189,7 +207,7 @@ def _watch(args, jobs, futures) -> list[int]:
         ready, pending = ray.wait(pending, timeout=2.0)
         for out in seen:
             events = (out / "sweep.jsonl").read_text().splitlines() if (out / "sweep.jsonl").is_file() else []
-            for line in events[seen[out]:]:
+            for line in events[seen[out] :]:
                 e = json.loads(line)
                 print(f"{e['state']}: {out}" + (f" (exit {e['exit']})" if "exit" in e else ""), flush=True)
             seen[out] = len(events)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from barc_bench.models.base import CurriculumModel, Subsystem
+from barc_bench.models.base import CurriculumModel
 from barc_bench.models.car5d import build_car5d
 from barc_bench.models.quad6d import build_quad6d
 from barc_bench.spec import TaskSpec, load_spec
@@ -29,7 +29,7 @@ def names() -> list[str]:
     return sorted(_MODELS)
 
 
-__all__ = ["CurriculumModel", "Subsystem", "from_spec", "get", "names"]
+__all__ = ["CurriculumModel", "from_spec", "get", "names"]
 
 
 def from_spec(spec: TaskSpec) -> CurriculumModel:

@@ -13,11 +13,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from barc_bench.models.base import CurriculumModel, Ranges, Subsystem, curriculum_settings, need, subsystem_grid
+from barc_bench.models.base import CurriculumModel, curriculum_settings, need, subsystem_grid
 from barc_bench.reach.dynamics import ControlAffine
-from barc_bench.spec import TaskSpec
+from barc_bench.reach.system import Ranges, Subsystem
+from barc_bench.spec import KINDS, TaskSpec
 
-X, Y, THETA, V, KAPPA = range(5)
+STATE = KINDS["car"].state  # the task kind's state layout (defined once, in the spec registry)
+X, Y, THETA, V, KAPPA = (STATE.index(n) for n in ("x", "y", "theta", "v", "kappa"))
 
 
 def car_f(s: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -63,7 +65,7 @@ def build_car5d(spec: TaskSpec) -> CurriculumModel:
     v_lim = float(need(spec, "dynamics.v_limit"))
     k_lim = float(cur.get("kappa_limit", need(spec, "dynamics.kappa_limit")))
     half = float(need(spec, "arena.half_width"))
-    names = ("x", "y", "theta", "v", "kappa")
+    names = STATE
     settings = curriculum_settings(spec, names)
     lo = np.array([-half, -half, -np.pi, -v_lim, -k_lim])
     hi = np.array([half, half, np.pi, v_lim, k_lim])

@@ -15,19 +15,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from barc_bench.models.base import (
-    CurriculumModel,
-    Ranges,
-    Subsystem,
-    curriculum_settings,
-    need,
-    state_range,
-    subsystem_grid,
-)
+from barc_bench.models.base import CurriculumModel, curriculum_settings, need, state_range, subsystem_grid
 from barc_bench.reach.dynamics import ControlAffine
-from barc_bench.spec import SpecError, TaskSpec
+from barc_bench.reach.system import Ranges, Subsystem
+from barc_bench.spec import KINDS, SpecError, TaskSpec
 
-X, VX, Y, VY, PHI, OMEGA = range(6)
+STATE = KINDS["planar_quad"].state  # the task kind's state layout (defined once, in the spec registry)
+X, VX, Y, VY, PHI, OMEGA = (STATE.index(n) for n in ("x", "vx", "y", "vy", "phi", "omega"))
 
 
 def build_quad6d(spec: TaskSpec) -> CurriculumModel:
@@ -39,7 +33,7 @@ def build_quad6d(spec: TaskSpec) -> CurriculumModel:
     walls = need(spec, "arena.walls")
     if not (isinstance(walls, list) and len(walls) == 4):
         raise SpecError(f"{spec.path.name}: key 'arena.walls' must be [x_min, x_max, y_min, y_max]")
-    names = ("x", "vx", "y", "vy", "phi", "omega")
+    names = STATE
     settings = curriculum_settings(spec, names)
     (vx_lo, vx_hi), (vy_lo, vy_hi) = state_range(spec, "vx"), state_range(spec, "vy")
     w_lo, w_hi = state_range(spec, "omega")

@@ -1,4 +1,4 @@
-"""ExpandBackwards (paper Algorithm 1): decomposed backward reachable sets of a curriculum model.
+"""ExpandBackwards (paper Algorithm 1): decomposed backward reachable sets of a system (a curriculum model).
 
 The target is the union of ellipsoidal neighbourhoods (half-widths ``model.radius``) of the start states;
 each subsystem is solved once, in an order where every fictitious control's bound (a state range from an
@@ -10,16 +10,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from barc_bench.reach.grid import Grid
 from barc_bench.reach.solver import solve
+from barc_bench.reach.system import DecomposedSystem, Subsystem
 from barc_bench.reach.targets import ellipsoid_union
-
-if TYPE_CHECKING:  # models build on reach.dynamics/grid; only type hints point back
-    from barc_bench.models.base import CurriculumModel, Subsystem
 
 Range = tuple[float, float]
 
@@ -66,7 +63,7 @@ class SubsystemSet:
 class ReachableSet:
     """Decomposed BRS of ``model`` for horizon ``horizon`` (s) from ``starts`` (model coordinates)."""
 
-    model: CurriculumModel
+    model: DecomposedSystem
     starts: np.ndarray
     horizon: float
     parts: tuple[SubsystemSet, ...]
@@ -149,10 +146,10 @@ def _order(subsystems: tuple[Subsystem, ...]) -> list[Subsystem]:
     return order
 
 
-def expand_backwards(model: CurriculumModel, starts: np.ndarray, horizon: float | None = None) -> ReachableSet:
+def expand_backwards(model: DecomposedSystem, starts: np.ndarray, horizon: float | None = None) -> ReachableSet:
     """BRS (``model.mode``: tube or set) of the union of start neighbourhoods, horizon T (default the spec's)."""
     horizon = model.horizon if horizon is None else float(horizon)
-    starts = model.wrap(model.to_model(starts))
+    starts = model.wrap(model.as_states(starts))
     outside = np.any((starts < model.state_lo - 1e-9) | (starts > model.state_hi + 1e-9), axis=1)
     if np.any(outside):
         raise ValueError(f"{model.name}: starts outside the curriculum grid: {starts[outside][:3]}")

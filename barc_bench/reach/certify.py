@@ -12,6 +12,7 @@ T = 0.1 s they lose little.
 from __future__ import annotations
 
 import itertools
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -26,8 +27,9 @@ def _tree(starts: np.ndarray, radius: np.ndarray, periodic: tuple[bool, ...], pe
     return cKDTree(np.concatenate(pts) / radius)
 
 
-def reaches_target(model, starts: np.ndarray, states: np.ndarray, horizon: float, controls_per_axis: int = 5,
-                   substeps: int = 10) -> np.ndarray:
+def reaches_target(
+    model: Any, starts: np.ndarray, states: np.ndarray, horizon: float, controls_per_axis: int = 5, substeps: int = 10
+) -> np.ndarray:
     """Mask of ``states`` (model coordinates) from which some constant control of the grid
     (``controls_per_axis`` values per control component, ends included) brings ``model.f`` within one
     neighbourhood radius (the ellipsoid norm) of a start within ``horizon`` s (RK4, ``substeps`` steps)."""

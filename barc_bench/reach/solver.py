@@ -57,7 +57,10 @@ def _step(rhs: Callable[[Array], Array], w: Array, dt: float, order: int) -> Arr
     return w / 3 + 2 / 3 * (w2 + dt * rhs(w2))
 
 
-def cfl_step(grid: Grid, alphas: Sequence[Array], cfl: float = 0.75) -> float:
+CFL = 0.75  # Courant number of every time step (hj_reachability's default too)
+
+
+def cfl_step(grid: Grid, alphas: Sequence[Array], cfl: float = CFL) -> float:
     """Largest stable step ``cfl / max_x sum_i alpha_i(x) / dx_i`` (``inf`` for motionless dynamics)."""
     rate = np.max(sum(np.broadcast_to(a, grid.shape) / dx for a, dx in zip(alphas, grid.spacing, strict=True)))
     return math.inf if rate <= 0 else cfl / float(rate)
@@ -71,7 +74,7 @@ def solve(
     scheme: str = "weno5",
     mode: str = "set",
     dtype: type = np.float64,
-    cfl: float = 0.75,
+    cfl: float = CFL,
 ) -> Array:
     """Values ``(len(horizons) + 1, *grid.shape)``: ``[0]`` is the target, ``[k]`` is ``V(-horizons[k-1], .)``.
 

@@ -7,8 +7,10 @@ from scipy.spatial import cKDTree
 
 from barc_bench.reach.grid import Grid
 
+TARGET_CAP = 2.0  # l(x) is capped here: far values need no accuracy, and capping keeps the solver's speeds low
 
-def ellipsoid_union(grid: Grid, centres: np.ndarray, radii: np.ndarray, cap: float = 2.0) -> np.ndarray:
+
+def ellipsoid_union(grid: Grid, centres: np.ndarray, radii: np.ndarray, cap: float = TARGET_CAP) -> np.ndarray:
     """``l(x) = min(min_k ||(x - c_k) / r|| - 1, cap)``: the union of axis-aligned ellipsoids.
 
     ``centres``: ``(K, ndim)``; ``radii``: ``(ndim,)`` half-widths; periodic axes use the wrapped distance.

@@ -63,7 +63,7 @@ class GaussianHead(nn.Module):
         self.register_buffer("act_centre", torch.zeros(act_dim))
         self.register_buffer("act_half", torch.ones(act_dim))
 
-    def forward(self, obs: torch.Tensor):
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         loc = self.act_centre + self.act_half * self.net(self.norm(obs))
         return loc, (self.act_half * self.log_std.exp()).expand_as(loc)
 
@@ -81,7 +81,14 @@ class ValueNet(nn.Module):
 class Agent(nn.Module):
     """The learner's networks; ``state_dict`` holds everything (tensors only) to restore it."""
 
-    def __init__(self, obs_dim: int, act_dim: int, cfg: PPOConfig, action_low=None, action_high=None):
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        cfg: PPOConfig,
+        action_low: np.ndarray | None = None,
+        action_high: np.ndarray | None = None,
+    ):
         super().__init__()
         self.obs_dim, self.act_dim = obs_dim, act_dim
         self.norm = RunningNorm(obs_dim, cfg.obs_clip)
@@ -107,7 +114,3 @@ class Agent(nn.Module):
         """Mean action for a batch of observations (numpy in and out)."""
         loc, _ = self.head(torch.as_tensor(obs, dtype=torch.float32))
         return loc.numpy().astype(np.float64)
-
-
-def build_agent(obs_dim: int, act_dim: int, cfg: PPOConfig, action_low=None, action_high=None) -> Agent:
-    return Agent(obs_dim, act_dim, cfg, action_low, action_high)

@@ -1,4 +1,4 @@
-"""PPO hyperparameters (defaults: the released BaRC code's baselines ppo1 settings, design.md)."""
+"""PPO hyperparameters (defaults: the released BaRC code's settings for OpenAI baselines' ppo1)."""
 
 from __future__ import annotations
 

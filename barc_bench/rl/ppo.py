@@ -34,9 +34,15 @@ class Minibatch:
     value_target: torch.Tensor  # (K, B): GAE's advantage + state value (not standardized)
 
 
-def ppo_losses_and_grads(policy: StackedPolicy, p: dict[str, torch.Tensor], norm, mb: Minibatch,
-                         clip_epsilon: float, critic_coeff: float, entropy_coeff: float = 0.0
-                         ) -> tuple[dict[str, torch.Tensor], tuple[torch.Tensor, ...]]:
+def ppo_losses_and_grads(
+    policy: StackedPolicy,
+    p: dict[str, torch.Tensor],
+    norm: tuple[torch.Tensor, torch.Tensor],
+    mb: Minibatch,
+    clip_epsilon: float,
+    critic_coeff: float,
+    entropy_coeff: float = 0.0,
+) -> tuple[dict[str, torch.Tensor], tuple[torch.Tensor, ...]]:
     """ClipPPOLoss for K' seeds and its gradient, with a hand-written backward pass through the MLPs.
 
     ``p``: the seeds' parameters ((K', *shape) per slot, ``Working.views``), ``norm`` their observation norms,
@@ -119,8 +125,15 @@ class StackedAdam:
         self.steps = [0] * k
 
     @torch.no_grad()
-    def step(self, params: torch.Tensor, grad: torch.Tensor, m: torch.Tensor, v: torch.Tensor,
-             steps: list[int], seed_of: torch.Tensor) -> None:
+    def step(
+        self,
+        params: torch.Tensor,
+        grad: torch.Tensor,
+        m: torch.Tensor,
+        v: torch.Tensor,
+        steps: list[int],
+        seed_of: torch.Tensor,
+    ) -> None:
         """One update of the vector ``params`` in place; ``m``, ``v`` its moments, ``steps`` the step counts of
         its seeds (incremented here), ``seed_of`` each element's seed (index into ``steps``)."""
         b1, b2 = self.betas

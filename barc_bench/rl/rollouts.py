@@ -3,6 +3,7 @@ per start, on the batched simulator."""
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,7 +31,13 @@ class EvalResult:
         return float(self.returns.mean()) if len(self.returns) else float("nan")
 
 
-def evaluate(policy, spec: TaskSpec, starts: np.ndarray, goal=None, seed: int = 0) -> EvalResult:
+def evaluate(
+    policy: Callable[[np.ndarray], np.ndarray],
+    spec: TaskSpec,
+    starts: np.ndarray,
+    goal: Sequence[float] | None = None,
+    seed: int = 0,
+) -> EvalResult:
     """Roll ``policy(obs) -> actions`` (numpy, deterministic) from every start for at most the task horizon.
 
     Each start gets its own environment (start i seeded ``seed + i`` for disturbance noise), so the result
@@ -40,8 +47,9 @@ def evaluate(policy, spec: TaskSpec, starts: np.ndarray, goal=None, seed: int = 
     return rollouts(spec, [(starts, goal, seed)], lambda obs, alive: policy(obs))[0]
 
 
-def evaluate_population(policy: StackedPolicy, spec: TaskSpec, items: list[tuple[int, np.ndarray, Any, int]]
-                        ) -> list[EvalResult]:
+def evaluate_population(
+    policy: StackedPolicy, spec: TaskSpec, items: list[tuple[int, np.ndarray, Any, int]]
+) -> list[EvalResult]:
     """Evaluate for several seeds of a population at once: ``items`` are (seed index into ``policy``,
     starts, goal, seed); one batched simulator holds every item's starts, and each step evaluates the
     policies of all items with the same number of starts in one stacked forward pass. Item j's result is
@@ -67,7 +75,9 @@ def evaluate_population(policy: StackedPolicy, spec: TaskSpec, items: list[tuple
     return rollouts(spec, [(np.asarray(s, dtype=np.float64), g, seed) for _, s, g, seed in items], act)
 
 
-def rollouts(spec: TaskSpec, groups: list[tuple[np.ndarray, Any, int]], act) -> list[EvalResult]:
+def rollouts(
+    spec: TaskSpec, groups: list[tuple[np.ndarray, Any, int]], act: Callable[[np.ndarray, np.ndarray], np.ndarray]
+) -> list[EvalResult]:
     """Deterministic episodes from every start of every group (starts, goal, seed) in one simulator;
     ``act(obs, alive)`` maps the observations of all rows (rows not alive hold their last observation) to
     actions, of which only the alive rows' are used."""
@@ -96,5 +106,7 @@ def rollouts(spec: TaskSpec, groups: list[tuple[np.ndarray, Any, int]], act) -> 
     final = sim.curriculum_state()  # rows whose episode ended were not stepped since
     sim.physics.close()
     bounds = np.concatenate([[0], np.cumsum(sizes)])
-    return [EvalResult(success[lo:hi], returns[lo:hi], lengths[lo:hi], final[lo:hi])
-            for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)]
+    return [
+        EvalResult(success[lo:hi], returns[lo:hi], lengths[lo:hi], final[lo:hi])
+        for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)
+    ]

@@ -78,7 +78,7 @@ class Layout:
 def row_views(flat: torch.Tensor, layout: Layout) -> dict[str, torch.Tensor]:
     """The parameters of every row of ``flat`` (K, size) as (K, *shape) views."""
     k = flat.shape[0]
-    return {s.name: flat[:, s.offset:s.offset + s.numel].view(k, *s.shape) for s in layout.slots}
+    return {s.name: flat[:, s.offset : s.offset + s.numel].view(k, *s.shape) for s in layout.slots}
 
 
 def mlp(p: dict[str, torch.Tensor], layers: int, x: torch.Tensor) -> torch.Tensor:
@@ -144,20 +144,20 @@ class Working:
         self.views: dict[str, torch.Tensor] = {}
         start = 0
         for s in layout.slots:
-            self.views[s.name] = self.data[start:start + self.k * s.numel].view(self.k, *s.shape)
+            self.views[s.name] = self.data[start : start + self.k * s.numel].view(self.k, *s.shape)
             start += self.k * s.numel
         self.seed_of = torch.cat([torch.arange(self.k).repeat_interleave(s.numel) for s in layout.slots])
 
     def pack(self, rows: torch.Tensor) -> torch.Tensor:
         """(K', size) rows -> slot-major vector (e.g. Adam moments laid out like ``data``)."""
-        return torch.cat([rows[:, s.offset:s.offset + s.numel].reshape(-1) for s in self.layout.slots])
+        return torch.cat([rows[:, s.offset : s.offset + s.numel].reshape(-1) for s in self.layout.slots])
 
     def unpack(self, vec: torch.Tensor) -> torch.Tensor:
         """Inverse of :meth:`pack`."""
         rows = torch.empty(self.k, self.layout.size)
         start = 0
         for s in self.layout.slots:
-            rows[:, s.offset:s.offset + s.numel] = vec[start:start + self.k * s.numel].view(self.k, s.numel)
+            rows[:, s.offset : s.offset + s.numel] = vec[start : start + self.k * s.numel].view(self.k, s.numel)
             start += self.k * s.numel
         return rows
 
@@ -172,7 +172,15 @@ class StackedPolicy:
     The Gaussian (as :class:`Agent`): loc = centre + half * mlp(norm(obs)), log scale = log(half) + log_std.
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, cfg: PPOConfig, k: int, action_low=None, action_high=None):
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        cfg: PPOConfig,
+        k: int,
+        action_low: np.ndarray | None = None,
+        action_high: np.ndarray | None = None,
+    ):
         self.cfg = cfg
         self.layout = Layout(obs_dim, act_dim, cfg.hidden)
         self.obs_dim, self.act_dim, self.k = obs_dim, act_dim, k
@@ -189,11 +197,11 @@ class StackedPolicy:
         self.identity_scaling = bool(torch.all(self.act_centre == 0) and torch.all(self.act_half == 1))
 
     # -- maths ----------------------------------------------------------------------------------------------
-    def normalize(self, obs: torch.Tensor, norm) -> torch.Tensor:
+    def normalize(self, obs: torch.Tensor, norm: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
         """Observations (K', B, d) normalized by K' seeds' norms (:meth:`RunningNorms.of`)."""
         return normalize(obs, norm, self.cfg.obs_clip)
 
-    def forward(self, p: dict[str, torch.Tensor], x: torch.Tensor):
+    def forward(self, p: dict[str, torch.Tensor], x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(loc (K', B, m), log scale (K', 1, m), value (K', B)) of K' seeds; ``p`` their parameters
         ((K', *shape) per slot), ``x`` normalized observations (:meth:`normalize`)."""
         out = mlp(p, self.layout.layers, x)
@@ -205,7 +213,7 @@ class StackedPolicy:
         """One row (size,) as per-parameter tensors keyed and shaped like :class:`Agent`'s state dict."""
         out = {}
         for s in self.layout.slots:
-            t = row[s.offset:s.offset + s.numel].view(s.shape)
+            t = row[s.offset : s.offset + s.numel].view(s.shape)
             if s.name == "log_std":
                 out[s.keys[0]] = t.reshape(-1).clone()
                 continue
@@ -226,7 +234,7 @@ class StackedPolicy:
                     t = state[key].detach().to(row.dtype)
                     t = t.t() if s.name.startswith("w") else t.reshape(1, -1)
                     block[j, :, : t.shape[1]] = t
-            row[s.offset:s.offset + s.numel] = block.reshape(-1)
+            row[s.offset : s.offset + s.numel] = block.reshape(-1)
         return row
 
     def agent(self, k: int) -> Agent:

@@ -19,7 +19,6 @@ from typing import Any
 
 import numpy as np
 import torch
-from gymnasium.utils import seeding
 from torchrl.objectives.value.functional import generalized_advantage_estimate
 
 from barc_bench.envs.core import TaskSimulator
@@ -41,8 +40,9 @@ class PopulationTrainer:
     minibatch permutations) starts from ``seeds[k]`` too.
     """
 
-    def __init__(self, spec: TaskSpec, cfg: PPOConfig, seeds: list[int], goals: list | None = None,
-                 nthread: int | None = None):
+    def __init__(
+        self, spec: TaskSpec, cfg: PPOConfig, seeds: list[int], goals: list | None = None, nthread: int | None = None
+    ):
         self.spec, self.cfg = spec, cfg
         self.seeds = [int(s) for s in seeds]
         k, n = len(self.seeds), cfg.num_envs
@@ -50,9 +50,8 @@ class PopulationTrainer:
         self.gamma = cfg.gamma if cfg.gamma is not None else spec["ppo"]["gamma"]
         self.horizon = int(spec["time"]["horizon"])
         self.sim = TaskSimulator(spec, k * n, goals=goals, nthread=nthread)
-        for j, seed in enumerate(self.seeds):
-            for i in range(n):
-                self.sim.rngs[j * n + i] = seeding.np_random(seed + i)[0]
+        for j, seed in enumerate(self.seeds):  # env i of seed k: seeded seed + i, as gymnasium's reset(seed=)
+            self.sim.seed(range(j * n, (j + 1) * n), [seed + i for i in range(n)])
         space = self.sim.task.action_space
         self.obs_dim = self.sim.task.observation_space.shape[0]
         self.act_dim = space.shape[0]
@@ -132,7 +131,7 @@ class PopulationTrainer:
                 term_buf[:, :, t] = torch.from_numpy(terminated).view(a, n)
                 done_buf[:, :, t] = torch.from_numpy(done).view(a, n)
                 for j in range(a):
-                    rewards[j].append(float(reward[j * n:(j + 1) * n].mean()))
+                    rewards[j].append(float(reward[j * n : (j + 1) * n].mean()))
                 obs = nxt
                 if done.any():
                     s0 = time.perf_counter()
@@ -146,8 +145,9 @@ class PopulationTrainer:
                     obs[pos] = self._reset(rows, pos, dists, start_index)
                     sim_time += time.perf_counter() - s0
             t1 = time.perf_counter()
-            stats = self._update(work, m, v, steps, members, obs_buf, next_buf, act_buf, eps_buf, rew_buf,
-                                 term_buf, done_buf, log_scale)
+            stats = self._update(
+                work, m, v, steps, members, obs_buf, next_buf, act_buf, eps_buf, rew_buf, term_buf, done_buf, log_scale
+            )
             t2 = time.perf_counter()
             t_sim += sim_time
             t_infer += t1 - t0 - sim_time
@@ -164,8 +164,9 @@ class PopulationTrainer:
             self.last_stats[k]["mean_step_reward"] = float(np.mean(rewards[j])) if rewards[j] else float("nan")
         return smaps
 
-    def _reset(self, rows: np.ndarray, pos: np.ndarray, dists: list[StartDistribution],
-               start_index: np.ndarray) -> np.ndarray:
+    def _reset(
+        self, rows: np.ndarray, pos: np.ndarray, dists: list[StartDistribution], start_index: np.ndarray
+    ) -> np.ndarray:
         """Start new episodes in env positions ``pos`` (into ``rows``) from their seeds' distributions;
         returns their first observations."""
         n = self.cfg.num_envs
@@ -179,8 +180,9 @@ class PopulationTrainer:
         self.sim.physics.set_curriculum_state(rows[pos], states)
         return self.sim.observe(rows[pos])
 
-    def _update(self, work, m, v, steps, members, obs, next_obs, action, eps, reward, terminated, done,
-                log_scale) -> list[dict[str, float]]:
+    def _update(
+        self, work, m, v, steps, members, obs, next_obs, action, eps, reward, terminated, done, log_scale
+    ) -> list[dict[str, float]]:
         """GAE, per-seed advantage standardization, PPO epochs over the batch; then the observation norms
         absorb it (runs under ``train_policy``'s ``no_grad``). Buffers are (a, N, T, ...); returns per-seed
         means of the loss diagnostics."""
@@ -192,8 +194,15 @@ class PopulationTrainer:
         next_value = self.policy.forward(work.views, self.policy.normalize(next_obs.view(a, b, d), norm))[2]
         value, next_value = value.view(a, n, T, 1), next_value.view(a, n, T, 1)
         adv, target = generalized_advantage_estimate(
-            self.gamma, cfg.gae_lambda, value, next_value, reward[..., None], done[..., None],
-            terminated[..., None], time_dim=-2)
+            self.gamma,
+            cfg.gae_lambda,
+            value,
+            next_value,
+            reward[..., None],
+            done[..., None],
+            terminated[..., None],
+            time_dim=-2,
+        )
         adv, target = adv.reshape(a, b), target.reshape(a, b)
         adv = torch.stack([(adv[j] - adv[j].mean()) / (adv[j].std() + 1e-8) for j in range(a)])
         # the collecting Gaussian's log-density of its own sample: the noise alone determines it
@@ -208,9 +217,10 @@ class PopulationTrainer:
             perm = torch.stack([torch.randperm(b, generator=g) for g in gens])
             shuffled = [f[rows, perm] for f in fields]
             for lo in range(0, b, mbs):
-                mb = Minibatch(*(f[:, lo:lo + mbs] for f in shuffled))
-                out, grads = ppo_losses_and_grads(self.policy, work.views, norm, mb, cfg.clip_epsilon,
-                                                  cfg.critic_coeff, cfg.entropy_coeff)
+                mb = Minibatch(*(f[:, lo : lo + mbs] for f in shuffled))
+                out, grads = ppo_losses_and_grads(
+                    self.policy, work.views, norm, mb, cfg.clip_epsilon, cfg.critic_coeff, cfg.entropy_coeff
+                )
                 grad = work.gather(grads)
                 if cfg.max_grad_norm is not None:
                     clip_grad_norm(grad, cfg.max_grad_norm, work.seed_of, a)
@@ -232,7 +242,7 @@ class PopulationTrainer:
             "agent": p.export_agent(k),
             "adam": {"m": p.unflatten(self.adam.m[k]), "v": p.unflatten(self.adam.v[k]), "step": self.adam.steps[k]},
             "generator": self.generators[k].get_state(),
-            "envs": [self.sim.rngs[i].bit_generator.state for i in self.sim.group_rows(k)],
+            "envs": self.sim.rng_states(self.sim.group_rows(k)),
             "frames": self.frames[k],
             "timings": dict(self.timings[k]),
         }
@@ -249,8 +259,7 @@ class PopulationTrainer:
         rows = self.sim.group_rows(k)
         if len(state["envs"]) != len(rows):
             raise ValueError(f"learner state has {len(state['envs'])} env RNGs, this trainer {len(rows)}")
-        for i, s in zip(rows, state["envs"], strict=True):
-            self.sim.rngs[i].bit_generator.state = s
+        self.sim.set_rng_states(rows, state["envs"])
         self.frames[k] = int(state["frames"])
         self.timings[k] = {key: float(val) for key, val in state["timings"].items()}
 

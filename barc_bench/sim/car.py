@@ -3,7 +3,9 @@
 Conventions: x, y in m (rear-axle position, the chassis origin); theta in rad, wrapped to [-pi, pi);
 v in m/s, the rear axle's forward speed (physical, from qvel); kappa in 1/m, tan(delta) / wheelbase with
 delta the front steering-joint angle (physical). Controls (a_v, a_kappa) drive integrator activations:
-``act_drive`` is the speed set-point, ``act_steer`` the steering-angle set-point.
+the activation of actuator ``drive`` is the speed set-point, that of ``steer`` the steering-angle set-point.
+Joints, actuators and bodies are looked up by their names in ``assets/car.xml``; the curriculum state's
+layout is :data:`barc_bench.spec.KINDS` ``["car"].state``.
 """
 
 from __future__ import annotations
@@ -14,9 +16,33 @@ import mujoco
 import numpy as np
 
 from barc_bench.sim.core import BatchedPhysics
-from barc_bench.spec import TaskSpec, data_dir
+from barc_bench.spec import KINDS, TaskSpec, data_dir
 
-STATE_NAMES = ("x", "y", "theta", "v", "kappa")
+# Drive activation range margin for VelocityNoise, in standard deviations of the noise: the noise shifts the
+# speed set-point by d_v ~ N(mean, std) during a step; with the specs' zero mean a 10-std draw never happens
+# in practice (probability ~1e-23), so the hard activation bound never cuts a noisy set-point.
+VELOCITY_NOISE_ACT_MARGIN_STD = 10.0
+# Arena walls (drawn only: leaving |x|, |y| <= arena.half_width is judged by CarTask, contacts are off):
+# boxes centred on the arena boundary, this half-thickness (m) and half-height (m), resting on the floor.
+WALL_HALF_THICKNESS = 0.02
+WALL_HALF_HEIGHT = 0.02
+
+
+def _add_arena(s: mujoco.MjSpec, spec: TaskSpec) -> None:
+    """Floor half-extent, the four arena walls (at |x| or |y| = ``arena.half_width``) and the goal disc's
+    radius (``goal.pos_tol``) from the spec."""
+    hw = spec["arena"]["half_width"]
+    s.geom("floor").size[:2] = [hw, hw]
+    t, h = WALL_HALF_THICKNESS, WALL_HALF_HEIGHT
+    walls = {
+        "wall_e": ([hw, 0, h], [t, hw, h]),
+        "wall_w": ([-hw, 0, h], [t, hw, h]),
+        "wall_n": ([0, hw, h], [hw, t, h]),
+        "wall_s": ([0, -hw, h], [hw, t, h]),
+    }
+    for name, (pos, size) in walls.items():
+        s.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=pos, size=size, material="arena")
+    s.geom("goal_zone").size[0] = spec["goal"]["pos_tol"]
 
 
 def build_car_model(spec: TaskSpec) -> mujoco.MjModel:
@@ -35,7 +61,8 @@ def build_car_model(spec: TaskSpec) -> mujoco.MjModel:
     drive.biasprm[:3] = [0.0, 0.0, -dyn["drive_gain"]]
     # The set-point limit |v| <= v_limit is met exactly by CarPhysics.controls; the activation range is a
     # hard bound above it, widened where velocity noise shifts the set-point during a step.
-    margin = 10.0 * spec["disturbance"]["std"] if spec["disturbance"]["kind"] == "velocity_noise" else 0.0
+    dist = spec["disturbance"]
+    margin = VELOCITY_NOISE_ACT_MARGIN_STD * dist["std"] if dist["kind"] == "velocity_noise" else 0.0
     drive.actrange = [-dyn["v_limit"] - margin, dyn["v_limit"] + margin]
     steer = s.actuator("steer")
     steer.gainprm[0] = dyn["steer_kp"]
@@ -49,6 +76,7 @@ def build_car_model(spec: TaskSpec) -> mujoco.MjModel:
     steer.actrange = [-delta_max, delta_max]
     for name in ("rear_no_slip", "front_no_slip"):
         s.actuator(name).biasprm[:3] = [0.0, 0.0, -dyn["lateral_gain"]]
+    _add_arena(s, spec)
     return s.compile()
 
 
@@ -60,6 +88,8 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
 class CarPhysics(BatchedPhysics):
     """N cars; reads and writes curriculum states, maps (a_v, a_kappa) to actuator controls."""
 
+    state_names = KINDS["car"].state  # curriculum state layout, (x, y, theta, v, kappa)
+
     def __init__(self, spec: TaskSpec, num_envs: int, nthread: int | None = None):
         super().__init__(build_car_model(spec), num_envs, spec.substeps, nthread)
         dyn = spec["dynamics"]
@@ -67,10 +97,17 @@ class CarPhysics(BatchedPhysics):
         self.kappa_limit = dyn["kappa_limit"]
         self.v_limit = dyn["v_limit"]
         self.control_dt = spec["time"]["control_dt"]
-        q, v, a = self.qpos.start, self.qvel.start, self.act.start
-        self.i_x, self.i_y, self.i_th, self.i_delta = q, q + 1, q + 2, q + 3
-        self.i_vx, self.i_vy, self.i_w, self.i_ddelta = v, v + 1, v + 2, v + 3
-        self.i_drive, self.i_steer = a, a + 1
+        m = self.model
+        # Columns of the full physics state [time, qpos, qvel, act] (BatchedPhysics.state), by element name.
+        qpos = {j: self.qpos.start + int(m.joint(j).qposadr[0]) for j in ("x", "y", "theta", "steer")}
+        qvel = {j: self.qvel.start + int(m.joint(j).dofadr[0]) for j in ("x", "y", "theta", "steer")}
+        act = {a: self.act.start + int(m.actuator(a).actadr[0]) for a in ("drive", "steer")}
+        self.i_x, self.i_y, self.i_th, self.i_delta = qpos["x"], qpos["y"], qpos["theta"], qpos["steer"]
+        self.i_vx, self.i_vy, self.i_w, self.i_ddelta = qvel["x"], qvel["y"], qvel["theta"], qvel["steer"]
+        self.i_drive, self.i_steer = act["drive"], act["steer"]  # speed and steering-angle set-points
+        # Control columns: the servos' integrators and their feed-forward twins get the same rate.
+        self.u_drive, self.u_steer = m.actuator("drive").id, m.actuator("steer").id
+        self.u_drive_ff, self.u_steer_ff = m.actuator("drive_ff").id, m.actuator("steer_ff").id
 
     def curriculum_state(self, state: np.ndarray | None = None) -> np.ndarray:
         """(N, 5) float64 curriculum states (x, y, theta, v, kappa) of full physics states."""
@@ -78,12 +115,14 @@ class CarPhysics(BatchedPhysics):
         th = s[..., self.i_th]
         v = s[..., self.i_vx] * np.cos(th) + s[..., self.i_vy] * np.sin(th)
         kappa = np.tan(s[..., self.i_delta]) / self.wheelbase
-        return np.stack([s[..., self.i_x], s[..., self.i_y], wrap_angle(th), v, kappa], axis=-1)
+        cols = {"x": s[..., self.i_x], "y": s[..., self.i_y], "theta": wrap_angle(th), "v": v, "kappa": kappa}
+        return np.stack([cols[n] for n in self.state_names], axis=-1)
 
     def set_curriculum_state(self, rows: np.ndarray, cs: np.ndarray) -> None:
         """Place env ``rows`` exactly at curriculum states ``cs`` (k, 5): rolling without slip, servos
         at their set-points (speed v, steering angle atan(wheelbase kappa)), time 0."""
-        x, y, th, v, kappa = np.asarray(cs, dtype=np.float64).T
+        c = dict(zip(self.state_names, np.asarray(cs, dtype=np.float64).T, strict=True))
+        x, y, th, v, kappa = c["x"], c["y"], c["theta"], c["v"], c["kappa"]
         delta = np.arctan(self.wheelbase * kappa)
         full = np.tile(self.initial, (len(x), 1))
         full[:, self.i_x], full[:, self.i_y], full[:, self.i_th], full[:, self.i_delta] = x, y, th, delta
@@ -98,7 +137,8 @@ class CarPhysics(BatchedPhysics):
 
         The speed integrator's rate is cut where it would cross +-v_limit within the step. The steering
         integrator runs in angle space (delta = atan(wheelbase kappa)); its constant rate over the step is
-        chosen so the set-point's kappa lands exactly on clip(kappa + a_kappa dt) at the step end.
+        chosen so the set-point's kappa lands exactly on clip(kappa + a_kappa dt) at the step end. The
+        no-slip servos' controls stay 0.
         """
         s = self.state if rows is None else self.state[rows]
         a_kappa = u[:, 1]
@@ -108,7 +148,8 @@ class CarPhysics(BatchedPhysics):
         kappa_next = np.clip(kappa_cmd + a_kappa * self.control_dt, -self.kappa_limit, self.kappa_limit)
         steer_rate = (np.arctan(self.wheelbase * kappa_next) - s[:, self.i_steer]) / self.control_dt
         ctrl = np.zeros((s.shape[0], self.model.nu))
-        ctrl[:, 0], ctrl[:, 1], ctrl[:, 4], ctrl[:, 5] = a_v, steer_rate, a_v, steer_rate
+        ctrl[:, self.u_drive], ctrl[:, self.u_steer] = a_v, steer_rate
+        ctrl[:, self.u_drive_ff], ctrl[:, self.u_steer_ff] = a_v, steer_rate
         return ctrl
 
     def shift_speed(self, rows: np.ndarray | None, dv: np.ndarray) -> None:

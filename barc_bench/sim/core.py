@@ -75,8 +75,14 @@ class BatchedPhysics:
         ctrl = np.repeat(np.asarray(ctrl, dtype=np.float64).reshape(k, 1, self.model.nu), self.substeps, axis=1)
         out_s, out_d = self._out_state[:k], self._out_sensor[:k]
         self._pool.rollout(
-            self._models[:k], self._datas, np.ascontiguousarray(state), ctrl,
-            nstep=self.substeps, state=out_s, sensordata=out_d, skip_checks=True,
+            self._models[:k],
+            self._datas,
+            np.ascontiguousarray(state),
+            ctrl,
+            nstep=self.substeps,
+            state=out_s,
+            sensordata=out_d,
+            skip_checks=True,
         )
         if rows is None:
             self.state[:] = out_s[:, -1]

@@ -1,4 +1,5 @@
-"""Model-mismatch disturbances of the high-fidelity simulators (design.md, Car model-mismatch variants).
+"""Model-mismatch disturbances of the high-fidelity simulators (car variants: velocity noise, control bias,
+oversteer).
 
 Each disturbance draws from the per-environment ``numpy.random.Generator`` (seeded by ``reset(seed=...)``),
 so N batched environments and N single environments with the same seeds see the same noise.
@@ -7,6 +8,7 @@ so N batched environments and N single environments with the same seeds see the 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -18,10 +20,10 @@ class Disturbance:
         """Controls the system receives for commanded (clipped) ``actions`` (k, m)."""
         return actions
 
-    def before_step(self, physics, rows: np.ndarray, rngs: Sequence[np.random.Generator]) -> object:
+    def before_step(self, physics: Any, rows: np.ndarray, rngs: Sequence[np.random.Generator]) -> object:
         return None
 
-    def after_step(self, physics, rows: np.ndarray, token: object) -> None:
+    def after_step(self, physics: Any, rows: np.ndarray, token: object) -> None:
         return None
 
 
@@ -31,7 +33,7 @@ class ControlNoise(Disturbance):
     def __init__(self, mean: float, std: float):
         self.mean, self.std = mean, std
 
-    def controls(self, actions, rngs):
+    def controls(self, actions: np.ndarray, rngs: Sequence[np.random.Generator]) -> np.ndarray:
         noise = np.stack([rng.normal(self.mean, self.std, size=actions.shape[1]) for rng in rngs])
         return actions + noise
 
@@ -42,7 +44,7 @@ class Oversteer(Disturbance):
     def __init__(self, kappa_rate_scale: float):
         self.scale = kappa_rate_scale
 
-    def controls(self, actions, rngs):
+    def controls(self, actions: np.ndarray, rngs: Sequence[np.random.Generator]) -> np.ndarray:
         out = actions.copy()
         out[:, 1] *= self.scale
         return out
@@ -55,12 +57,12 @@ class VelocityNoise(Disturbance):
     def __init__(self, mean: float, std: float):
         self.mean, self.std = mean, std
 
-    def before_step(self, physics, rows, rngs):
+    def before_step(self, physics: Any, rows: np.ndarray, rngs: Sequence[np.random.Generator]) -> np.ndarray:
         dv = np.array([rng.normal(self.mean, self.std) for rng in rngs])
         physics.shift_speed(rows, dv)
         return dv
 
-    def after_step(self, physics, rows, token):
+    def after_step(self, physics: Any, rows: np.ndarray, token: np.ndarray) -> None:
         physics.shift_speed(rows, -token)
 
 

@@ -5,6 +5,9 @@ vx, vy in m/s; phi in rad, wrapped to [-pi, pi), positive turns the body x axis 
 MuJoCo -y), so thrust tilts towards -x; omega = dphi/dt in rad/s. Controls a in [-1, 1]^2 give rotor thrusts
 T_i = (1 + a_i) m g / 2 (N); rotor 1 at body x = -l, rotor 2 at +l. Rangefinder k points along body angle
 2 pi k / count; a reading is the distance (m) to the nearest wall or obstacle, ``max_range`` on a miss.
+Joints, actuators and sensors are looked up by their names (``assets/planar_quad.xml`` and the elements
+:func:`build_quad_model` adds); the curriculum state's layout is :data:`barc_bench.spec.KINDS`
+``["planar_quad"].state``.
 """
 
 from __future__ import annotations
@@ -16,11 +19,22 @@ import numpy as np
 
 from barc_bench.sim.car import wrap_angle
 from barc_bench.sim.core import STATE_SPEC, BatchedPhysics
-from barc_bench.spec import TaskSpec, data_dir
+from barc_bench.spec import KINDS, TaskSpec, data_dir
 
-STATE_NAMES = ("x", "vx", "y", "vy", "phi", "omega")
+STATE_NAMES = KINDS["planar_quad"].state  # alias of the layout defined in KINDS (imported by other modules)
+# Normalized rotor command bound: a_i in [-ACTION_LIMIT, ACTION_LIMIT] maps to T_i = (1 + a_i) m g / 2, so
+# 1 is the value that makes -1 no thrust, 0 hover and +1 twice hover (the force limit when thrust_to_weight
+# is 2). The actuators' ctrlrange, thrusts() and the task's action space use it.
+ACTION_LIMIT = 1.0
 _WALL_THICKNESS = 0.1  # m, walls are boxes just outside the arena: their inner faces are the walls
-_DEPTH = 0.3  # m, half-extent along MuJoCo y of walls and obstacles (visual only; rays stay at y = 0)
+# m, half-extent along MuJoCo y of walls and obstacles (visual only; rays stay at y = 0). The goal region is
+# drawn at y = +ARENA_HALF_DEPTH (behind the arena), trajectory traces at y = -ARENA_HALF_DEPTH (in front).
+ARENA_HALF_DEPTH = 0.3
+# Drawing only: the goal region's colour and half-thickness along y (m); the side camera's vertical field of
+# view (deg) and its margin (m) beyond the walls; the rangefinder sites' size (m) and colour.
+_GOAL_RGBA, _GOAL_HALF_THICKNESS = [0.1, 0.75, 0.2, 0.35], 0.01
+_CAMERA_FOVY, _CAMERA_MARGIN = 45.0, 0.2
+_RAY_SITE_SIZE, _RAY_RGBA = 0.01, [1, 0.85, 0, 1]
 
 
 def hover_thrust(spec: TaskSpec) -> float:
@@ -37,7 +51,7 @@ def max_thrust(spec: TaskSpec) -> float:
 
 def thrusts(spec: TaskSpec, u: np.ndarray) -> np.ndarray:
     """Rotor thrusts (N) the actuators apply for controls ``u`` (..., 2): ctrl- and force-range clipped."""
-    t = (1.0 + np.clip(u, -1.0, 1.0)) * hover_thrust(spec)
+    t = (1.0 + np.clip(u, -ACTION_LIMIT, ACTION_LIMIT)) * hover_thrust(spec)
     return np.clip(t, 0.0, max_thrust(spec))
 
 
@@ -47,10 +61,10 @@ def _add_arena(s: mujoco.MjSpec, spec: TaskSpec) -> None:
     w = _WALL_THICKNESS
     cx, cy, hx, hy = (x0 + x1) / 2, (y0 + y1) / 2, (x1 - x0) / 2, (y1 - y0) / 2
     walls = {
-        "wall_left": ([x0 - w / 2, 0, cy], [w / 2, _DEPTH, hy + w]),
-        "wall_right": ([x1 + w / 2, 0, cy], [w / 2, _DEPTH, hy + w]),
-        "wall_bottom": ([cx, 0, y0 - w / 2], [hx + w, _DEPTH, w / 2]),
-        "wall_top": ([cx, 0, y1 + w / 2], [hx + w, _DEPTH, w / 2]),
+        "wall_left": ([x0 - w / 2, 0, cy], [w / 2, ARENA_HALF_DEPTH, hy + w]),
+        "wall_right": ([x1 + w / 2, 0, cy], [w / 2, ARENA_HALF_DEPTH, hy + w]),
+        "wall_bottom": ([cx, 0, y0 - w / 2], [hx + w, ARENA_HALF_DEPTH, w / 2]),
+        "wall_top": ([cx, 0, y1 + w / 2], [hx + w, ARENA_HALF_DEPTH, w / 2]),
     }
     world = s.worldbody
     for name, (pos, size) in walls.items():
@@ -58,17 +72,24 @@ def _add_arena(s: mujoco.MjSpec, spec: TaskSpec) -> None:
     axis_y = [math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0, 0.0]  # cylinder axis z -> -y
     for i, (ox, oy, r) in enumerate(spec["arena"]["obstacles"]):
         world.add_geom(
-            name=f"obstacle_{i}", type=mujoco.mjtGeom.mjGEOM_CYLINDER, pos=[ox, 0, oy], quat=axis_y,
-            size=[r, _DEPTH, 0], material="obstacle",
+            name=f"obstacle_{i}",
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            pos=[ox, 0, oy],
+            quat=axis_y,
+            size=[r, ARENA_HALF_DEPTH, 0],
+            material="obstacle",
         )
     gx0, gx1, gy0, gy1 = spec["goal"]["region"]
     world.add_site(
-        name="goal_region", type=mujoco.mjtGeom.mjGEOM_BOX, pos=[(gx0 + gx1) / 2, _DEPTH, (gy0 + gy1) / 2],
-        size=[(gx1 - gx0) / 2, 0.01, (gy1 - gy0) / 2], rgba=[0.1, 0.75, 0.2, 0.35],
+        name="goal_region",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        pos=[(gx0 + gx1) / 2, ARENA_HALF_DEPTH, (gy0 + gy1) / 2],
+        size=[(gx1 - gx0) / 2, _GOAL_HALF_THICKNESS, (gy1 - gy0) / 2],
+        rgba=_GOAL_RGBA,
     )
     # Side view of the whole arena: looks along +y, image x = world x, image up = world z.
-    fovy = 45.0
-    dist = (max(hx, hy) + 2 * w + 0.2) / math.tan(math.radians(fovy / 2))
+    fovy = _CAMERA_FOVY
+    dist = (max(hx, hy) + 2 * w + _CAMERA_MARGIN) / math.tan(math.radians(fovy / 2))
     world.add_camera(name="side", pos=[cx, -dist, cy], xyaxes=[1, 0, 0, 0, 0, 1], fovy=fovy)
 
 
@@ -78,12 +99,15 @@ def _add_rangefinders(s: mujoco.MjSpec, spec: TaskSpec) -> None:
     count = spec["sensors"]["count"]
     for k in range(count):
         a = 2 * math.pi * k / count
-        site = quad.add_site(name=f"ray_{k}", size=[0.01, 0, 0], rgba=[1, 0.85, 0, 1])
+        site = quad.add_site(name=f"ray_{k}", size=[_RAY_SITE_SIZE, 0, 0], rgba=_RAY_RGBA)
         site.alt.type = mujoco.mjtOrientation.mjORIENTATION_ZAXIS
         site.alt.zaxis = [math.cos(a), 0.0, math.sin(a)]
         s.add_sensor(
-            name=f"range_{k}", type=mujoco.mjtSensor.mjSENS_RANGEFINDER, objtype=mujoco.mjtObj.mjOBJ_SITE,
-            objname=f"ray_{k}", cutoff=spec["sensors"]["max_range"],
+            name=f"range_{k}",
+            type=mujoco.mjtSensor.mjSENS_RANGEFINDER,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=f"ray_{k}",
+            cutoff=spec["sensors"]["max_range"],
             intprm=[1 << int(mujoco.mjtRayDataField.mjRAYDATA_DIST), 0, 0],
         )
 
@@ -101,12 +125,13 @@ def build_quad_model(spec: TaskSpec) -> mujoco.MjModel:
     for joint, drag in (("x", dyn["drag_v"]), ("y", dyn["drag_v"]), ("phi", dyn["drag_phi"])):
         s.joint(joint).damping = [drag, 0.0, 0.0]
     arm = dyn["arm"]
-    s.geom("hull").size = [spec["arena"]["body_radius"], 0.01, 0]
-    s.geom("arm").size = [arm, 0.03, 0.02]
+    s.geom("hull").size[0] = spec["arena"]["body_radius"]  # radius; the half-thickness is the XML's
+    s.geom("arm").size[0] = arm  # half-length; the cross-section is the XML's
     for i, sign in ((1, -1.0), (2, 1.0)):
-        s.site(f"rotor_{i}").pos = [sign * arm, 0, 0]
-        s.geom(f"rotor_{i}").pos = [sign * arm, 0, 0.04]
+        s.site(f"rotor_{i}").pos[0] = sign * arm
+        s.geom(f"rotor_{i}").pos[0] = sign * arm  # the rotor's height above the arm is the XML's
         act = s.actuator(f"thrust_{i}")
+        act.ctrlrange = [-ACTION_LIMIT, ACTION_LIMIT]
         act.gainprm[0] = hover_thrust(spec)
         act.biasprm[:3] = [hover_thrust(spec), 0.0, 0.0]
         act.forcerange = [0.0, max_thrust(spec)]
@@ -122,43 +147,54 @@ class QuadPhysics(BatchedPhysics):
     rangefinders itself at the states asked for (kinematics + position-stage sensors only).
     """
 
+    state_names = KINDS["planar_quad"].state  # curriculum state layout, (x, vx, y, vy, phi, omega)
+
     def __init__(self, spec: TaskSpec, num_envs: int, nthread: int | None = None):
         super().__init__(build_quad_model(spec), num_envs, spec.substeps, nthread)
         self.max_range = float(spec["sensors"]["max_range"])
         self._sense = mujoco.MjData(self.model)
-        q, v = self.qpos.start, self.qvel.start
-        self.i_x, self.i_y, self.i_phi = q, q + 1, q + 2
-        self.i_vx, self.i_vy, self.i_w = v, v + 1, v + 2
+        m = self.model
+        # Columns of the full physics state [time, qpos, qvel, act] (BatchedPhysics.state), by joint name.
+        qpos = {j: self.qpos.start + int(m.joint(j).qposadr[0]) for j in ("x", "y", "phi")}
+        qvel = {j: self.qvel.start + int(m.joint(j).dofadr[0]) for j in ("x", "y", "phi")}
+        self.i_x, self.i_y, self.i_phi = qpos["x"], qpos["y"], qpos["phi"]
+        self.i_vx, self.i_vy, self.i_w = qvel["x"], qvel["y"], qvel["phi"]
+        # The physics column of each curriculum component (phi is wrapped on reading).
+        column = {"x": self.i_x, "vx": self.i_vx, "y": self.i_y, "vy": self.i_vy, "phi": self.i_phi, "omega": self.i_w}
+        self._columns = [(n, column[n]) for n in self.state_names]
+        # sensordata entries of rangefinders range_0 .. range_{count-1}, in ray order.
+        self._range_adr = np.array([int(m.sensor(f"range_{k}").adr[0]) for k in range(spec["sensors"]["count"])])
+        self._thrust_ids = [m.actuator(f"thrust_{i}").id for i in (1, 2)]  # actuators of actions 0, 1
 
     def curriculum_state(self, state: np.ndarray | None = None) -> np.ndarray:
         """(..., 6) float64 curriculum states (x, vx, y, vy, phi, omega) of full physics states."""
         s = self.state if state is None else state
-        return np.stack(
-            [s[..., self.i_x], s[..., self.i_vx], s[..., self.i_y], s[..., self.i_vy], wrap_angle(s[..., self.i_phi]),
-             s[..., self.i_w]],
-            axis=-1,
-        )
+        return np.stack([wrap_angle(s[..., i]) if n == "phi" else s[..., i] for n, i in self._columns], axis=-1)
 
     def set_curriculum_state(self, rows: np.ndarray, cs: np.ndarray) -> None:
         """Place env ``rows`` exactly at curriculum states ``cs`` (k, 6), time 0."""
         cs = np.asarray(cs, dtype=np.float64)
         full = np.tile(self.initial, (cs.shape[0], 1))
-        for j, i in enumerate((self.i_x, self.i_vx, self.i_y, self.i_vy, self.i_phi, self.i_w)):
+        for j, (_, i) in enumerate(self._columns):
             full[:, i] = cs[:, j]
         self.state[rows] = full
 
     def controls(self, u: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
-        """Actuator controls (k, 2): the actions themselves (gain and bias make T_i = (1 + a_i) m g / 2)."""
-        return np.asarray(u, dtype=np.float64).reshape(-1, self.model.nu)
+        """Actuator controls (k, nu): action i drives actuator ``thrust_{i+1}`` as it is (gain and bias make
+        T_i = (1 + a_i) m g / 2)."""
+        u = np.asarray(u, dtype=np.float64).reshape(-1, len(self._thrust_ids))
+        ctrl = np.zeros((u.shape[0], self.model.nu))
+        ctrl[:, self._thrust_ids] = u
+        return ctrl
 
     def ranges(self, state: np.ndarray | None = None) -> np.ndarray:
         """Rangefinder readings (k, count) in m at full physics states (k, nstate); a miss reads max_range."""
         s = self.state if state is None else state
-        m, d = self.model, self._sense
-        out = np.empty((s.shape[0], m.nsensordata))
+        m, d, adr = self.model, self._sense, self._range_adr
+        out = np.empty((s.shape[0], len(adr)))
         for i in range(s.shape[0]):
             mujoco.mj_setState(m, d, s[i], STATE_SPEC)
             mujoco.mj_kinematics(m, d)
             mujoco.mj_sensorPos(m, d)
-            out[i] = d.sensordata
+            out[i] = d.sensordata[adr]
         return np.where(out < 0, self.max_range, np.minimum(out, self.max_range))

@@ -11,12 +11,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from barc_bench.models.base import CurriculumModel  # noqa: E402
 from barc_bench.reach.brs import expand_backwards  # noqa: E402
+from barc_bench.reach.system import DecomposedSystem  # noqa: E402
 
 
 def plot_brs(
-    model: CurriculumModel,
+    model: DecomposedSystem,
     starts: np.ndarray,
     horizons: Sequence[float],
     path: str | Path,
@@ -25,7 +25,7 @@ def plot_brs(
 ) -> Path:
     """Save a PNG: one panel per 2-D subsystem, ``{V(-T) <= 0}`` outlined per horizon ``T`` (s), the starts
     (black crosses) and BRS samples (dots; an int draws that many from the longest horizon's set)."""
-    starts = model.to_model(starts)
+    starts = model.as_states(starts)
     sets = [expand_backwards(model, starts, h) for h in sorted(horizons)]
     if isinstance(samples, int):
         samples = sets[-1].sample(samples, np.random.default_rng(seed))

@@ -65,8 +65,11 @@ def find_runs(paths: Iterable[str | Path]) -> list[Path]:
 
 
 def _metric(spec: TaskSpec) -> tuple[str, str]:
-    return ("test_return", "test-start return") if spec["protocol"]["metric"] == "return" else \
-        ("test_success", "test-start success rate")
+    return (
+        ("test_return", "test-start return")
+        if spec["protocol"]["metric"] == "return"
+        else ("test_success", "test-start success rate")
+    )
 
 
 def _series(rows: list[dict[str, Any]], key: str) -> np.ndarray:
@@ -122,7 +125,9 @@ def _held(x: np.ndarray, y: np.ndarray, grid: np.ndarray) -> np.ndarray:
     return y[np.clip(idx, 0, len(y) - 1)]
 
 
-def method_curves(runs: Sequence[list[dict[str, Any]]], xkey: str, ykey: str):
+def method_curves(
+    runs: Sequence[list[dict[str, Any]]], xkey: str, ykey: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(grid, mean, lo, hi) over seeds of ``ykey`` against ``xkey`` for the runs of one method."""
     xs = [_x(r, xkey) for r in runs]
     ys = [_series(r, ykey) for r in runs]
@@ -142,7 +147,8 @@ def plot_task(spec: TaskSpec, by_method: dict[str, list[list[dict[str, Any]]]], 
         for method in sorted(by_method, key=lambda m: (NAMES.index(m) if m in NAMES else len(NAMES), m)):
             runs = by_method[method]
             grid, m, lo, hi = method_curves(runs, xkey, key)
-            ax.plot(grid, m, color=colour(method), label=f"{label(method)} (n={len(runs)})")
+            marker = "o" if np.ptp(grid) == 0 else None  # a one-point curve needs a marker to be seen
+            ax.plot(grid, m, color=colour(method), marker=marker, label=f"{label(method)} (n={len(runs)})")
             ax.fill_between(grid, lo, hi, color=ax.lines[-1].get_color(), alpha=0.2, lw=0)
         _decorate(ax, spec, xlabel, key, "training-episode return" if panel_y else ylabel)
     axes[0].legend(fontsize=8, loc="best")
@@ -167,8 +173,13 @@ def plot_runs(paths: Iterable[str | Path], out_dir: str | Path) -> list[Path]:
     return [plot_task(load_spec(name), groups[name], out_dir / f"{name}_curves.png") for name in sorted(groups)]
 
 
-def plot_task_brs(task: str, out_dir: str | Path, horizons: Sequence[float] = (0.5, 1.0, 2.0),
-                  samples: int = 300, seed: int | None = None) -> Path:
+def plot_task_brs(
+    task: str,
+    out_dir: str | Path,
+    horizons: Sequence[float] = (0.5, 1.0, 2.0),
+    samples: int = 300,
+    seed: int | None = None,
+) -> Path:
     """The BRS evolution figure of a task: decomposed BRSs of its curriculum model grown backwards from the
     goal state (the first protocol goal for the car) for each horizon (s), with samples of the largest."""
     from barc_bench.envs.core import TaskSimulator

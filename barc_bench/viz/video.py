@@ -69,9 +69,17 @@ def _episode(env, policy, state, seed: int, horizon: int):
     return np.array(full), np.array(cs), np.array(rewards), ok, failed
 
 
-def render_rollouts(run_dir: str | Path, starts: int = 3, iteration: int | None = None, width: int = 480,
-                    height: int = 480, max_steps: int | None = None, pause: int = 5,
-                    camera: str | None = None, layout: str = "sequence") -> Rollouts:
+def render_rollouts(
+    run_dir: str | Path,
+    starts: int = 3,
+    iteration: int | None = None,
+    width: int = 480,
+    height: int = 480,
+    max_steps: int | None = None,
+    pause: int = 5,
+    camera: str | None = None,
+    layout: str = "sequence",
+) -> Rollouts:
     """Frames of deterministic rollouts of the run's policy from its first ``starts`` test starts.
 
     Each rollout is first simulated, then drawn: the car with a top-down camera that frames its whole path
@@ -95,7 +103,7 @@ def render_rollouts(run_dir: str | Path, starts: int = 3, iteration: int | None 
     try:
         inner = env.unwrapped
         task = inner.task
-        renderer = inner._make_renderer()
+        renderer = inner.renderer()
         horizon = spec["time"]["horizon"] if max_steps is None else min(max_steps, spec["time"]["horizon"])
         seed = int(policy.config["run"]["seed"])
         for i, state in enumerate(inner.test_starts()[:starts]):
@@ -108,13 +116,19 @@ def render_rollouts(run_dir: str | Path, starts: int = 3, iteration: int | None 
             points = np.array([task.world_point(c) for c in cs])
             clip = []
             for t in range(len(full)):
-                past = points[max(0, t - TRAIL):t + 1]
+                past = points[max(0, t - TRAIL) : t + 1]
                 alpha = np.linspace(0.15, 0.9, len(past))
                 trail = [("sphere", p, 0.025, [0.95, 0.55, 0.1, a]) for p, a in zip(past, alpha, strict=True)]
                 status = "running" if t < len(full) - 1 else ("success" if ok else "failure" if failed else "time out")
                 text = f"start {i}  step {t}/{horizon}  {status}  return {rewards[:t].sum():.1f}"
-                clip.append(caption(task.render(renderer, full[t]) if not trail else
-                                    renderer.render(full[t], extra=trail, **_mocap(task)), text))
+                clip.append(
+                    caption(
+                        task.render(renderer, full[t])
+                        if not trail
+                        else renderer.render(full[t], extra=trail, **_mocap(task)),
+                        text,
+                    )
+                )
             clips.append(clip)
             steps.append(len(full) - 1)
             success.append(ok)
@@ -149,13 +163,22 @@ def _layout(clips: list[list[np.ndarray]], layout: str, pause: int) -> list[np.n
     frames = []
     for t in range(length):
         tiles = [c[min(t, len(c) - 1)] for c in clips] + [blank] * (rows * cols - n)
-        frames.append(np.vstack([np.hstack(tiles[r * cols:(r + 1) * cols]) for r in range(rows)]))
+        frames.append(np.vstack([np.hstack(tiles[r * cols : (r + 1) * cols]) for r in range(rows)]))
     return frames
 
 
-def render_video(run_dir: str | Path, out_mp4: str | Path, starts: int = 3, iteration: int | None = None,
-                 width: int = 480, height: int = 480, max_steps: int | None = None, pause: int = 5,
-                 camera: str | None = None, layout: str = "sequence") -> Path:
+def render_video(
+    run_dir: str | Path,
+    out_mp4: str | Path,
+    starts: int = 3,
+    iteration: int | None = None,
+    width: int = 480,
+    height: int = 480,
+    max_steps: int | None = None,
+    pause: int = 5,
+    camera: str | None = None,
+    layout: str = "sequence",
+) -> Path:
     """Write the rollouts of :func:`render_rollouts` to ``out_mp4`` (H.264); returns the path."""
     import mediapy
 

@@ -49,19 +49,30 @@ def seed_stats(run: Path) -> dict | None:
     task = barc_bench.make(spec.id, goal=goal).unwrapped.task
     test = task.test_starts()
     rows = [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines() if line.strip()]
-    out = {"seed": cfg["run"]["seed"], "iterations": len(rows), "final": rows[-1]["test_success"],
-           "best": max(r["test_success"] for r in rows), "selected": len(old)}
+    out = {
+        "seed": cfg["run"]["seed"],
+        "iterations": len(rows),
+        "final": rows[-1]["test_success"],
+        "best": max(r["test_success"] for r in rows),
+        "selected": len(old),
+    }
     if len(old) == 0:
         return out
     dpos = cKDTree(old[:, :2]).query(test[:, :2])[0]
     near = []
     for s in test:
-        d = np.abs(np.column_stack([old[:, 0] - s[0], old[:, 1] - s[1], wrap_angle(old[:, 2] - s[2]),
-                                    old[:, 3] - s[3]]))
+        d = np.abs(
+            np.column_stack([old[:, 0] - s[0], old[:, 1] - s[1], wrap_angle(old[:, 2] - s[2]), old[:, 3] - s[3]])
+        )
         near.append(bool(np.any(np.all(d <= NEAR, axis=1))))
     radius = np.hypot(old[:, 0], old[:, 1])
-    out.update(covered=float(np.mean(near)), dist=float(np.median(dpos)), reach=float(np.median(radius)),
-               reach90=float(np.percentile(radius, 90)), at_rest=float(np.mean(np.abs(old[:, 3]) < 0.1)))
+    out.update(
+        covered=float(np.mean(near)),
+        dist=float(np.median(dpos)),
+        reach=float(np.median(radius)),
+        reach90=float(np.percentile(radius, 90)),
+        at_rest=float(np.mean(np.abs(old[:, 3]) < 0.1)),
+    )
     if cfg["run"]["curriculum"] == "barc":
         brs = expand_backwards(from_spec(spec), starts)
         out["in_brs"] = float(np.mean(brs.contains(test)))
@@ -72,18 +83,23 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--root", type=Path, default=Path("/work/runs/car_study"))
     args = ap.parse_args()
-    lines = ["| experiment | seed | iterations | final (best) test success | selected starts | test starts covered "
-             "| median distance to a selected start (m) | selected starts' distance from the goal, median / p90 (m) "
-             "| selected at rest | test starts in the last BRS |", "|---|---:|---:|---|---:|---:|---:|---|---:|---:|"]
+    lines = [
+        "| experiment | seed | iterations | final (best) test success | selected starts | test starts covered "
+        "| median distance to a selected start (m) | selected starts' distance from the goal, median / p90 (m) "
+        "| selected at rest | test starts in the last BRS |",
+        "|---|---:|---:|---|---:|---:|---:|---|---:|---:|",
+    ]
     for exp in sorted(p for p in args.root.iterdir() if p.is_dir() and not p.name.startswith("quad_")):
         for run in sorted(exp.glob("seed*")):
             s = seed_stats(run)
             if s is None or "covered" not in s:
                 continue
-            lines.append(f"| {exp.name} | {s['seed']} | {s['iterations']} | {s['final']:.2f} ({s['best']:.2f}) | "
-                         f"{s['selected']} | {s['covered']:.2f} | {s['dist']:.2f} | {s['reach']:.2f} / "
-                         f"{s['reach90']:.2f} | {s['at_rest']:.2f} | "
-                         f"{'-' if 'in_brs' not in s else format(s['in_brs'], '.2f')} |")
+            lines.append(
+                f"| {exp.name} | {s['seed']} | {s['iterations']} | {s['final']:.2f} ({s['best']:.2f}) | "
+                f"{s['selected']} | {s['covered']:.2f} | {s['dist']:.2f} | {s['reach']:.2f} / "
+                f"{s['reach90']:.2f} | {s['at_rest']:.2f} | "
+                f"{'-' if 'in_brs' not in s else format(s['in_brs'], '.2f')} |"
+            )
     (HERE / "coverage.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

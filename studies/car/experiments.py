@@ -34,28 +34,81 @@ MAX_ITERS = {"barc": 30, "random": 40, "none": 40}
 EXPERIMENTS: dict[str, tuple[str, str, dict, dict, str, str]] = {
     "barc_default": ("barc_bench/Car-v0", "barc", {}, {}, "-", "the default (paper's bounded car, Algorithm 1)"),
     "random_default": ("barc_bench/Car-v0", "random", {}, {}, "-", "random curriculum, default"),
-    "barc_certified": ("barc_bench/Car-v0", "barc", {}, {"certify": True}, "H2",
-                       "BRS samples certified by the full 5D model"),
-    "barc_wide_control": ("barc_bench/CarWideControl-v0", "barc", {}, {}, "H1",
-                          "released control authority (actions ~unclipped, kappa up to 4)"),
-    "random_wide_control": ("barc_bench/CarWideControl-v0", "random", {}, {}, "H1",
-                            "random curriculum with the released control authority"),
-    "barc_released_pass": ("barc_bench/Car-v0", "barc", {}, {"pass_criterion": "selected", "max_rounds": 0}, "H4",
-                           "released pass test: selected / rho from training, no round cap"),
-    "barc_contour_edges": ("barc_bench/Car-v0", "barc", {}, {"sampler": "contour_edges"}, "H3",
-                           "released contour_edges sampler"),
-    "barc_normalized": ("barc_bench/Car-v0", "barc", {"normalized_actions": True}, {}, "H5",
-                        "Gaussian in action-box units"),
-    "barc_reset_adam": ("barc_bench/Car-v0", "barc", {"reset_adam": True}, {}, "H5",
-                        "Adam reset every TrainPolicy (released)"),
+    "barc_certified": (
+        "barc_bench/Car-v0",
+        "barc",
+        {},
+        {"certify": True},
+        "H2",
+        "BRS samples certified by the full 5D model",
+    ),
+    "barc_wide_control": (
+        "barc_bench/CarWideControl-v0",
+        "barc",
+        {},
+        {},
+        "H1",
+        "released control authority (actions ~unclipped, kappa up to 4)",
+    ),
+    "random_wide_control": (
+        "barc_bench/CarWideControl-v0",
+        "random",
+        {},
+        {},
+        "H1",
+        "random curriculum with the released control authority",
+    ),
+    "barc_released_pass": (
+        "barc_bench/Car-v0",
+        "barc",
+        {},
+        {"pass_criterion": "selected", "max_rounds": 0},
+        "H4",
+        "released pass test: selected / rho from training, no round cap",
+    ),
+    "barc_contour_edges": (
+        "barc_bench/Car-v0",
+        "barc",
+        {},
+        {"sampler": "contour_edges"},
+        "H3",
+        "released contour_edges sampler",
+    ),
+    "barc_normalized": (
+        "barc_bench/Car-v0",
+        "barc",
+        {"normalized_actions": True},
+        {},
+        "H5",
+        "Gaussian in action-box units",
+    ),
+    "barc_reset_adam": (
+        "barc_bench/Car-v0",
+        "barc",
+        {"reset_adam": True},
+        {},
+        "H5",
+        "Adam reset every TrainPolicy (released)",
+    ),
     "ppo_default": ("barc_bench/Car-v0", "none", {}, {}, "-", "PPO alone from the test starts"),
     # the quadrotor, same spirit, smaller (3 seeds): hypotheses 3 and 4
     "quad_barc_default": ("barc_bench/PlanarQuad-v0", "barc", {}, {}, "-", "quad: the default"),
-    "quad_barc_contour_edges": ("barc_bench/PlanarQuad-v0", "barc", {}, {"sampler": "contour_edges"}, "H3",
-                                "quad: released contour_edges sampler"),
-    "quad_barc_released_pass": ("barc_bench/PlanarQuad-v0", "barc", {},
-                                {"pass_criterion": "selected", "max_rounds": 0}, "H4",
-                                "quad: released pass test, no round cap"),
+    "quad_barc_contour_edges": (
+        "barc_bench/PlanarQuad-v0",
+        "barc",
+        {},
+        {"sampler": "contour_edges"},
+        "H3",
+        "quad: released contour_edges sampler",
+    ),
+    "quad_barc_released_pass": (
+        "barc_bench/PlanarQuad-v0",
+        "barc",
+        {},
+        {"pass_criterion": "selected", "max_rounds": 0},
+        "H4",
+        "quad: released pass test, no round cap",
+    ),
 }
 
 
@@ -65,10 +118,31 @@ def seeds_of(name: str) -> str:
 
 def command(name: str, root: Path) -> list[str]:
     task, curriculum, ppo, cur, _, _ = EXPERIMENTS[name]
-    return [sys.executable, "-m", "barc_bench.cli", "train", "--task", task, "--curriculum", curriculum,
-            "--seeds", seeds_of(name), "--out", str(root / name), "--resume", "--threads", "1",
-            "--max-iters", str(MAX_ITERS[curriculum]), "--max-frames", str(MAX_FRAMES),
-            "--ppo", json.dumps(ppo), "--curriculum-config", json.dumps(cur)]
+    return [
+        sys.executable,
+        "-m",
+        "barc_bench.cli",
+        "train",
+        "--task",
+        task,
+        "--curriculum",
+        curriculum,
+        "--seeds",
+        seeds_of(name),
+        "--out",
+        str(root / name),
+        "--resume",
+        "--threads",
+        "1",
+        "--max-iters",
+        str(MAX_ITERS[curriculum]),
+        "--max-frames",
+        str(MAX_FRAMES),
+        "--ppo",
+        json.dumps(ppo),
+        "--curriculum-config",
+        json.dumps(cur),
+    ]
 
 
 def run(names: list[str], root: Path) -> int:
@@ -113,15 +187,27 @@ def summarize(root: Path) -> None:
         cert = [r.get("certified_fraction") for rs in logs.values() for row in rs for r in row["round_log"]]
         cert = [c for c in cert if c is not None]
         passed = [r.get("passed") for rs in logs.values() for row in rs for r in row["round_log"] if "passed" in r]
-        rows.append({"name": name, "hypothesis": hyp, "what": what, "seeds": sorted(logs), "final": final,
-                     "best": best, "iterations": iters, "frames": frames,
-                     "solved": sum(f >= 0.95 for f in best),
-                     "certified_fraction": sum(cert) / len(cert) if cert else None,
-                     "round_pass_rate": sum(passed) / len(passed) if passed else None})
+        rows.append(
+            {
+                "name": name,
+                "hypothesis": hyp,
+                "what": what,
+                "seeds": sorted(logs),
+                "final": final,
+                "best": best,
+                "iterations": iters,
+                "frames": frames,
+                "solved": sum(f >= 0.95 for f in best),
+                "certified_fraction": sum(cert) / len(cert) if cert else None,
+                "round_pass_rate": sum(passed) / len(passed) if passed else None,
+            }
+        )
     (HERE / "summary.json").write_text(json.dumps(rows, indent=1) + "\n")
-    lines = ["| experiment | hypothesis | change | seeds | final test success per seed | best | solved (>= 0.95) "
-             "| iterations | frames (M) | rounds passed | BRS samples certified |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| experiment | hypothesis | change | seeds | final test success per seed | best | solved (>= 0.95) "
+        "| iterations | frames (M) | rounds passed | BRS samples certified |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         fmt = lambda xs: " ".join(f"{x:.2f}" for x in xs)  # noqa: E731
         lines.append(
@@ -129,7 +215,8 @@ def summarize(root: Path) -> None:
             f"{fmt(r['best'])} | {r['solved']}/{len(r['seeds'])} | {' '.join(map(str, r['iterations']))} | "
             f"{sum(r['frames']) / len(r['frames']) / 1e6:.2f} | "
             f"{'-' if r['round_pass_rate'] is None else format(r['round_pass_rate'], '.2f')} | "
-            f"{'-' if r['certified_fraction'] is None else format(r['certified_fraction'], '.2f')} |")
+            f"{'-' if r['certified_fraction'] is None else format(r['certified_fraction'], '.2f')} |"
+        )
     (HERE / "summary.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     figure(logs_dir, HERE / "curves.png")
@@ -176,7 +263,7 @@ def figure(logs_dir: Path, out: Path) -> None:
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("outer iteration")
         ax.set_ylim(0, 1)
-    for ax in axes.flat[len(names):]:
+    for ax in axes.flat[len(names) :]:
         ax.axis("off")
     axes[0, 0].set_ylabel("test-start success")
     axes[0, 0].legend(fontsize=7)
@@ -202,7 +289,7 @@ def main() -> int:
             print(n, " ".join(command(n, args.root)))
         return 0
     if args.action == "run":
-        return run(names[args.lane::args.lanes], args.root)
+        return run(names[args.lane :: args.lanes], args.root)
     if args.action == "publish":
         publish(args.root)
         return 0

@@ -1,0 +1,45 @@
+"""Code rules a linter does not check for us: every public function and method of the package states the
+types of its parameters and its return (``__init__``: parameters only)."""
+
+import ast
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parent.parent / "barc_bench"
+
+
+def _unannotated(tree: ast.Module, path: Path) -> list[str]:
+    out = []
+
+    def visit(node: ast.AST, public: bool, owner: str = "") -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.ClassDef):
+                visit(child, public and not child.name.startswith("_"), f"{child.name}.")
+            elif isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef):
+                if not public or (child.name.startswith("_") and child.name != "__init__"):
+                    continue  # private functions and anything nested inside a function are exempt
+                args = child.args.posonlyargs + child.args.args + child.args.kwonlyargs
+                missing = [a.arg for a in args if a.annotation is None and a.arg not in ("self", "cls")]
+                if missing or (child.returns is None and child.name != "__init__"):
+                    where = f"{path.relative_to(PACKAGE.parent)}:{child.lineno} {owner}{child.name}"
+                    out.append(where + (f" (parameters {missing})" if missing else " (return)"))
+
+    visit(tree, True)
+    return out
+
+
+def test_public_functions_have_type_hints():
+    problems = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        problems += _unannotated(ast.parse(path.read_text()), path)
+    assert not problems, "public functions without type hints:\n" + "\n".join(problems)
+
+
+def test_the_check_finds_a_missing_hint(tmp_path):
+    src = (
+        "def f(x) -> int:\n    return x\n\n"
+        "def _g(y):\n    return y\n\n"
+        "class A:\n    def m(self, z: int):\n        pass\n"
+    )
+    path = PACKAGE / "example.py"  # only its relative name is used
+    found = _unannotated(ast.parse(src), path)
+    assert found == ["barc_bench/example.py:1 f (parameters ['x'])", "barc_bench/example.py:8 A.m (return)"]
