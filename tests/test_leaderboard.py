@@ -11,7 +11,7 @@ from scipy import stats as sps
 import barc_bench  # noqa: F401
 from barc_bench.benchmark import stats
 from barc_bench.benchmark.page import build_page, write_leaderboard
-from barc_bench.benchmark.results import read_all
+from barc_bench.benchmark.results import latest, read_all
 from barc_bench.cli import main
 
 FIXTURES = Path(__file__).parent / "fixtures" / "leaderboard_results"
@@ -135,12 +135,15 @@ def test_committed_page_matches_committed_results():
 
 
 def test_committed_results_verify():
-    """CI re-derives every committed record from its committed run folder and policy, and every one of them
-    is in the committed verification list."""
+    """CI re-derives every committed record the page shows from its committed run folder and policy, and
+    every one of them is in the committed verification list."""
     from barc_bench.benchmark.verify import read_verified, record_digest, verify
 
     repo = Path(__file__).resolve().parent.parent
     lines = []
     assert verify([repo / "leaderboard" / "results"], root=repo, out=lines.append) == 0, lines
     listed = {d for ds in read_verified(repo / "leaderboard" / "results").values() for d in ds}
-    assert all(record_digest(r) in listed for rs in read_all(repo / "leaderboard" / "results").values() for r in rs)
+    # every record the page shows (the latest per task, method and seed) is listed; superseded ones are skipped
+    assert all(
+        record_digest(r) in listed for rs in read_all(repo / "leaderboard" / "results").values() for r in latest(rs)
+    )

@@ -49,7 +49,7 @@ def analytic_ranges(cs: np.ndarray, walls, obstacles, count: int, max_range: flo
 
 
 def quad_ode(s: np.ndarray, t1: float, t2: float) -> np.ndarray:
-    """The paper's planar quadrotor dynamics (design.md), state (x, vx, y, vy, phi, omega)."""
+    """The paper's planar quadrotor dynamics (appendix, eq. quad6D), state (x, vx, y, vy, phi, omega)."""
     m, iyy, arm, g = DYN["mass"], DYN["inertia"], DYN["arm"], DYN["gravity"]
     _, vx, _, vy, phi, w = s
     return np.array(

@@ -155,3 +155,13 @@ def test_claims_follow_the_logs(tmp_path):
 def test_is_finished_is_the_runners_rule(tmp_path, rows, max_iters, finished):
     (tmp_path / "config.json").write_text(json.dumps({"run": {"max_iters": max_iters, "max_frames": 100}}))
     assert is_finished(tmp_path, rows) is finished
+
+
+def test_claims_on_seeds_still_training_are_open(tmp_path):
+    board = tmp_path / "board"
+    for seed in range(10):  # two solved at iteration 5, eight still training (10 of 40 iterations, unsolved)
+        _fake_run(board, "barc_bench/PlanarQuad-v0", "barc", seed, [0.0] * 4 + [1.0] if seed < 2 else [0.0] * 10, 60.0)
+    rows, _ = claims(board, tmp_path)
+    quad = next(r for r in rows if r[0].startswith("PlanarQuad: BaRC solves"))
+    assert "in progress: 2 of 10 seeds finished" in quad[2]
+    assert quad[3].startswith("open, so far partly")

@@ -423,6 +423,11 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
         )
     else:
         not_run("Car: a BaRC outer iteration costs 2-3x a PPO iteration", "2-3x")
+    # a verdict on seeds still training can change: say so (the 30-iteration claim is final once every seed
+    # has its first 30 iterations, which its own verdict handles)
+    for row in rows[1:]:
+        if "(in progress:" in row[2] and not row[3].startswith("open"):
+            row[3] = "open, so far " + row[3]
     return rows, cost_rows(runs)
 
 
