@@ -140,6 +140,8 @@ class CarTask:
     """
 
     state_names = KINDS["car"].state
+    # the observation's named parts, in order (dm_control suite observations: ``barc_bench.envs.suite``)
+    observation_groups = (("position", 2), ("heading", 2), ("speed", 1), ("curvature", 1))
 
     def __init__(self, spec: TaskSpec, goal: tuple[float, float] | None = None):
         self.spec = spec

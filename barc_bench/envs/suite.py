@@ -43,13 +43,8 @@ from barc_bench.envs.core import TaskSimulator
 from barc_bench.sim.core import STATE_SPEC
 from barc_bench.spec import TaskSpec, all_specs
 
+
 # observation layout per domain: (name, width), in the order of the Gymnasium observation
-OBSERVATIONS = {
-    "car": (("position", 2), ("heading", 2), ("speed", 1), ("curvature", 1)),
-    "planar_quad": (("position_velocity", 4), ("attitude", 2), ("angular_velocity", 1), ("ranges", None)),
-}
-
-
 def _specs() -> dict[tuple[str, str], TaskSpec]:
     out = {}
     for spec in all_specs().values():
@@ -148,7 +143,7 @@ class BarcTask(control.Task):
         self.sim.physics.state[0] = physics.full_state()
         obs = self.sim.observe()[0]
         out, i = collections.OrderedDict(), 0
-        for name, width in OBSERVATIONS[self.spec_data.kind]:
+        for name, width in self.task_logic.observation_groups:
             width = len(obs) - i if width is None else width
             out[name] = obs[i : i + width].copy()
             i += width
