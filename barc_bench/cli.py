@@ -98,7 +98,7 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
     )
 
 
-@command("train", "train one run: a curriculum (barc, random, none) around PPO on a task")
+@command("train", f"train one run: a curriculum ({', '.join(CURRICULA)}) around PPO on a task")
 def _train(p: argparse.ArgumentParser):
     p.add_argument("--task", required=True, help="task id or name, e.g. barc_bench/Car-v0")
     p.add_argument("--curriculum", required=True, choices=list(CURRICULA))
@@ -154,7 +154,7 @@ def _train(p: argparse.ArgumentParser):
     return run
 
 
-@command("sweep", "train one population of seeds per (task, curriculum), spread over local processes; resumable")
+@command("sweep", "train one population of seeds per (task, curriculum), on local processes or Ray; resumable")
 def _sweep(p: argparse.ArgumentParser):
     p.add_argument("--tasks", nargs="+", required=True)
     p.add_argument("--curricula", nargs="+", required=True, choices=list(CURRICULA))
