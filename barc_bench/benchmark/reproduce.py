@@ -417,7 +417,11 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
             [
                 "Car: a BaRC outer iteration costs 2-3x a PPO iteration",
                 "2-3x",
-                f"median {np.median(b_it):.0f} s vs {np.median(p_it):.0f} s per outer iteration: {ratio:.1f}x",
+                f"median {np.median(b_it):.0f} s vs {np.median(p_it):.0f} s per outer iteration: {ratio:.1f}x"
+                + _state(runs[("Car", "barc")], expected[("Car", "barc")])
+                + _state(runs[("Car", "none")], expected[("Car", "none")]).replace(
+                    "(in progress: ", "(in progress: PPO "
+                ),
                 ("reproduced" if 2 <= ratio <= 3 else "not reproduced") + f": {ratio:.1f}x",
             ]
         )
