@@ -10,8 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from barc_bench.benchmark.reproduce import EXPERIMENTS, claims, is_finished, read_rows, seeds_of
+from barc_bench.benchmark.reproduce import EXPERIMENTS, claims, is_finished, seeds_of
 from barc_bench.benchmark.results import read_all
+from barc_bench.experiment.rundir import read_log
 from barc_bench.spec import load_spec
 
 TINY = [
@@ -76,10 +77,10 @@ def test_reproduce_end_to_end_resumes_and_publishes_once(tmp_path):
 
     # Again with a larger budget: the runs resume (the first row is unchanged) and the new final policies get
     # new records; a report-only pass adds nothing.
-    first = read_rows(tmp_path / "runs" / "Car" / "none" / "seed0")
+    first = read_log(tmp_path / "runs" / "Car" / "none" / "seed0")
     res = _reproduce(tmp_path, "--methods", "none", "--max-iters", "2")
     assert res.returncode == 0, res.stdout + res.stderr  # the earlier records still verify
-    rows = read_rows(tmp_path / "runs" / "Car" / "none" / "seed0")
+    rows = read_log(tmp_path / "runs" / "Car" / "none" / "seed0")
     assert len(rows) == 2 and rows[0] == first[0]
     assert len(read_all(board / "results")["Car"]) == 3
     res = _reproduce(tmp_path, "--methods", "none", "--no-train")
@@ -153,7 +154,8 @@ def test_claims_follow_the_logs(tmp_path):
     ],
 )
 def test_is_finished_is_the_runners_rule(tmp_path, rows, max_iters, finished):
-    (tmp_path / "config.json").write_text(json.dumps({"run": {"max_iters": max_iters, "max_frames": 100}}))
+    run = {"task": "barc_bench/Car-v0", "curriculum": "none", "seed": 0, "max_iters": max_iters, "max_frames": 100}
+    (tmp_path / "config.json").write_text(json.dumps({"run": run}))
     assert is_finished(tmp_path, rows) is finished
 
 

@@ -16,7 +16,7 @@ from barc_bench.benchmark.scoring import build_record, evaluate_run
 from barc_bench.benchmark.verify import verify
 from barc_bench.cli import main
 from barc_bench.experiment.checkpoint import CheckpointError
-from barc_bench.experiment.rundir import EvaluationError
+from barc_bench.experiment.rundir import EvaluationError, read_log
 from barc_bench.experiment.runner import Population, Run, RunConfig, RunLockedError, population_dirs
 from barc_bench.spec import SpecError, load_spec_file
 
@@ -233,6 +233,23 @@ def test_a_torn_log_line_is_repaired_and_temporaries_cleaned(tmp_path):
     (out / "log.jsonl").write_text(lines[0][:20] + "\n" + lines[1] + "\n")  # damage that is not a torn append
     with pytest.raises(ValueError, match=r"log.jsonl:1: damaged log row"):
         Run(out, RunConfig(seed=0, **CFG), resume=True)
+
+
+def test_the_log_reader_names_damage_and_leaves_out_only_a_live_torn_line(tmp_path):
+    (tmp_path / "log.jsonl").write_text("")
+    with pytest.raises(EvaluationError, match="empty log"):
+        read_log(tmp_path)
+    assert read_log(tmp_path, missing_ok=True) == [] and read_log(tmp_path / "absent", missing_ok=True) == []
+    with pytest.raises(EvaluationError, match="no log.jsonl"):
+        read_log(tmp_path / "absent")
+    row = {"iteration": 0, "frames": 10, "solved": False, "wall_time": 1.0}
+    (tmp_path / "log.jsonl").write_text(json.dumps(row) + '\n{"iteration": 1, "fra')  # a run writing now
+    assert read_log(tmp_path, live=True) == [row]
+    with pytest.raises(EvaluationError, match=r"log.jsonl:2: malformed log row"):
+        read_log(tmp_path)
+    (tmp_path / "log.jsonl").write_text('{"iteration": 0}\n' + json.dumps(row) + "\n")  # damage, not a torn append
+    with pytest.raises(EvaluationError, match=r"log.jsonl:1: malformed log row \(KeyError"):
+        read_log(tmp_path, live=True)
 
 
 # -- command-line errors are one line, never a traceback ----------------------------------------------------------

@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from barc_bench.experiment.rundir import read_config, read_log
+from barc_bench.experiment.runner import stops
 from barc_bench.spec import load_spec
 
 METHODS = ("barc", "random", "none")  # the paper's methods (a new curriculum does not join the paper grid)
@@ -78,35 +80,13 @@ def source_dir(out: Path, task: str, curriculum: str, seed: int) -> Path:
 
 
 # -- reading run folders -----------------------------------------------------------------------------------
-def read_rows(run_dir: Path) -> list[dict[str, Any]]:
-    """The log rows of a run folder; a torn last line (a run killed mid-write) is left out."""
-    log = run_dir / "log.jsonl"
-    if not log.is_file():
-        return []
-    rows = []
-    lines = [line for line in log.read_text().splitlines() if line.strip()]
-    for i, line in enumerate(lines):
-        try:
-            rows.append(json.loads(line))
-        except json.JSONDecodeError:
-            if i == len(lines) - 1:
-                break
-            raise ValueError(f"{log}:{i + 1}: not JSON") from None
-    return rows
-
-
 def is_finished(run_dir: Path, rows: list[dict[str, Any]] | None = None) -> bool:
     """Whether the run has spent its budget or stopped solved (the runner's own rule)."""
-    rows = read_rows(run_dir) if rows is None else rows
+    rows = read_log(run_dir, missing_ok=True, live=True) if rows is None else rows
     if not rows:
         return False
-    run = json.loads((run_dir / "config.json").read_text())["run"]
-    last = rows[-1]
-    return bool(
-        len(rows) >= run["max_iters"]
-        or last["frames"] >= run["max_frames"]
-        or (run.get("stop_when_solved", True) and any(r["solved"] for r in rows))
-    )
+    run = read_config(run_dir)["run"]
+    return stops(run, len(rows), rows[-1]["frames"], any(r["solved"] for r in rows))
 
 
 # -- publish -----------------------------------------------------------------------------------------------
@@ -124,7 +104,7 @@ def publish(
     for task, curriculum in exp.jobs:
         for seed in seeds_of(exp):
             src = source_dir(out, task, curriculum, seed)
-            rows = read_rows(src)
+            rows = read_log(src, missing_ok=True, live=True)
             if not rows:
                 continue
             dst = board / PUBLISHED / src.relative_to(out)
@@ -153,7 +133,7 @@ def runs_of(exp: Experiment, board: Path) -> dict[tuple[str, str], list[tuple[in
         name = load_spec(task).name
         for seed in seeds_of(exp):
             d = board / PUBLISHED / name / curriculum / f"seed{seed}"
-            rows = read_rows(d)
+            rows = read_log(d, missing_ok=True, live=True)
             if rows:
                 found.setdefault((name, curriculum), []).append((seed, rows, is_finished(d, rows)))
     return found

@@ -46,22 +46,34 @@ def read_config(run_dir: Path) -> dict[str, Any]:
     return cfg
 
 
-def read_log(run_dir: Path) -> list[dict[str, Any]]:
-    path = run_dir / "log.jsonl"
+LOG_KEYS = ("iteration", "frames", "solved", "wall_time")  # every log row has them
+
+
+def read_log(run_dir: Path, *, missing_ok: bool = False, live: bool = False) -> list[dict[str, Any]]:
+    """The rows of ``run_dir/log.jsonl``, one per outer iteration; the one reader of run logs.
+
+    A missing or empty log is an :class:`EvaluationError` unless ``missing_ok`` (then ``[]``). ``live``: the
+    run may be writing now (or was killed mid-write), so a torn last line is left out. Any other damage is an
+    error naming the file and line.
+    """
+    path = Path(run_dir) / "log.jsonl"
     if not path.is_file():
+        if missing_ok:
+            return []
         raise EvaluationError(f"{run_dir}: no log.jsonl (the run has not finished an outer iteration)")
+    lines = [(n, line) for n, line in enumerate(path.read_text().splitlines(), start=1) if line.strip()]
     rows = []
-    for lineno, line in enumerate(path.read_text().splitlines(), start=1):
-        if not line.strip():
-            continue
+    for i, (lineno, line) in enumerate(lines):
         try:
             row = json.loads(line)
-            for key in ("iteration", "frames", "solved", "wall_time"):
+            for key in LOG_KEYS:
                 row[key]  # noqa: B018  (presence check)
         except (json.JSONDecodeError, KeyError, TypeError) as exc:
+            if live and i == len(lines) - 1:
+                break
             raise EvaluationError(f"{path}:{lineno}: malformed log row ({type(exc).__name__}: {exc})") from None
         rows.append(row)
-    if not rows:
+    if not rows and not missing_ok:
         raise EvaluationError(f"{path}: empty log")
     return rows
 

@@ -33,7 +33,7 @@ import torch
 
 from barc_bench.curricula import build_curriculum_config, entry, make_curriculum
 from barc_bench.curricula.base import Trained
-from barc_bench.experiment import checkpoint
+from barc_bench.experiment import checkpoint, rundir
 from barc_bench.rl.config import PPOConfig
 from barc_bench.rl.rollouts import evaluate_population
 from barc_bench.rl.train import PopulationTrainer
@@ -91,6 +91,15 @@ class RunConfig:
 
 def _rng_state(g: np.random.Generator) -> dict:
     return g.bit_generator.state
+
+
+def stops(run: RunConfig | dict[str, Any], iterations: int, frames: int, solved: bool) -> bool:
+    """The stopping rule of a run (``run``: its config, or config.json's ``run`` table): the outer-iteration or
+    frame budget is spent, or the run is solved and stops when solved."""
+    get = run.get if isinstance(run, dict) else lambda key, default=None: getattr(run, key)
+    return bool(
+        iterations >= get("max_iters") or frames >= get("max_frames") or (get("stop_when_solved", True) and solved)
+    )
 
 
 def _set_rng_state(g: np.random.Generator, state: dict) -> None:
@@ -227,8 +236,7 @@ class Member:
 
     # -- the log ----------------------------------------------------------------------------------------------
     def rows(self) -> list[dict[str, Any]]:
-        log = self.out / "log.jsonl"
-        return [json.loads(line) for line in log.read_text().splitlines() if line.strip()] if log.exists() else []
+        return rundir.read_log(self.out, missing_ok=True)
 
     def truncate_log(self, keep: int) -> None:
         """Keep the log rows of the ``keep`` checkpointed iterations: drop rows written after the last
@@ -383,12 +391,7 @@ class Population:
     # -- the loop -----------------------------------------------------------------------------------------
     def finished(self, j: int) -> bool:
         m = self.members[j]
-        cfg = m.config
-        return (
-            m.iteration >= cfg.max_iters
-            or self.trainer.frames[j] >= cfg.max_frames
-            or (cfg.stop_when_solved and m.solved_at is not None)
-        )
+        return stops(m.config, m.iteration, self.trainer.frames[j], m.solved_at is not None)
 
     def active(self) -> list[int]:
         return [j for j in range(len(self.members)) if not self.finished(j)]

@@ -40,7 +40,21 @@ def run_dir(root: str | Path, task: str, curriculum: str, seed: int) -> Path:
     return population_root(root, task, curriculum) / f"seed{seed}"
 
 
-def _command(args: argparse.Namespace, task: str, curriculum: str) -> list[str]:
+def train_command(
+    task: str,
+    curriculum: str,
+    seeds: list[int] | str,
+    out: str | Path,
+    *,
+    threads: int = 1,
+    ppo: dict | None = None,
+    curriculum_config: dict | None = None,
+    max_iters: int | None = None,
+    max_frames: int | None = None,
+    stop_when_solved: bool = True,
+) -> list[str]:
+    """The ``barc-bench train --resume`` command line that trains one population into ``out``
+    (``out/seed<k>``); ``seeds`` is a list or a seed string such as ``"0-4"``."""
     cmd = [
         sys.executable,
         "-m",
@@ -51,23 +65,38 @@ def _command(args: argparse.Namespace, task: str, curriculum: str) -> list[str]:
         "--curriculum",
         curriculum,
         "--seeds",
-        ",".join(str(s) for s in args.seeds),
+        seeds if isinstance(seeds, str) else ",".join(str(s) for s in seeds),
         "--out",
-        str(population_root(args.out, task, curriculum)),
+        str(out),
         "--resume",
         "--threads",
-        str(args.threads or 1),
+        str(threads),
         "--ppo",
-        json.dumps(args.ppo or {}),
+        json.dumps(ppo or {}),
         "--curriculum-config",
-        json.dumps(args.curriculum_config or {}),
+        json.dumps(curriculum_config or {}),
     ]
-    for flag, value in (("--max-iters", args.max_iters), ("--max-frames", args.max_frames)):
+    for flag, value in (("--max-iters", max_iters), ("--max-frames", max_frames)):
         if value is not None:
             cmd += [flag, str(value)]
-    if args.stop_when_solved is False:
+    if not stop_when_solved:
         cmd.append("--no-stop-when-solved")
     return cmd
+
+
+def _command(args: argparse.Namespace, task: str, curriculum: str) -> list[str]:
+    return train_command(
+        task,
+        curriculum,
+        args.seeds,
+        population_root(args.out, task, curriculum),
+        threads=args.threads or 1,
+        ppo=args.ppo,
+        curriculum_config=args.curriculum_config,
+        max_iters=args.max_iters,
+        max_frames=args.max_frames,
+        stop_when_solved=args.stop_when_solved is not False,
+    )
 
 
 def _die_with_parent() -> None:

@@ -9,7 +9,6 @@ PlanarQuadDense logs its own reward, so it gets its own figure).
 
 from __future__ import annotations
 
-import json
 from collections import defaultdict
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -23,6 +22,7 @@ import numpy as np  # noqa: E402
 
 from barc_bench.benchmark import stats  # noqa: E402
 from barc_bench.curricula import CURRICULA, NAMES  # noqa: E402
+from barc_bench.experiment.rundir import read_config, read_log  # noqa: E402
 from barc_bench.spec import TaskSpec, load_spec  # noqa: E402
 
 GRID_POINTS = 200
@@ -38,16 +38,8 @@ def label(curriculum: str) -> str:
 
 
 def read_run(run_dir: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    """(config.json, log rows) of a run folder; ValueError if it is not one."""
-    run_dir = Path(run_dir)
-    try:
-        cfg = json.loads((run_dir / "config.json").read_text())
-        rows = [json.loads(line) for line in (run_dir / "log.jsonl").read_text().splitlines() if line.strip()]
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{run_dir}: not a readable run folder ({exc})") from None
-    if not rows:
-        raise ValueError(f"{run_dir}: the run has no log rows yet")
-    return cfg, rows
+    """(config.json, log rows) of a run folder; :class:`EvaluationError` (a ValueError) if it is not one."""
+    return read_config(Path(run_dir)), read_log(Path(run_dir), live=True)
 
 
 def find_runs(paths: Iterable[str | Path]) -> list[Path]:

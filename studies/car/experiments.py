@@ -23,6 +23,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+from barc_bench.experiment.rundir import read_log
+from barc_bench.experiment.sweep import train_command
+
 HERE = Path(__file__).resolve().parent
 SEEDS = "0-4"
 # per seed: frames capped alike; outer iterations: the paper's 30 for BaRC, 40 for the one-round-per-iteration
@@ -118,31 +121,16 @@ def seeds_of(name: str) -> str:
 
 def command(name: str, root: Path) -> list[str]:
     task, curriculum, ppo, cur, _, _ = EXPERIMENTS[name]
-    return [
-        sys.executable,
-        "-m",
-        "barc_bench.cli",
-        "train",
-        "--task",
+    return train_command(
         task,
-        "--curriculum",
         curriculum,
-        "--seeds",
         seeds_of(name),
-        "--out",
-        str(root / name),
-        "--resume",
-        "--threads",
-        "1",
-        "--max-iters",
-        str(MAX_ITERS[curriculum]),
-        "--max-frames",
-        str(MAX_FRAMES),
-        "--ppo",
-        json.dumps(ppo),
-        "--curriculum-config",
-        json.dumps(cur),
-    ]
+        root / name,
+        ppo=ppo,
+        curriculum_config=cur,
+        max_iters=MAX_ITERS[curriculum],
+        max_frames=MAX_FRAMES,
+    )
 
 
 def run(names: list[str], root: Path) -> int:
@@ -157,12 +145,7 @@ def run(names: list[str], root: Path) -> int:
 
 
 def read_logs(folder: Path) -> dict[int, list[dict]]:
-    out = {}
-    for seed_dir in sorted(folder.glob("seed*")):
-        log = seed_dir / "log.jsonl"
-        if log.is_file():
-            out[int(seed_dir.name[4:])] = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
-    return out
+    return {int(d.name[4:]): rows for d in sorted(folder.glob("seed*")) if (rows := read_log(d, missing_ok=True))}
 
 
 def summarize(root: Path) -> None:
