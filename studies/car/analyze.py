@@ -12,7 +12,7 @@ with the protocol's 100 test starts (at rest, behind the goal):
 
 Writes ``studies/car/coverage.md`` (and prints it).
 
-Usage: ``python studies/car/analyze.py [--root /work/runs/car_study]``
+Usage: ``python studies/car/analyze.py [--root DIR]`` (default ``runs/car_study``, as in ``experiments.py``)
 """
 
 from __future__ import annotations
@@ -81,7 +81,7 @@ def seed_stats(run: Path) -> dict | None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--root", type=Path, default=Path("/work/runs/car_study"))
+    ap.add_argument("--root", type=Path, default=HERE.parent.parent / "runs" / "car_study")
     args = ap.parse_args()
     lines = [
         "| experiment | seed | iterations | final (best) test success | selected starts | test starts covered "

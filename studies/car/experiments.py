@@ -2,7 +2,7 @@
 
 Every experiment is one ``barc-bench train --seeds`` population (the protocol seeds, one thread) with one
 change against the default; all share the budget below. Run folders go to ``--root`` (default
-``/work/runs/car_study``, outside the repository: checkpoints and per-iteration policies are large); a killed
+``runs/car_study`` in the repository root, which git ignores: checkpoints and per-iteration policies are large); a killed
 or stopped run resumes where it stopped. ``summarize`` copies each seed's ``config.json`` and ``log.jsonl``
 into ``studies/car/logs/`` (small files, committed) and writes the table and figure from them.
 
@@ -261,7 +261,7 @@ def main() -> int:
     ap.add_argument("--only", nargs="*", help="experiment names (default: all)")
     ap.add_argument("--lane", type=int, default=0)
     ap.add_argument("--lanes", type=int, default=1)
-    ap.add_argument("--root", type=Path, default=Path("/work/runs/car_study"))
+    ap.add_argument("--root", type=Path, default=HERE.parent.parent / "runs" / "car_study")
     args = ap.parse_args()
     names = args.only or list(EXPERIMENTS)
     unknown = [n for n in names if n not in EXPERIMENTS]
