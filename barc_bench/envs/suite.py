@@ -179,10 +179,11 @@ def load(
     env = control.Environment(
         physics,
         task,
-        time_limit=t["horizon"] * t["control_dt"],
+        # the episode ends at the first step count >= time_limit / control_timestep: half a step below the
+        # horizon makes that exactly the horizon, whichever way the division rounds
+        time_limit=(t["horizon"] - 0.5) * spec.substeps * t["physics_dt"],
         n_sub_steps=spec.substeps,
         legacy_step=False,
         **(environment_kwargs or {}),
     )
-    env._step_limit = t["horizon"]  # exactly the horizon (time_limit / control_timestep may round below it)
     return env
