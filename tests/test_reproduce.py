@@ -138,7 +138,9 @@ def test_claims_follow_the_logs(tmp_path):
     car = by["Car: BaRC reaches > 95 % test success within 30 outer iterations"]
     assert car[3].startswith("partly") and "1/5 seeds" in car[2]
     ratio = by["Car: a BaRC outer iteration costs 2-3x a PPO iteration"]
-    assert ratio[3] == "reproduced: 3.0x"
+    assert (
+        ratio[3] == "reproduced: 3.0x" and "per TrainPolicy round 30 s (3.0x); longest 30 s (3x, 1 rounds)" in ratio[2]
+    )
     assert by["CarOversteer: BaRC has the highest success"][2] == "not run yet"
     total = costs[-1]
     assert total[0] == "all" and total[4] == f"{(10 * 5 * 60 + 5 * 30 * 30 + 5 * 30 * 10) / 3600:.2f} h"

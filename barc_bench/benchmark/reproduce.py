@@ -389,15 +389,22 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
             ) + f": {near}/{len(b)} end airborne within {NEAR_OBSTACLE} m of an obstacle"
         rows.append([claim, paper, measured, verdict])
 
-    # 8. BaRC iteration 2-3x a PPO iteration (car, wall clock per outer iteration)
-    b_it, p_it = _iteration_seconds(runs.get(("Car", "barc"), [])), _iteration_seconds(runs.get(("Car", "none"), []))
+    # 8. BaRC iteration 2-3x a PPO iteration (car, wall clock per outer iteration). The paper's main text says
+    # "each iteration" (the verdict: medians), its appendix "the longest iterations" (shown beside it).
+    b_it, b_rounds = _iteration_seconds(runs.get(("Car", "barc"), []))
+    p_it, _ = _iteration_seconds(runs.get(("Car", "none"), []))
     if b_it and p_it:
-        ratio = float(np.median(b_it) / np.median(p_it))
+        p_med = float(np.median(p_it))
+        ratio = float(np.median(b_it)) / p_med
+        per_round = float(np.median(np.divide(b_it, b_rounds)))
+        longest = int(np.argmax(b_it))
         rows.append(
             [
                 "Car: a BaRC outer iteration costs 2-3x a PPO iteration",
                 "2-3x",
-                f"median {np.median(b_it):.0f} s vs {np.median(p_it):.0f} s per outer iteration: {ratio:.1f}x"
+                f"median {np.median(b_it):.0f} s vs {p_med:.0f} s per outer iteration: {ratio:.1f}x; "
+                f"per TrainPolicy round {per_round:.0f} s ({per_round / p_med:.1f}x); longest "
+                f"{b_it[longest]:.0f} s ({b_it[longest] / p_med:.0f}x, {b_rounds[longest]} rounds)"
                 + _state(runs[("Car", "barc")], expected[("Car", "barc")])
                 + _state(runs[("Car", "none")], expected[("Car", "none")]).replace(
                     "(in progress: ", "(in progress: PPO "
@@ -415,12 +422,14 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
     return rows, cost_rows(runs)
 
 
-def _iteration_seconds(entries) -> list[float]:
-    out = []
+def _iteration_seconds(entries) -> tuple[list[float], list[int]]:
+    """Wall seconds and TrainPolicy rounds of every outer iteration of the seeds in ``entries``."""
+    seconds, rounds = [], []
     for _, rs, _ in entries:
         t = [0.0] + [r["wall_time"] for r in rs]
-        out += list(np.diff(t))
-    return out
+        seconds += list(np.diff(t))
+        rounds += [int(r.get("rounds", 1)) for r in rs]
+    return seconds, rounds
 
 
 NEAR_OBSTACLE = 1.0  # m: "near the obstacle", the gap from the body disc to an obstacle's edge
