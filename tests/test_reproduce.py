@@ -142,6 +142,12 @@ def test_claims_follow_the_logs(tmp_path):
         ratio[3] == "reproduced: 3.0x" and "per TrainPolicy round 30 s (3.0x); longest 30 s (3x, 1 rounds)" in ratio[2]
     )
     assert by["CarOversteer: BaRC has the highest success"][2] == "not run yet"
+    by_pop = {(c[0], c[1]): c for c in costs}
+    assert by_pop[("Car", "random")][2:5] == ["0/5", "0.0 M", "not started"]
+    # not started: 5 seeds x 100 outer iterations x 20 PPO iterations x 2048 frames (below 8 M); finished: none left
+    assert by_pop[("Car", "random")][7] == "20.5 M" and by_pop[("Car", "barc")][7] == "0.0 M"
+    assert by_pop[("CarOversteer", "barc")][7] == "40.0 M"  # 5 x 8 M: up to 10 rounds an iteration
+    assert by_pop[("CarOversteer", "none")][2] == "0/5" and by_pop[("PlanarQuadDense", "none")][2] == "0/10"
     total = costs[-1]
     assert total[0] == "all" and total[4] == f"{(10 * 5 * 60 + 5 * 30 * 30 + 5 * 30 * 10) / 3600:.2f} h"
 

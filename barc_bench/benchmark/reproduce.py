@@ -419,7 +419,24 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
     for row in rows[1:]:
         if "(in progress:" in row[2] and not row[3].startswith("open"):
             row[3] = "open, so far " + row[3]
-    return rows, cost_rows(runs)
+    budgets = {(load_spec(t).name, c): seed_budget(t, c) for e in EXPERIMENTS.values() for t, c in e.jobs}
+    return rows, cost_rows(runs, expected, budgets)
+
+
+def seed_budget(task: str, curriculum: str) -> int:
+    """The most frames one grid seed of ``curriculum`` on ``task`` trains (default settings): the protocol's
+    frame budget, or its outer iterations times the most frames one outer iteration takes (``ppo_iters`` PPO
+    iterations per round; BaRC repeats a round up to ``max_rounds`` times, the other curricula run one)."""
+    from barc_bench.curricula import build_curriculum_config
+    from barc_bench.rl.config import PPOConfig
+
+    protocol = load_spec(task)["protocol"]
+    cfg = build_curriculum_config(curriculum)
+    rounds = getattr(cfg, "max_rounds", 1)
+    if not rounds:  # no cap on the rounds: only the frame budget bounds the run
+        return int(protocol["max_frames"])
+    per_iteration = rounds * cfg.ppo_iters * PPOConfig().frames_per_iter
+    return int(min(protocol["max_frames"], protocol["max_outer_iters"] * per_iteration))
 
 
 def _iteration_seconds(entries) -> tuple[list[float], list[int]]:
@@ -455,28 +472,58 @@ def behaviour(record: dict[str, Any], root: Path) -> dict[str, Any]:
     return {"outcome": outcome, "obstacle_gap": gap, "final_xy": (float(x), float(y))}
 
 
-def cost_rows(runs: dict[tuple[str, str], list[tuple[int, list[dict[str, Any]], bool]]]) -> list[list[str]]:
-    """Per population: seeds (finished), frames, wall time (the population's, one thread), CPU hours."""
+def cost_rows(
+    runs: dict[tuple[str, str], list[tuple[int, list[dict[str, Any]], bool]]],
+    expected: dict[tuple[str, str], int] | None = None,
+    budgets: dict[tuple[str, str], int] | None = None,
+) -> list[list[str]]:
+    """Per population of the grid (``expected``: seeds by (task name, method); populations not started get a
+    row too): seeds finished, frames, wall time (one thread), per seed, CPU hours, and the frames still
+    allowed by the budget (``budgets``: frames per seed; unfinished seeds may stop sooner, solved)."""
+    expected = expected or {key: len(entries) for key, entries in runs.items()}
+    budgets = budgets or {}
     out = []
-    tot_frames = tot_wall = 0.0
-    for (name, method), entries in sorted(runs.items()):
+    tot_frames = tot_wall = tot_left = 0.0
+    for key in sorted(set(expected) | set(runs)):
+        name, method = key
+        entries = runs.get(key, [])
+        n = max(expected.get(key, 0), len(entries))
         frames = sum(rs[-1]["frames"] for _, rs, _ in entries)
         wall = sum(rs[-1]["wall_time"] for _, rs, _ in entries)  # shared work is split evenly between seeds
+        done = sum(f for _, _, f in entries)
+        budget = budgets.get(key)
+        left = (
+            None
+            if budget is None
+            else budget * (n - len(entries)) + sum(max(budget - rs[-1]["frames"], 0) for _, rs, f in entries if not f)
+        )
         tot_frames += frames
         tot_wall += wall
-        done = sum(f for _, _, f in entries)
+        tot_left += left or 0
         out.append(
             [
                 name,
                 method,
-                f"{done}/{len(entries)}",
+                f"{done}/{n}",
                 f"{frames / 1e6:.1f} M",
-                f"{wall / 3600:.2f} h",
-                f"{wall / len(entries) / 60:.0f} min",
+                f"{wall / 3600:.2f} h" if entries else "not started",
+                f"{wall / len(entries) / 60:.0f} min" if entries else "",
                 f"{wall / 3600:.2f}",
+                "" if left is None else f"{left / 1e6:.1f} M",
             ]
         )
-    out.append(["all", "", "", f"{tot_frames / 1e6:.1f} M", f"{tot_wall / 3600:.2f} h", "", f"{tot_wall / 3600:.2f}"])
+    out.append(
+        [
+            "all",
+            "",
+            "",
+            f"{tot_frames / 1e6:.1f} M",
+            f"{tot_wall / 3600:.2f} h",
+            "",
+            f"{tot_wall / 3600:.2f}",
+            f"{tot_left / 1e6:.1f} M" if budgets else "",
+        ]
+    )
     return out
 
 
@@ -495,9 +542,12 @@ def claims_markdown(board: Path, root: Path) -> str:
         *_md(["Claim", "Paper", "Measured here", "Verdict"], rows),
         "",
         "What the grid cost (one CPU thread per population, wall time as logged; work shared by a population's",
-        "seeds is split evenly between them):",
+        "seeds is split evenly between them), and the frames its protocol budget still allows (at most: a seed",
+        "that solves stops sooner):",
         "",
-        *_md(["Task", "Method", "Finished seeds", "Frames", "Wall time", "Per seed", "CPU hours"], costs),
+        *_md(
+            ["Task", "Method", "Finished seeds", "Frames", "Wall time", "Per seed", "CPU hours", "Frames left"], costs
+        ),
         "",
     ]
     return "\n".join(lines)
