@@ -175,3 +175,29 @@ def test_claims_on_seeds_still_training_are_open(tmp_path):
     quad = next(r for r in rows if r[0].startswith("PlanarQuad: BaRC solves"))
     assert "in progress: 2 of 10 seeds finished" in quad[2]
     assert quad[3].startswith("open, so far partly")
+
+
+def test_mismatch_verdicts_weigh_the_intervals(tmp_path, monkeypatch):
+    import barc_bench.benchmark.reproduce as rp
+
+    board = tmp_path / "board"
+    success = {
+        "CarOversteer": {"barc": [0.9, 0.95, 0.92, 0.91, 0.93], "random": [0.1, 0.2, 0.1, 0.3, 0.2], "none": [0.0] * 5},
+        "CarControlBias": {"barc": [0.5, 0.1, 0.9, 0.2, 0.6], "random": [0.4, 0.3, 0.2, 0.5, 0.1]},
+        "CarVelocityNoise": {"barc": [0.1] * 5, "random": [0.3] * 5, "none": [0.0] * 5},
+    }
+    for variant, methods in success.items():
+        for method, values in methods.items():
+            for seed, v in enumerate(values):
+                _fake_run(board, f"barc_bench/{variant}-v0", method, seed, [v], 10.0, max_iters=1)
+    records = {(t, m): [{"success_rate": v} for v in vs] for t, ms in success.items() for m, vs in ms.items()}
+    monkeypatch.setattr(rp, "_records", lambda _board: records)
+    by = {r[0]: r for r in claims(board, tmp_path)[0]}
+    assert (
+        by["CarOversteer: BaRC has the highest success"][3] == "reproduced: BaRC's interval lies above every baseline's"
+    )
+    bias = by["CarControlBias: BaRC has the highest success"]
+    assert bias[3] == "open, so far partly: BaRC has the highest mean, but the intervals overlap"
+    assert "(in progress: none 0 of 5 seeds finished)" in bias[2]  # PPO has not run on this variant
+    noise = by["CarVelocityNoise: BaRC has the highest success"]
+    assert noise[3] == "not reproduced: random has the higher mean" and "barc 0.10 [0.10, 0.10]" in noise[2]

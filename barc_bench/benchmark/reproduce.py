@@ -241,12 +241,18 @@ def _records(board: Path) -> dict[tuple[str, str], list[dict[str, Any]]]:
     return out
 
 
-def _ci(values: list[float]) -> str:
+def _bounds(values: list[float]) -> tuple[float, float, float]:
+    """The mean of ``values`` and its 95 % percentile-bootstrap interval."""
     from barc_bench.benchmark import stats
 
+    point, lo, hi = stats.bootstrap_ci(values, stats.STATISTICS["mean"], confidence=0.95)
+    return float(point), float(lo), float(hi)
+
+
+def _ci(values: list[float]) -> str:
     if not values:
         return "-"
-    point, lo, hi = stats.bootstrap_ci(values, stats.STATISTICS["mean"], confidence=0.95)
+    point, lo, hi = _bounds(values)
     return f"{point:.2f} [{lo:.2f}, {hi:.2f}]"
 
 
@@ -321,14 +327,20 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
             not_run(claim, "BaRC best")
             continue
         cells = ", ".join(f"{c} {_ci(v)}" for c, v in means.items() if v)
-        others = [np.mean(v) for c, v in means.items() if c != "barc" and v]
-        best = np.mean(means["barc"]) > max(others) if others else None
-        state = _state(runs.get((variant, "barc"), []), expected[(variant, "barc")])
-        verdict = (
-            "open: no baseline finished"
-            if best is None
-            else ("reproduced (means; intervals overlap)" if best else "not reproduced")
+        others = {c: v for c, v in means.items() if c != "barc" and v}
+        state = "".join(
+            _state(runs.get((variant, c), []), expected[(variant, c)]).replace("(in progress: ", f"(in progress: {c} ")
+            for c in METHODS
         )
+        if not others:
+            verdict = "open: no baseline finished"
+        elif np.mean(means["barc"]) <= max(np.mean(v) for v in others.values()):
+            best = max(others, key=lambda c: np.mean(others[c]))
+            verdict = f"not reproduced: {best} has the higher mean"
+        elif _bounds(means["barc"])[1] > max(_bounds(v)[2] for v in others.values()):
+            verdict = "reproduced: BaRC's interval lies above every baseline's"
+        else:
+            verdict = "partly: BaRC has the highest mean, but the intervals overlap"
         rows.append([claim, "BaRC best", cells + state, verdict])
 
     # 5. quad solved every time in 4-8 iterations
