@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from barc_bench.benchmark.reproduce import EXPERIMENTS, claims, is_finished, seeds_of
+from barc_bench.benchmark.reproduce import EXPERIMENTS, claims, is_finished, majority, seeds_of
 from barc_bench.benchmark.results import read_all
 from barc_bench.experiment.rundir import read_log
 from barc_bench.spec import load_spec
@@ -201,3 +201,10 @@ def test_mismatch_verdicts_weigh_the_intervals(tmp_path, monkeypatch):
     assert "(in progress: none 0 of 5 seeds finished)" in bias[2]  # PPO has not run on this variant
     noise = by["CarVelocityNoise: BaRC has the highest success"]
     assert noise[3] == "not reproduced: random has the higher mean" and "barc 0.10 [0.10, 0.10]" in noise[2]
+
+
+@pytest.mark.parametrize(
+    "k, n, verdict", [(6, 10, "reproduced"), (5, 10, "partly"), (1, 10, "partly"), (0, 10, "not reproduced")]
+)
+def test_a_behaviour_is_reproduced_when_most_seeds_show_it(k, n, verdict):
+    assert majority(k, n) == verdict

@@ -392,13 +392,9 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
             f"{_state(runs[key], expected[key])}"
         )
         if name == "PlanarQuad":
-            verdict = (
-                "reproduced" if hover > len(b) / 2 and goal == 0 else "not reproduced"
-            ) + f": {hover}/{len(b)} hover"
+            verdict = ("not reproduced" if goal else majority(hover, len(b))) + f": {hover}/{len(b)} hover"
         else:
-            verdict = (
-                "reproduced" if near > len(b) / 2 else "not reproduced"
-            ) + f": {near}/{len(b)} end airborne within {NEAR_OBSTACLE} m of an obstacle"
+            verdict = majority(near, len(b)) + f": {near}/{len(b)} end airborne within {NEAR_OBSTACLE} m of an obstacle"
         rows.append([claim, paper, measured, verdict])
 
     # 8. BaRC iteration 2-3x a PPO iteration (car, wall clock per outer iteration). The paper's main text says
@@ -449,6 +445,12 @@ def seed_budget(task: str, curriculum: str) -> int:
         return int(protocol["max_frames"])
     per_iteration = rounds * cfg.ppo_iters * PPOConfig().frames_per_iter
     return int(min(protocol["max_frames"], protocol["max_outer_iters"] * per_iteration))
+
+
+def majority(k: int, n: int) -> str:
+    """The verdict on a behaviour the paper reports that ``k`` of ``n`` seeds show: reproduced for most
+    seeds, partly for some, not reproduced for none."""
+    return "reproduced" if k > n / 2 else "partly" if k else "not reproduced"
 
 
 def _iteration_seconds(entries) -> tuple[list[float], list[int]]:
