@@ -8,9 +8,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from barc_bench.benchmark.reproduce import EXPERIMENTS, claims, is_finished, majority, seeds_of
+from barc_bench.benchmark.reproduce import EXPERIMENTS, claims, is_finished, majority, quad_place, seeds_of
 from barc_bench.benchmark.results import read_all
 from barc_bench.experiment.rundir import read_log
 from barc_bench.spec import load_spec
@@ -208,3 +209,14 @@ def test_mismatch_verdicts_weigh_the_intervals(tmp_path, monkeypatch):
 )
 def test_a_behaviour_is_reproduced_when_most_seeds_show_it(k, n, verdict):
     assert majority(k, n) == verdict
+
+
+def test_where_a_quad_is_against_the_spec_geometry():
+    spec = load_spec("barc_bench/PlanarQuad-v0")
+    arena, (x_min, x_max, y_min, y_max) = spec["arena"], spec["goal"]["region"]
+    ox, oy, r = arena["obstacles"][0]
+    y = oy - r - arena["body_radius"] - 0.25  # 0.25 m below the first obstacle
+    gap, to_goal = quad_place(spec, ox, y)
+    assert gap == pytest.approx(0.25)
+    assert to_goal == pytest.approx(np.hypot(max(x_min - ox, 0.0, ox - x_max), y_min - y))
+    assert quad_place(spec, (x_min + x_max) / 2, (y_min + y_max) / 2)[1] == 0.0  # inside the goal region

@@ -30,7 +30,7 @@ import numpy as np
 
 from barc_bench.experiment.rundir import read_config, read_log
 from barc_bench.experiment.runner import stops
-from barc_bench.spec import load_spec
+from barc_bench.spec import TaskSpec, load_spec
 
 METHODS = ("barc", "random", "none")  # the paper's methods (a new curriculum does not join the paper grid)
 SOURCE_ROOT = Path(__file__).resolve().parents[2]
@@ -386,10 +386,15 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
         goal = sum(x["outcome"] == "goal" for x in b)
         near = sum(x["outcome"] == "timeout" and x["obstacle_gap"] <= NEAR_OBSTACLE for x in b)
         gaps = ", ".join(f"{x['obstacle_gap']:.2f}" for x in b)
+        spec = load_spec(got[0]["task"])
+        start_gap, start_to_goal = quad_place(spec, *_start_xy(spec))
+        airborne = [x["goal_distance"] for x in b if x["outcome"] == "timeout"]
         measured = (
             f"{len(b)} seeds: {goal} reach the goal, {hover} stay airborne to the horizon, "
-            f"{len(b) - goal - hover} crash; final gap to the nearest obstacle (m): {gaps}"
-            f"{_state(runs[key], expected[key])}"
+            f"{len(b) - goal - hover} crash; final gap to the nearest obstacle (m): {gaps}; "
+            + (f"the airborne end a median {np.median(airborne):.2f} m from the goal region " if airborne else "")
+            + f"(the start: {start_to_goal:.2f} m, {start_gap:.2f} m from an obstacle)"
+            + _state(runs[key], expected[key])
         )
         if name == "PlanarQuad":
             verdict = ("not reproduced" if goal else majority(hover, len(b))) + f": {hover}/{len(b)} hover"
@@ -480,10 +485,25 @@ def behaviour(record: dict[str, Any], root: Path) -> dict[str, Any]:
     ev = evaluate(policy.act, bench, starts, goal=policy.goal, seed=int(policy.config["run"]["seed"]))
     horizon = bench["time"]["horizon"]
     x, y = ev.final_states[0, STATE_NAMES.index("x")], ev.final_states[0, STATE_NAMES.index("y")]
-    arena = bench["arena"]
-    gap = min(float(np.hypot(x - ox, y - oy) - r - arena["body_radius"]) for ox, oy, r in arena["obstacles"])
+    gap, to_goal = quad_place(bench, float(x), float(y))
     outcome = "goal" if ev.success[0] else "timeout" if ev.lengths[0] >= horizon else "crash"
-    return {"outcome": outcome, "obstacle_gap": gap, "final_xy": (float(x), float(y))}
+    return {"outcome": outcome, "obstacle_gap": gap, "goal_distance": to_goal, "final_xy": (float(x), float(y))}
+
+
+def _start_xy(spec: TaskSpec) -> tuple[float, float]:
+    from barc_bench.sim.quad import STATE_NAMES
+
+    state = spec["start"]["state"]
+    return float(state[STATE_NAMES.index("x")]), float(state[STATE_NAMES.index("y")])
+
+
+def quad_place(spec: TaskSpec, x: float, y: float) -> tuple[float, float]:
+    """Where a quad at (x, y) is: the gap between its body disc and the nearest obstacle, and its distance to
+    the goal region (m)."""
+    arena = spec["arena"]
+    gap = min(float(np.hypot(x - ox, y - oy) - r - arena["body_radius"]) for ox, oy, r in arena["obstacles"])
+    x_min, x_max, y_min, y_max = spec["goal"]["region"]
+    return gap, float(np.hypot(max(x_min - x, 0.0, x - x_max), max(y_min - y, 0.0, y - y_max)))
 
 
 def cost_rows(
