@@ -143,6 +143,7 @@ def test_claims_follow_the_logs(tmp_path):
         ratio[3] == "reproduced: 3.0x" and "per TrainPolicy round 30 s (3.0x); longest 30 s (3x, 1 rounds)" in ratio[2]
     )
     assert by["CarOversteer: BaRC has the highest success"][2] == "not run yet"
+    assert by["PlanarQuad: the random curriculum never learns a non-colliding behaviour"][2] == "not run yet"
     by_pop = {(c[0], c[1]): c for c in costs}
     assert by_pop[("Car", "random")][2:5] == ["0/5", "0.0 M", "not started"]
     # not started: 5 seeds x 100 outer iterations x 20 PPO iterations x 2048 frames (below 8 M); finished: none left

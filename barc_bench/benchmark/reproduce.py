@@ -402,6 +402,28 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
             verdict = majority(near, len(b)) + f": {near}/{len(b)} end airborne within {NEAR_OBSTACLE} m of an obstacle"
         rows.append([claim, paper, measured, verdict])
 
+    # 7b. the random curriculum never learns to avoid collisions (quad; the paper's Fig. 6 caption)
+    claim = "PlanarQuad: the random curriculum never learns a non-colliding behaviour"
+    got = recs.get(("PlanarQuad", "random"), [])
+    if got:
+        b = [behaviour(r, root) for r in got]
+        crash = sum(x["outcome"] == "crash" for x in b)
+        goal = sum(x["outcome"] == "goal" for x in b)
+        verdict = ("reproduced" if crash == len(b) else "partly" if crash else "not reproduced") + (
+            f": {crash}/{len(b)} crash"
+        )
+        rows.append(
+            [
+                claim,
+                "every seed crashes",
+                f"{len(b)} seeds: {crash} crash, {goal} reach the goal, {len(b) - crash - goal} stay airborne"
+                + _state(runs[("PlanarQuad", "random")], expected[("PlanarQuad", "random")]),
+                verdict,
+            ]
+        )
+    else:
+        not_run(claim, "every seed crashes")
+
     # 8. BaRC iteration 2-3x a PPO iteration (car, wall clock per outer iteration). The paper's main text says
     # "each iteration" (the verdict: medians), its appendix "the longest iterations" (shown beside it).
     b_it, b_rounds = _iteration_seconds(runs.get(("Car", "barc"), []))
