@@ -3,8 +3,9 @@
 Every experiment is one ``barc-bench train --seeds`` population (the protocol seeds, one thread) with one
 change against the default; all share the budget below. Run folders go to ``--root`` (default
 ``runs/car_study`` in the repository root, which git ignores: checkpoints and per-iteration policies are
-large); a killed or stopped run resumes where it stopped. ``summarize`` copies each seed's ``config.json`` and ``log.jsonl``
-into ``studies/car/logs/`` (small files, committed) and writes the table and figure from them.
+large); a killed or stopped run resumes where it stopped. ``summarize`` copies each seed's ``config.json``
+and ``log.jsonl`` into ``studies/car/logs/`` (small files, committed) and writes the table and figure from
+them.
 
 Usage::
 
