@@ -326,18 +326,19 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
         if not means["barc"]:
             not_run(claim, "BaRC best")
             continue
-        cells = ", ".join(f"{c} {_ci(v)}" for c, v in means.items() if v)
-        others = {c: v for c, v in means.items() if c != "barc" and v}
+        bounds = {c: _bounds(v) for c, v in means.items() if v}  # (mean, lo, hi) of each method with records
+        cells = ", ".join(f"{c} {point:.2f} [{lo:.2f}, {hi:.2f}]" for c, (point, lo, hi) in bounds.items())
+        others = {c: b for c, b in bounds.items() if c != "barc"}
         state = "".join(
             _state(runs.get((variant, c), []), expected[(variant, c)]).replace("(in progress: ", f"(in progress: {c} ")
             for c in METHODS
         )
         if not others:
             verdict = "open: no baseline finished"
-        elif np.mean(means["barc"]) <= max(np.mean(v) for v in others.values()):
-            best = max(others, key=lambda c: np.mean(others[c]))
+        elif bounds["barc"][0] <= max(b[0] for b in others.values()):
+            best = max(others, key=lambda c: others[c][0])
             verdict = f"not reproduced: {best} has the higher mean"
-        elif _bounds(means["barc"])[1] > max(_bounds(v)[2] for v in others.values()):
+        elif bounds["barc"][1] > max(b[2] for b in others.values()):
             verdict = "reproduced: BaRC's interval lies above every baseline's"
         else:
             verdict = "partly: BaRC has the highest mean, but the intervals overlap"
