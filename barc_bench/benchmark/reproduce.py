@@ -209,7 +209,10 @@ def figures(exp: Experiment, board: Path) -> list[Path]:
             ax.set_ylabel("test-start success rate")
             ax.set_title(task_name, fontsize=10)
             ax.grid(alpha=0.3)
-            ax.legend(fontsize=7)
+            if any(runs.get((task_name, m)) for m in METHODS):
+                ax.legend(fontsize=7)
+            else:
+                ax.text(0.5, 0.5, "not run yet", ha="center", va="center", transform=ax.transAxes, color="grey")
         fig.suptitle(f"{exp.what}: mean and 95% bootstrap band over seeds", fontsize=10)
     fig.tight_layout()
     path = out_dir / f"reproduce_{exp.name.replace('-', '_')}.png"
