@@ -204,6 +204,28 @@ def test_mismatch_verdicts_weigh_the_intervals(tmp_path, monkeypatch):
     noise = by["CarVelocityNoise: BaRC has the highest success"]
     assert noise[3] == "not reproduced: random has the higher mean" and "barc 0.10 [0.10, 0.10]" in noise[2]
 
+    # A baseline finished, BaRC's seeds still training: the row shows the baseline and stays open.
+    del records[("CarVelocityNoise", "barc")]
+    for seed in range(5):
+        (board / "runs" / "reproduce" / "CarVelocityNoise" / "barc" / f"seed{seed}" / "config.json").write_text(
+            json.dumps(
+                {
+                    "run": {
+                        "task": "barc_bench/CarVelocityNoise-v0",
+                        "curriculum": "barc",
+                        "seed": seed,
+                        "max_iters": 5,
+                        "max_frames": 8_000_000,
+                        "stop_when_solved": True,
+                    }
+                }
+            )
+        )
+    noise = next(r for r in claims(board, tmp_path)[0] if r[0].startswith("CarVelocityNoise"))
+    assert noise[3] == "open: no BaRC seed finished"
+    assert noise[2].startswith("random 0.30 [0.30, 0.30], none 0.00 [0.00, 0.00]")
+    assert "(in progress: barc 0 of 5 seeds finished)" in noise[2]
+
 
 @pytest.mark.parametrize(
     "k, n, verdict", [(6, 10, "reproduced"), (5, 10, "partly"), (1, 10, "partly"), (0, 10, "not reproduced")]

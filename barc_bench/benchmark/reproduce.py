@@ -326,7 +326,7 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
     for variant in ("CarVelocityNoise", "CarControlBias", "CarOversteer"):
         claim = f"{variant}: BaRC has the highest success"
         means = {c: [r["success_rate"] for r in recs.get((variant, c), [])] for c in METHODS}
-        if not means["barc"]:
+        if not any(runs.get((variant, c)) for c in METHODS):
             not_run(claim, "BaRC best")
             continue
         bounds = {c: _bounds(v) for c, v in means.items() if v}  # (mean, lo, hi) of each method with records
@@ -336,7 +336,9 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
             _state(runs.get((variant, c), []), expected[(variant, c)]).replace("(in progress: ", f"(in progress: {c} ")
             for c in METHODS
         )
-        if not others:
+        if "barc" not in bounds:
+            verdict = "open: no BaRC seed finished"
+        elif not others:
             verdict = "open: no baseline finished"
         elif bounds["barc"][0] <= max(b[0] for b in others.values()):
             best = max(others, key=lambda c: others[c][0])
