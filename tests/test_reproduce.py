@@ -4,6 +4,7 @@ run once, verifies, and the claims table follows the logs."""
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -225,6 +226,11 @@ def test_mismatch_verdicts_weigh_the_intervals(tmp_path, monkeypatch):
     assert noise[3] == "open: no BaRC seed finished"
     assert noise[2].startswith("random 0.30 [0.30, 0.30], none 0.00 [0.00, 0.00]")
     assert "(in progress: barc 0 of 5 seeds finished)" in noise[2]
+    # Two methods short of seeds: one note names both.
+    shutil.rmtree(board / "runs" / "reproduce" / "CarOversteer" / "none")
+    shutil.rmtree(board / "runs" / "reproduce" / "CarOversteer" / "random" / "seed4")
+    over = next(r for r in claims(board, tmp_path)[0] if r[0].startswith("CarOversteer"))
+    assert over[2].endswith("(in progress: random 4 of 5, none 0 of 5 seeds finished)")
 
 
 @pytest.mark.parametrize(

@@ -332,10 +332,9 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
         bounds = {c: _bounds(v) for c, v in means.items() if v}  # (mean, lo, hi) of each method with records
         cells = ", ".join(f"{c} {point:.2f} [{lo:.2f}, {hi:.2f}]" for c, (point, lo, hi) in bounds.items())
         others = {c: b for c, b in bounds.items() if c != "barc"}
-        state = "".join(
-            _state(runs.get((variant, c), []), expected[(variant, c)]).replace("(in progress: ", f"(in progress: {c} ")
-            for c in METHODS
-        )
+        done = {c: sum(f for _, _, f in runs.get((variant, c), [])) for c in METHODS}
+        parts = [f"{c} {done[c]} of {expected[(variant, c)]}" for c in METHODS if done[c] < expected[(variant, c)]]
+        state = f" (in progress: {', '.join(parts)} seeds finished)" if parts else ""
         if "barc" not in bounds:
             verdict = "open: no BaRC seed finished"
         elif not others:
