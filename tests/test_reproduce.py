@@ -205,23 +205,15 @@ def test_mismatch_verdicts_weigh_the_intervals(tmp_path, monkeypatch):
     noise = by["CarVelocityNoise: BaRC has the highest success"]
     assert noise[3] == "not reproduced: random has the higher mean" and "barc 0.10 [0.10, 0.10]" in noise[2]
 
+    def still_training(variant, method):  # its seeds now have 5 outer iterations to go, and no records
+        records.pop((variant, method), None)
+        for seed_dir in (board / "runs" / "reproduce" / variant / method).iterdir():
+            run = {"task": f"barc_bench/{variant}-v0", "curriculum": method, "seed": int(seed_dir.name[4:])}
+            run |= {"max_iters": 5, "max_frames": 8_000_000, "stop_when_solved": True}
+            (seed_dir / "config.json").write_text(json.dumps({"run": run}))
+
     # A baseline finished, BaRC's seeds still training: the row shows the baseline and stays open.
-    del records[("CarVelocityNoise", "barc")]
-    for seed in range(5):
-        (board / "runs" / "reproduce" / "CarVelocityNoise" / "barc" / f"seed{seed}" / "config.json").write_text(
-            json.dumps(
-                {
-                    "run": {
-                        "task": "barc_bench/CarVelocityNoise-v0",
-                        "curriculum": "barc",
-                        "seed": seed,
-                        "max_iters": 5,
-                        "max_frames": 8_000_000,
-                        "stop_when_solved": True,
-                    }
-                }
-            )
-        )
+    still_training("CarVelocityNoise", "barc")
     noise = next(r for r in claims(board, tmp_path)[0] if r[0].startswith("CarVelocityNoise"))
     assert noise[3] == "open: no BaRC seed finished"
     assert noise[2].startswith("random 0.30 [0.30, 0.30], none 0.00 [0.00, 0.00]")
@@ -231,6 +223,15 @@ def test_mismatch_verdicts_weigh_the_intervals(tmp_path, monkeypatch):
     shutil.rmtree(board / "runs" / "reproduce" / "CarOversteer" / "random" / "seed4")
     over = next(r for r in claims(board, tmp_path)[0] if r[0].startswith("CarOversteer"))
     assert over[2].endswith("(in progress: random 4 of 5, none 0 of 5 seeds finished)")
+    # No records yet: the row says so.
+    for method in ("barc", "random"):
+        still_training("CarOversteer", method)
+    records.pop(("CarOversteer", "none"))  # its runs were removed above
+    over = next(r for r in claims(board, tmp_path)[0] if r[0].startswith("CarOversteer"))
+    assert over[2:] == [
+        "no seed evaluated yet (in progress: barc 1 of 5, random 0 of 5, none 0 of 5 seeds finished)",
+        "open: no BaRC seed finished",
+    ]
 
 
 @pytest.mark.parametrize(
