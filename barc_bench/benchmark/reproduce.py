@@ -333,7 +333,7 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
         cells = ", ".join(f"{c} {point:.2f} [{lo:.2f}, {hi:.2f}]" for c, (point, lo, hi) in bounds.items())
         cells = cells or "no seed evaluated yet"
         others = {c: b for c, b in bounds.items() if c != "barc"}
-        done = {c: sum(f for _, _, f in runs.get((variant, c), [])) for c in METHODS}
+        done = {c: len(finished((variant, c))) for c in METHODS}
         parts = [f"{c} {done[c]} of {expected[(variant, c)]}" for c in METHODS if done[c] < expected[(variant, c)]]
         state = f" (in progress: {', '.join(parts)} seeds finished)" if parts else ""
         if "barc" not in bounds:
