@@ -363,6 +363,12 @@ def _verify(p: argparse.ArgumentParser):
         help="write verified.json beside each results file (the leaderboard marks the rest unverified)",
     )
     p.add_argument("--root", help="folder that relative run_dir fields start from (default: the working directory)")
+    p.add_argument(
+        "--rederive",
+        action="store_true",
+        help="append a fresh record after each one that differs only in its evaluated fields (success, return, "
+        "solve), as written by an earlier version of the protocol's evaluation; other differences still fail",
+    )
 
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
@@ -370,7 +376,8 @@ def _verify(p: argparse.ArgumentParser):
         from barc_bench.benchmark.scoring import default_results_dir
         from barc_bench.benchmark.verify import verify
 
-        failed = verify(args.results or [default_results_dir()], Path(args.root) if args.root else None, args.update)
+        root = Path(args.root) if args.root else None
+        failed = verify(args.results or [default_results_dir()], root, args.update, rederive_records=args.rederive)
         print(f"verify: {'all records verified' if not failed else f'{failed} record(s) failed'}")
         return 1 if failed else 0
 

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from barc_bench import numerics
 from barc_bench.benchmark.protocol import benchmark_task, method_name, protocol_starts
 from barc_bench.benchmark.results import append_record, validate_record
 from barc_bench.experiment.rundir import EvaluationError, load_policy, read_log
@@ -150,7 +151,7 @@ def build_record(run_dir: str | Path, iteration: int | None = None) -> dict[str,
         "seed": seed,
         "goal": None if policy.goal is None else [float(g) for g in policy.goal],
         "success_rate": ev.success_rate,
-        "mean_return": ev.mean_return,
+        "mean_return": numerics.mean(ev.returns),  # exactly rounded: no summation order to depend on
         "n_test_starts": int(len(starts)),
         "solved": bool(ev.success_rate >= proto["solved_threshold"]),
         "evaluated_iteration": policy.iteration,

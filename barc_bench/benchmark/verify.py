@@ -4,7 +4,8 @@ For every record of the given results files (or folders of them): the file must 
 schema and the cross-field rules of :func:`barc_bench.benchmark.results.validate_record`, with its line number); the
 policy ``RUN_DIR/policies/iter_NNNN.pt`` must exist with the recorded SHA-256; and a fresh evaluation
 (:func:`barc_bench.benchmark.scoring.build_record`) must give the same value for every field that can be derived:
-the task, method, seed and goal, the success rate and number of test starts, the mean return (to 1e-6),
+the task, method, seed and goal, the success rate and number of test starts, the mean return (exactly: the
+protocol's evaluation gives the same bits on every x86-64 CPU, :mod:`barc_bench.rl.exact`),
 solved, iterations and frames to solve, the run's iterations, frames and budget. Provenance fields
 (versions, commit, machine, timestamp, run_dir) and the log's wall time are not re-derived. A record followed
 by a later one of the same (task, method, seed) is skipped: the page shows only the latest, and an earlier
@@ -42,8 +43,8 @@ DERIVED = (
     "total_frames",
     "budget",
     "policy_sha256",
+    "mean_return",
 )
-RETURN_TOL = 1e-6
 VERIFIED_NAME = "verified.json"
 
 
@@ -64,8 +65,14 @@ def results_files(paths: list[str | Path]) -> list[Path]:
     return files
 
 
-def verify_record(record: dict[str, Any], root: Path) -> list[str]:
-    """Problems of one record (empty when it verifies); ``root`` resolves a relative ``run_dir``."""
+# What a new evaluation of the same policy may change (``--rederive``); every other field is fixed by the run
+# folder, the policy file and the protocol, so a difference there is an edit, never a re-derivation.
+EVALUATED = ("success_rate", "mean_return", "solved", "iterations_to_solve", "frames_to_solve")
+
+
+def rederive(record: dict[str, Any], root: Path) -> tuple[dict[str, Any] | None, list[str], list[str]]:
+    """(fresh record or None, problems, keys that differ) of one record; ``root`` resolves a relative
+    ``run_dir``. The fresh record keeps the recorded ``run_dir`` string."""
     from barc_bench.benchmark.scoring import build_record
     from barc_bench.experiment.rundir import EvaluationError
 
@@ -74,27 +81,40 @@ def verify_record(record: dict[str, Any], root: Path) -> list[str]:
         run_dir = root / run_dir
     policy = run_dir / "policies" / f"iter_{record['evaluated_iteration']:04d}.pt"
     if not policy.is_file():
-        return [f"policy file {policy} is missing"]
+        return None, [f"policy file {policy} is missing"], []
     digest = hashlib.sha256(policy.read_bytes()).hexdigest()
     if digest != record["policy_sha256"]:
-        return [f"policy file {policy} has SHA-256 {digest[:12]}..., the record says {record['policy_sha256'][:12]}..."]
+        why = f"policy file {policy} has SHA-256 {digest[:12]}..., the record says {record['policy_sha256'][:12]}..."
+        return None, [why], []
     try:
         fresh = build_record(run_dir, record["evaluated_iteration"])
     except (EvaluationError, ResultsError, ValueError) as exc:
-        return [f"re-evaluation failed: {exc}"]
-    problems = [
-        f"{key}: recorded {record[key]!r}, re-derived {fresh[key]!r}" for key in DERIVED if record[key] != fresh[key]
-    ]
-    if abs(record["mean_return"] - fresh["mean_return"]) > RETURN_TOL:
-        problems.append(f"mean_return: recorded {record['mean_return']!r}, re-derived {fresh['mean_return']!r}")
-    return problems
+        return None, [f"re-evaluation failed: {exc}"], []
+    fresh["run_dir"] = record["run_dir"]
+    keys = [key for key in DERIVED if record[key] != fresh[key]]
+    return fresh, [f"{key}: recorded {record[key]!r}, re-derived {fresh[key]!r}" for key in keys], keys
+
+
+def verify_record(record: dict[str, Any], root: Path) -> list[str]:
+    """Problems of one record (empty when it verifies); ``root`` resolves a relative ``run_dir``."""
+    return rederive(record, root)[1]
 
 
 def verify(
-    paths: list[str | Path], root: Path | None = None, update: bool = False, out: Callable[[str], object] = print
+    paths: list[str | Path],
+    root: Path | None = None,
+    update: bool = False,
+    out: Callable[[str], object] = print,
+    rederive_records: bool = False,
 ) -> int:
     """Verify every record of ``paths``; prints one line per record; returns the number that failed (a file
-    that does not parse counts as one failure)."""
+    that does not parse counts as one failure).
+
+    With ``rederive_records``, a record whose only differences are in :data:`EVALUATED` (an evaluation made by
+    an earlier version of the protocol's numerics) gets its fresh record appended to the same file, which
+    supersedes it; the old line stays as history. Anything else that differs still fails."""
+    from barc_bench.benchmark.results import append_record
+
     root = Path.cwd() if root is None else root
     failed = 0
     for path in results_files(paths):
@@ -111,8 +131,12 @@ def verify(
             if last[(record["task"], record["method"], record["seed"])] != lineno - 1:
                 out(f"skip {name}: superseded by a later record of the same task, method and seed")
                 continue
-            problems = verify_record(record, root)
-            if problems:
+            fresh, problems, keys = rederive(record, root)
+            if problems and rederive_records and fresh is not None and set(keys) <= set(EVALUATED):
+                append_record(path.parent, fresh)
+                good.append(record_digest(fresh))
+                out(f"new  {name}: re-derived and appended: " + "; ".join(problems))
+            elif problems:
                 failed += 1
                 out(f"FAIL {name}: " + "; ".join(problems))
             else:

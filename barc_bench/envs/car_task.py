@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from gymnasium import spaces
 
+from barc_bench import numerics
 from barc_bench.sim.car import CarPhysics, wrap_angle
 from barc_bench.spec import KINDS, TaskSpec
 
@@ -184,7 +185,7 @@ class CarTask:
     def observation(self, cs: np.ndarray) -> np.ndarray:
         """[x, y, cos theta, sin theta, v, kappa]."""
         x, y, th, v, k = (cs[..., i] for i in (_X, _Y, _THETA, _V, _KAPPA))
-        return np.stack([x, y, np.cos(th), np.sin(th), v, k], axis=-1)
+        return np.stack([x, y, numerics.cos(th), numerics.sin(th), v, k], axis=-1)
 
     def is_success(self, cs: np.ndarray) -> np.ndarray:
         pos_tol, th_tol, v_tol = self.tol
@@ -224,7 +225,7 @@ class CarTask:
             m = START_OVERSAMPLE * t["count"]
             ang = theta_g + np.pi + rng.uniform(-t["angle_halfwidth"], t["angle_halfwidth"], m)
             rad = t["radius_max"] * (1.0 - rng.uniform(0.0, 1.0, m))  # in (0, radius_max]
-            x, y = rad * np.cos(ang), rad * np.sin(ang)
+            x, y = rad * numerics.cos(ang), rad * numerics.sin(ang)
             th = wrap_angle(theta_g + rng.uniform(-t["heading_halfwidth"], t["heading_halfwidth"], m))
             ok = (np.abs(x) <= t["box_half"]) & (np.abs(y) <= t["box_half"])
             cols = {"x": x, "y": y, "theta": th, "v": np.zeros(m), "kappa": np.zeros(m)}

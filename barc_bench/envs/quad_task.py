@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from barc_bench import numerics
 from barc_bench.sim.quad import ACTION_LIMIT, ARENA_HALF_DEPTH, QuadPhysics, max_thrust, thrusts
 from barc_bench.spec import KINDS, TaskSpec
 
@@ -178,7 +179,8 @@ class QuadTask:
         state = physics.state if rows is None else physics.state[rows]
         cs = physics.curriculum_state(state)
         x, vx, y, vy, phi, w = (cs[..., i] for i in (_X, _VX, _Y, _VY, _PHI, _OMEGA))
-        return np.concatenate([np.stack([x, vx, y, vy, np.cos(phi), np.sin(phi), w], -1), physics.ranges(state)], -1)
+        kinematic = np.stack([x, vx, y, vy, numerics.cos(phi), numerics.sin(phi), w], -1)
+        return np.concatenate([kinematic, physics.ranges(state)], -1)
 
     def collides(self, cs: np.ndarray) -> np.ndarray:
         return disc_collides(cs[..., _XY], self.walls, self.obstacles, self.radius)

@@ -103,8 +103,11 @@ class LoadedPolicy:
     spec: TaskSpec  # the task the run trained on
     goal: tuple[float, float] | None
 
+    exact: Any = None  # barc_bench.rl.exact.ExactPolicy of the same weights
+
     def act(self, obs: np.ndarray) -> np.ndarray:
-        return self.agent.act_deterministic(obs)
+        """The protocol's deterministic action: float64, the same bits on every CPU (:mod:`barc_bench.rl.exact`)."""
+        return self.exact(obs)
 
 
 def _same_goal(a, b) -> bool:
@@ -151,4 +154,7 @@ def load_policy(run_dir: str | Path, iteration: int | None = None) -> LoadedPoli
     except Exception as exc:  # wrong shapes, missing keys, non-tensors: not a policy of this code
         raise EvaluationError(f"{path}: policy does not fit the agent ({type(exc).__name__}: {exc})") from None
     agent.eval()
-    return LoadedPolicy(agent, want_iter, path, digest, cfg, spec, None if goal is None else tuple(goal))
+    from barc_bench.rl.exact import ExactPolicy
+
+    exact = ExactPolicy.of_agent(agent)
+    return LoadedPolicy(agent, want_iter, path, digest, cfg, spec, None if goal is None else tuple(goal), exact)

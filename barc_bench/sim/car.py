@@ -15,6 +15,7 @@ import math
 import mujoco
 import numpy as np
 
+from barc_bench import numerics
 from barc_bench.sim.core import BatchedPhysics
 from barc_bench.spec import KINDS, TaskSpec, data_dir
 
@@ -113,8 +114,8 @@ class CarPhysics(BatchedPhysics):
         """(N, 5) float64 curriculum states (x, y, theta, v, kappa) of full physics states."""
         s = self.state if state is None else state
         th = s[..., self.i_th]
-        v = s[..., self.i_vx] * np.cos(th) + s[..., self.i_vy] * np.sin(th)
-        kappa = np.tan(s[..., self.i_delta]) / self.wheelbase
+        v = s[..., self.i_vx] * numerics.cos(th) + s[..., self.i_vy] * numerics.sin(th)
+        kappa = numerics.tan(s[..., self.i_delta]) / self.wheelbase
         cols = {"x": s[..., self.i_x], "y": s[..., self.i_y], "theta": wrap_angle(th), "v": v, "kappa": kappa}
         return np.stack([cols[n] for n in self.state_names], axis=-1)
 
@@ -123,10 +124,10 @@ class CarPhysics(BatchedPhysics):
         at their set-points (speed v, steering angle atan(wheelbase kappa)), time 0."""
         c = dict(zip(self.state_names, np.asarray(cs, dtype=np.float64).T, strict=True))
         x, y, th, v, kappa = c["x"], c["y"], c["theta"], c["v"], c["kappa"]
-        delta = np.arctan(self.wheelbase * kappa)
+        delta = numerics.arctan(self.wheelbase * kappa)
         full = np.tile(self.initial, (len(x), 1))
         full[:, self.i_x], full[:, self.i_y], full[:, self.i_th], full[:, self.i_delta] = x, y, th, delta
-        full[:, self.i_vx], full[:, self.i_vy] = v * np.cos(th), v * np.sin(th)
+        full[:, self.i_vx], full[:, self.i_vy] = v * numerics.cos(th), v * numerics.sin(th)
         full[:, self.i_w], full[:, self.i_ddelta] = v * kappa, 0.0
         full[:, self.i_drive], full[:, self.i_steer] = v, delta
         self.state[rows] = full
@@ -144,9 +145,9 @@ class CarPhysics(BatchedPhysics):
         a_kappa = u[:, 1]
         v_cmd = s[:, self.i_drive]
         a_v = (np.clip(v_cmd + u[:, 0] * self.control_dt, -self.v_limit, self.v_limit) - v_cmd) / self.control_dt
-        kappa_cmd = np.tan(s[:, self.i_steer]) / self.wheelbase
+        kappa_cmd = numerics.tan(s[:, self.i_steer]) / self.wheelbase
         kappa_next = np.clip(kappa_cmd + a_kappa * self.control_dt, -self.kappa_limit, self.kappa_limit)
-        steer_rate = (np.arctan(self.wheelbase * kappa_next) - s[:, self.i_steer]) / self.control_dt
+        steer_rate = (numerics.arctan(self.wheelbase * kappa_next) - s[:, self.i_steer]) / self.control_dt
         ctrl = np.zeros((s.shape[0], self.model.nu))
         ctrl[:, self.u_drive], ctrl[:, self.u_steer] = a_v, steer_rate
         ctrl[:, self.u_drive_ff], ctrl[:, self.u_steer_ff] = a_v, steer_rate
@@ -156,6 +157,6 @@ class CarPhysics(BatchedPhysics):
         """Add dv (m/s) to the speed of env ``rows``: velocity along the heading and the drive set-point."""
         idx = slice(None) if rows is None else rows
         th = self.state[idx, self.i_th]
-        self.state[idx, self.i_vx] += dv * np.cos(th)
-        self.state[idx, self.i_vy] += dv * np.sin(th)
+        self.state[idx, self.i_vx] += dv * numerics.cos(th)
+        self.state[idx, self.i_vy] += dv * numerics.sin(th)
         self.state[idx, self.i_drive] += dv
