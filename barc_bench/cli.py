@@ -228,6 +228,7 @@ def _reproduce(p: argparse.ArgumentParser):
 
 
 DEMO_MARKER = ".barc-bench-demo"  # written into a demo folder; --fresh deletes only folders that hold it
+DEMO_LOCK = ".demo.lock"  # flock of the demo writing the folder; --fresh takes it before deleting anything
 
 
 @command("demo", "the main job: a short BaRC run on the car, its learning curve, a leaderboard row and a video")
@@ -241,60 +242,71 @@ def _demo(p: argparse.ArgumentParser):
     p.add_argument("--fresh", action="store_true", help="delete an earlier demo in --out first (only a demo folder)")
 
     def run(args: argparse.Namespace) -> int:
+        import os
         import shutil
         from pathlib import Path
 
         from barc_bench.benchmark.scoring import evaluate_run
+        from barc_bench.experiment.rundir import hold_folder_lock
         from barc_bench.experiment.runner import Population, RunConfig, population_dirs
         from barc_bench.viz.curves import plot_runs
         from barc_bench.viz.video import render_video
 
         out = Path(args.out)
+        if out.is_symlink():
+            raise ValueError(f"{out} is a symbolic link; pass the folder it points to ({out.resolve()})")
         if out.exists() and not out.is_dir():
             raise ValueError(f"{out}: not a folder")
         if out.is_dir() and any(out.iterdir()) and not (out / DEMO_MARKER).is_file():
             raise ValueError(f"{out} holds files that are not a barc-bench demo; choose another --out")
-        if args.fresh and out.is_dir():
-            shutil.rmtree(out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / DEMO_MARKER).write_text("written by barc-bench demo; --fresh may delete this folder\n")
-        runs = population_dirs(out / "run", args.seeds)
-        cfgs = [
-            RunConfig(
-                task=args.task,
-                curriculum="barc",
-                seed=s,
-                max_iters=args.max_iters,
-                curriculum_config={"ppo_iters": args.ppo_iters, "max_rounds": args.max_rounds},
-            )
-            for s in args.seeds
-        ]
-        print(
-            f"demo: BaRC on {args.task}, seeds {args.seeds} trained together, {args.max_iters} outer iterations of "
-            f"at most {args.max_rounds} x {args.ppo_iters} PPO iterations (a smoke-sized budget, not the paper's)"
-        )
-        population = Population(runs, cfgs, resume=True)
+        # Held until this process exits: a second demo (with --fresh or not) stops here, before deleting anything.
+        lock = hold_folder_lock(out / DEMO_LOCK, f"{out}: another barc-bench demo is running in this folder")
         try:
-            logs = population.run()
+            if args.fresh:
+                for entry in out.iterdir():
+                    if entry.name != DEMO_LOCK:
+                        shutil.rmtree(entry) if entry.is_dir() and not entry.is_symlink() else entry.unlink()
+            (out / DEMO_MARKER).write_text("written by barc-bench demo; --fresh may delete this folder\n")
+            runs = population_dirs(out / "run", args.seeds)
+            cfgs = [
+                RunConfig(
+                    task=args.task,
+                    curriculum="barc",
+                    seed=s,
+                    max_iters=args.max_iters,
+                    curriculum_config={"ppo_iters": args.ppo_iters, "max_rounds": args.max_rounds},
+                )
+                for s in args.seeds
+            ]
+            print(
+                f"demo: BaRC on {args.task}, seeds {args.seeds} trained together, {args.max_iters} outer iterations of "
+                f"at most {args.max_rounds} x {args.ppo_iters} PPO iterations (a smoke-sized budget, not the paper's)"
+            )
+            population = Population(runs, cfgs, resume=True)
+            try:
+                logs = population.run()
+            finally:
+                population.close()
+            (curve,) = plot_runs([out / "run"], out)
+            shutil.move(curve, out / "curve.png")
+            records = [evaluate_run(r, results_dir=out / "results") for r in runs]
+            video = render_video(runs[0], out / "rollouts.mp4", starts=3)
+            for s, rows in zip(args.seeds, logs, strict=True):
+                print(
+                    f"demo: seed {s}: {len(rows)} iterations, {rows[-1]['frames']} frames, test success "
+                    f"{rows[-1]['test_success']:.3f}"
+                )
+            print(f"demo: learning curve {out / 'curve.png'}")
+            for rec in records:
+                print(
+                    f"demo: leaderboard row ({rec['method']}, seed {rec['seed']}, success {rec['success_rate']:.3f}) "
+                    f"in {out / 'results'}"
+                )
+            print(f"demo: video {video} (seed {args.seeds[0]})")
+            return 0
         finally:
-            population.close()
-        (curve,) = plot_runs([out / "run"], out)
-        shutil.move(curve, out / "curve.png")
-        records = [evaluate_run(r, results_dir=out / "results") for r in runs]
-        video = render_video(runs[0], out / "rollouts.mp4", starts=3)
-        for s, rows in zip(args.seeds, logs, strict=True):
-            print(
-                f"demo: seed {s}: {len(rows)} iterations, {rows[-1]['frames']} frames, test success "
-                f"{rows[-1]['test_success']:.3f}"
-            )
-        print(f"demo: learning curve {out / 'curve.png'}")
-        for rec in records:
-            print(
-                f"demo: leaderboard row ({rec['method']}, seed {rec['seed']}, success {rec['success_rate']:.3f}) "
-                f"in {out / 'results'}"
-            )
-        print(f"demo: video {video} (seed {args.seeds[0]})")
-        return 0
+            os.close(lock)
 
     return run
 

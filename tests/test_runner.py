@@ -10,6 +10,7 @@ import time
 import pytest
 
 from barc_bench.experiment.checkpoint import CheckpointError
+from barc_bench.experiment.rundir import read_log
 from barc_bench.experiment.runner import Run, RunConfig, strip_timing
 
 TINY_PPO = {"num_envs": 4, "frames_per_iter": 128, "epochs": 1, "minibatch_size": 64}
@@ -236,7 +237,7 @@ def test_sweep_runs_every_combination_and_resumes(tmp_path):
     assert all([r["iteration"] for r in _rows(d)] == [0, 1] for d in dirs)
 
 
-def test_resume_before_first_checkpoint_starts_over(tmp_path):
+def test_resume_after_a_kill_between_checkpoint_and_log_row(tmp_path):
     out = tmp_path / "r"
     cfg = RunConfig(
         task="barc_bench/Car-v0",
@@ -247,6 +248,7 @@ def test_resume_before_first_checkpoint_starts_over(tmp_path):
         curriculum_config={"ppo_iters": 1},
     )
     expected = [strip_timing(r) for r in _run(out, cfg)]
-    (out / "checkpoint.pt").unlink()  # as if killed after the row was written, before the checkpoint
+    (out / "log.jsonl").write_text("")  # as if killed after the checkpoint was written, before the log row
     rows = _run(out, cfg, resume=True)
-    assert [strip_timing(r) for r in rows] == expected
+    assert [strip_timing(r) for r in rows] == expected  # the row comes back from the checkpoint
+    assert [strip_timing(r) for r in read_log(out)] == expected

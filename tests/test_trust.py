@@ -225,10 +225,11 @@ def test_a_torn_log_line_is_repaired_and_temporaries_cleaned(tmp_path):
     expected = _train(out, max_iters=2)
     with open(out / "log.jsonl", "a") as f:
         f.write('{"iteration": 2, "frames": 3')  # a write killed half-way
-    (out / ".checkpoint.pt.abc123.tmp").write_bytes(b"partial")
+    (out / ".checkpoint.pt.barc-bench-abc123.tmp").write_bytes(b"partial")  # an atomic write killed half-way
+    (out / ".notes.tmp").write_text("the user's own")
     rows = _train_resume(out, max_iters=2)
     assert [r["iteration"] for r in rows] == [0, 1] and len(rows) == len(expected)
-    assert not list(out.glob(".*.tmp"))
+    assert [p.name for p in out.glob(".*.tmp")] == [".notes.tmp"]  # only barc-bench's temporaries go
     lines = (out / "log.jsonl").read_text().splitlines()
     (out / "log.jsonl").write_text(lines[0][:20] + "\n" + lines[1] + "\n")  # damage that is not a torn append
     with pytest.raises(ValueError, match=r"log.jsonl:1: damaged log row"):
@@ -383,3 +384,91 @@ def test_spec_quad_geometry_and_extends_outside_the_folder(tmp_path):
     (sub / "x.toml").write_text('extends = "../car.toml"\n[task]\nname = "X"\n')
     with pytest.raises(SpecError, match="same folder"):
         load_spec_file(sub / "x.toml")
+
+
+# -- nothing a user made is deleted or rewritten (issue 28, cases 1-4) ---------------------------------------
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _published(tmp_path) -> Path:
+    """A copy of a committed published run folder: config, log and final policy, no checkpoint."""
+    src = REPO / "leaderboard" / "runs" / "reproduce" / "PlanarQuad" / "none" / "seed0"
+    dst = tmp_path / "P"
+    shutil.copytree(src, dst)
+    assert not (dst / "checkpoint.pt").exists() and len(read_log(dst)) > 1
+    return dst
+
+
+def _same_files(before: dict[str, bytes], after: dict[str, bytes]) -> bool:
+    """Every file that was there is there, byte for byte; at most the (empty) run-folder lock was added."""
+    return {k: v for k, v in after.items() if k != ".lock"} == before and after.get(".lock", b"") == b""
+
+
+def test_resume_into_a_published_folder_is_refused_and_changes_nothing(tmp_path, capsys):
+    out = _published(tmp_path)
+    before = _snapshot(out)
+    args = ["train", "--task", "barc_bench/PlanarQuad-v0", "--curriculum", "none", "--seed", "0"]
+    assert main([*args, "--out", str(out), "--resume", "--max-iters", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "no checkpoint.pt" in err and "log row" in err and "policy file" in err
+    assert _same_files(before, _snapshot(out))
+
+
+def test_a_sweep_over_published_folders_changes_nothing(tmp_path, capsys):
+    seed = tmp_path / "tree" / "PlanarQuad" / "none" / "seed0"
+    seed.parent.mkdir(parents=True)
+    shutil.move(_published(tmp_path), seed)
+    before = _snapshot(seed)
+    sweep = ["sweep", "--tasks", "barc_bench/PlanarQuad-v0", "--curricula", "none", "--seeds", "0"]
+    assert main([*sweep, "--out", str(tmp_path / "tree"), "--max-iters", "1", "--threads", "1"]) != 0
+    assert _same_files(before, _snapshot(seed))
+
+
+def test_plain_train_refuses_a_half_run(tmp_path, capsys):
+    out = _published(tmp_path)
+    (out / "log.jsonl").unlink()  # config.json and policies/ only
+    before = _snapshot(out)
+    args = ["train", "--task", "barc_bench/PlanarQuad-v0", "--curriculum", "none", "--seed", "0", "--out", str(out)]
+    assert main([*args, "--max-iters", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "already holds a run" in err and "config.json" in err and "policies/" in err
+    assert _same_files(before, _snapshot(out))
+    assert main([*args, "--max-iters", "1", "--resume"]) == 2  # and a resume cannot overwrite its policies either
+    assert "no checkpoint.pt" in capsys.readouterr().err and _same_files(before, _snapshot(out))
+
+
+def test_demo_fresh_never_deletes_a_running_demo(tmp_path, capsys):
+    out = tmp_path / "d"
+    out.mkdir()
+    (out / ".barc-bench-demo").write_text("a demo folder\n")
+    (out / "run" / "seed0").mkdir(parents=True)
+    (out / "run" / "seed0" / "config.json").write_text("{}")
+    holder = subprocess.Popen(  # the running demo: it holds the demo folder's lock
+        [
+            sys.executable,
+            "-c",
+            "import fcntl, os, sys, time; fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT); "
+            "fcntl.flock(fd, fcntl.LOCK_EX); print('locked', flush=True); time.sleep(60)",
+            str(out / ".demo.lock"),
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        before = _snapshot(out)
+        demo = ["demo", "--out", str(out), "--task", "barc_bench/PlanarQuad-v0", "--max-iters", "1", "--seeds", "0"]
+        assert main([*demo, "--fresh"]) == 2
+        assert "another barc-bench demo is running" in capsys.readouterr().err
+        assert _snapshot(out) == before
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_demo_refuses_a_symlinked_out(tmp_path, capsys):
+    (tmp_path / "real").mkdir()
+    (tmp_path / "link").symlink_to(tmp_path / "real")
+    assert main(["demo", "--out", str(tmp_path / "link"), "--fresh", "--max-iters", "1"]) == 2
+    assert "symbolic link" in capsys.readouterr().err

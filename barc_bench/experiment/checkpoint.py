@@ -17,13 +17,15 @@ class CheckpointError(ValueError):
 
 
 FORMAT = "barc-bench-checkpoint-v1"
+TEMP_MARK = ".barc-bench-"  # in every temporary file name barc-bench makes, and only in those
+TEMP_GLOB = f".*{TEMP_MARK}*.tmp"  # what a resume may delete: never a file of the user's own
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write to a temporary file in the same folder, fsync, then rename over ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}{TEMP_MARK}", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)

@@ -93,6 +93,22 @@ def policy_path(run_dir: Path, iteration: int | None = None) -> Path:
     return found[-1][1]
 
 
+def hold_folder_lock(path: Path, busy: str) -> int:
+    """Take an exclusive ``flock`` on ``path`` (created if missing) and return its descriptor; the lock lasts
+    until the descriptor is closed or the process exits. Raises ``ValueError(busy)`` when another process
+    holds it."""
+    import fcntl
+    import os
+
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise ValueError(busy) from None
+    return fd
+
+
 @dataclass
 class LoadedPolicy:
     agent: Any  # barc_bench.rl.agent.Agent

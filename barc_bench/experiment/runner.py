@@ -184,9 +184,15 @@ class Member:
             if config is None:
                 self.release()
                 raise ValueError(f"{self.out}: no run to resume (config.json missing)")
-            if (self.out / "log.jsonl").exists() or (self.out / "checkpoint.pt").exists():
+            held = [n for n in ("config.json", "log.jsonl", "checkpoint.pt") if (self.out / n).exists()]
+            if (self.out / "policies").is_dir() and any((self.out / "policies").iterdir()):
+                held.append("policies/")
+            if held:
                 self.release()
-                raise ValueError(f"{self.out} already holds a run; pass --resume to continue it")
+                raise ValueError(
+                    f"{self.out} already holds a run ({', '.join(held)}); pass --resume to continue it, or "
+                    "choose a new folder"
+                )
             foreign = sorted(p.name for p in self.out.iterdir() if p.name not in RUN_FILES)
             if foreign:
                 self.release()
@@ -205,6 +211,12 @@ class Member:
         self.curriculum = None  # set by Population (needs the trainer's task)
         self.rng = np.random.default_rng([self.config.seed, CURRICULUM_RNG_SALT])
         self.open: dict[str, Any] | None = None  # the outer iteration in progress
+        if not (self.out / "checkpoint.pt").is_file():
+            try:
+                self.refuse_without_checkpoint()
+            except ValueError:
+                self.release()
+                raise
         self._clean_temporaries()
 
     # -- the folder lock --------------------------------------------------------------------------------------
@@ -231,17 +243,34 @@ class Member:
         """Temporary files of atomic writes that a killed process left behind (no writer holds them now)."""
         for folder in (self.out, self.out / "policies"):
             if folder.is_dir():
-                for tmp in folder.glob(".*.tmp"):
+                for tmp in folder.glob(checkpoint.TEMP_GLOB):
                     tmp.unlink(missing_ok=True)
 
     # -- the log ----------------------------------------------------------------------------------------------
     def rows(self) -> list[dict[str, Any]]:
         return rundir.read_log(self.out, missing_ok=True)
 
-    def truncate_log(self, keep: int) -> None:
+    def refuse_without_checkpoint(self) -> None:
+        """A folder without ``checkpoint.pt`` must hold no finished iteration: the checkpoint is written before
+        an iteration's log row, so log rows or policies without it are a published or pruned run folder (or
+        someone else's files), which a resume would overwrite. Refuse, naming what is there."""
+        rows = rundir.read_log(self.out, missing_ok=True, live=True)
+        folder = self.out / "policies"
+        temporaries = set(folder.glob(checkpoint.TEMP_GLOB)) if folder.is_dir() else set()
+        policies = sorted(p.name for p in folder.iterdir() if p not in temporaries) if folder.is_dir() else []
+        if rows or policies:
+            what = [f"{len(rows)} log row(s)"] if rows else []
+            what += [f"{len(policies)} policy file(s)"] if policies else []
+            raise ValueError(
+                f"{self.out} holds {' and '.join(what)} but no checkpoint.pt (a published or pruned run folder): "
+                "it cannot be continued exactly, and resuming would overwrite it; train into a new folder"
+            )
+
+    def truncate_log(self, keep: int, last_row: dict[str, Any] | None = None) -> None:
         """Keep the log rows of the ``keep`` checkpointed iterations: drop rows written after the last
-        checkpoint (including a torn last line of a killed write); any other damage is an error naming the
-        file and line."""
+        checkpoint (including a torn last line of a killed write), and put back the checkpoint's own last row
+        (``last_row``) when a kill came between the checkpoint and the log append; any other damage is an
+        error naming the file and line."""
         log = self.out / "log.jsonl"
         if not log.exists():
             if keep:
@@ -261,7 +290,11 @@ class Member:
                 raise ValueError(f"{log}:{lineno}: damaged log row ({type(exc).__name__}: {exc})") from None
             rows.append((iteration, line))
         kept = [line for it, line in rows if it < keep]
-        if [it for it, _ in rows if it < keep] != list(range(keep)):
+        have = [it for it, _ in rows if it < keep]
+        if last_row is not None and have == list(range(keep - 1)) and last_row.get("iteration") == keep - 1:
+            kept.append(json.dumps(last_row, sort_keys=True))  # checkpointed, then killed before the append
+            have.append(keep - 1)
+        if have != list(range(keep)):
             raise ValueError(
                 f"{log}: rows {[it for it, _ in rows]} do not match the checkpoint's {keep} "
                 f"iterations (two writers, or an edited log)"
@@ -330,7 +363,7 @@ class Population:
             if m.resume and (m.out / "checkpoint.pt").is_file():
                 self._restore(j)
             else:
-                m.truncate_log(0)  # a run killed before its first checkpoint starts over cleanly
+                m.truncate_log(0)  # a torn first row of a run killed in its first iteration
             checkpoint.atomic_write_json(
                 m.out / "config.json",
                 {
@@ -386,7 +419,7 @@ class Population:
         m.iteration = int(state["iteration"])
         m.wall_time = float(state["wall_time"])
         m.solved_at = state["solved_at"]
-        m.truncate_log(m.iteration)
+        m.truncate_log(m.iteration, state.get("last_row"))
 
     # -- the loop -----------------------------------------------------------------------------------------
     def finished(self, j: int) -> bool:
@@ -564,7 +597,6 @@ class Population:
             },
         }
         m.iteration += 1
-        m.append_row(row)
         agent = self.trainer.policy
         checkpoint.save(
             m.out / "policies" / f"iter_{row['iteration']:04d}.pt",
@@ -582,7 +614,10 @@ class Population:
             },
             kind="policy",
         )
-        checkpoint.save(m.out / "checkpoint.pt", self._state(j), kind="run")
+        # The checkpoint (holding the row) before the log append: a kill between the two is repaired from the
+        # checkpoint on resume, so log rows without a checkpoint never come from a kill.
+        checkpoint.save(m.out / "checkpoint.pt", {**self._state(j), "last_row": row}, kind="run")
+        m.append_row(row)
         return row
 
     def close(self) -> None:
