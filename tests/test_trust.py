@@ -134,6 +134,44 @@ def test_a_log_edited_to_claim_a_solve_does_not_survive_evaluation(tmp_path, qua
         build_record(run)
 
 
+def test_a_forged_solve_in_a_pruned_folder_is_refused(tmp_path, quad_run):
+    """The publish flow keeps the final policy only: a row edited to claim a solve earlier cannot be checked
+    against its policy, so the record is refused (it used to verify as 'solved in 1 iteration')."""
+    run = tmp_path / "run"
+    shutil.copytree(quad_run, run)
+    for p in sorted((run / "policies").glob("iter_*.pt"))[:-1]:
+        p.unlink()
+    (run / "checkpoint.pt").unlink()
+    rows = [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines()]
+    rows[0].update(test_success=1.0, solved=True)
+    (run / "log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    with pytest.raises(EvaluationError, match="logged as solving, but its policy cannot be re-checked"):
+        build_record(run)
+
+
+def test_log_frames_must_match_the_policy_files(tmp_path, quad_run):
+    run = tmp_path / "run"
+    shutil.copytree(quad_run, run)
+    rows = [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines()]
+    rows[-1]["frames"] //= 10
+    (run / "log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    with pytest.raises(EvaluationError, match="was saved after"):
+        build_record(run)
+
+
+def test_a_raised_budget_in_config_does_not_earn_the_protocol_mark(tmp_path, quad_run):
+    """A run that stopped at its own small budget, with config.json edited to the protocol's: the record's
+    budget flag is re-derived from where the run stopped, so it stays 'below the protocol'."""
+    run = tmp_path / "run"
+    shutil.copytree(quad_run, run)
+    proto = load_spec_file(REPO / "tasks" / "planar_quad.toml")["protocol"]
+    cfg = json.loads((run / "config.json").read_text())
+    cfg["run"].update(max_iters=proto["max_outer_iters"], max_frames=proto["max_frames"])
+    (run / "config.json").write_text(json.dumps(cfg))
+    rec = build_record(run)
+    assert rec["budget"]["max_iters"] == proto["max_outer_iters"] and rec["budget"]["protocol"] is False
+
+
 # -- defaults never write outside the project -----------------------------------------------------------------
 def test_defaults_write_only_into_the_project_here(tmp_path, quad_run, monkeypatch):
     monkeypatch.chdir(tmp_path)

@@ -97,7 +97,7 @@ def publish(
     that have no record for their final policy yet; returns the new records."""
     from barc_bench.benchmark.results import read_all
     from barc_bench.benchmark.scoring import evaluate_run
-    from barc_bench.experiment.rundir import policy_path
+    from barc_bench.experiment.rundir import publish_run
 
     known = {(r["run_dir"], r["policy_sha256"]) for recs in read_all(board / "results").values() for r in recs}
     new = []
@@ -109,15 +109,13 @@ def publish(
                 continue
             dst = board / PUBLISHED / src.relative_to(out)
             dst.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src / "config.json", dst / "config.json")
-            (dst / "log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
             if not is_finished(src, rows):
+                shutil.copy2(src / "config.json", dst / "config.json")  # in progress: config and log only
+                (dst / "log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
                 continue
-            last = policy_path(src)
-            (dst / "policies").mkdir(exist_ok=True)
-            shutil.copy2(last, dst / "policies" / last.name)
+            last = publish_run(src, dst, rows)[-1]
             run_dir = dst.relative_to(root) if dst.is_relative_to(root) else dst
-            sha = hashlib.sha256((dst / "policies" / last.name).read_bytes()).hexdigest()
+            sha = hashlib.sha256(last.read_bytes()).hexdigest()
             if (str(run_dir), sha) in known:
                 continue
             rec = evaluate_run(run_dir, results_dir=board / "results")

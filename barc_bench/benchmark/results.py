@@ -208,12 +208,20 @@ def _check_consistent(r: dict[str, Any], where: str) -> None:
         )
     b = r["budget"]
     protocol = b["max_iters"] >= proto["max_outer_iters"] and b["max_frames"] >= proto["max_frames"]
-    if b["protocol"] != protocol:
+    spent = (
+        r["total_iterations"] >= b["max_iters"]
+        or r["total_frames"] >= b["max_frames"]
+        or (b["stop_when_solved"] and r["iterations_to_solve"] is not None)
+    )
+    # True needs a protocol budget; a protocol budget that the run spent must say True. An unfinished run at
+    # a protocol budget may say either: earlier versions marked it True, evaluation now derives False.
+    if (b["protocol"] and not protocol) or (not b["protocol"] and protocol and spent):
         raise bad(
             "budget",
             f"says protocol={b['protocol']}, but max_iters {b['max_iters']} / max_frames "
             f"{b['max_frames']} against the protocol's {proto['max_outer_iters']} / "
-            f"{proto['max_frames']}",
+            f"{proto['max_frames']}, and the run "
+            + ("spent its budget or stopped solved" if spent else "stopped before spending its budget"),
         )
     if r["total_iterations"] > b["max_iters"]:
         raise bad("total_iterations", f"{r['total_iterations']} exceeds the budget's max_iters {b['max_iters']}")

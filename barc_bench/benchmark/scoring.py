@@ -26,6 +26,7 @@ from barc_bench import numerics
 from barc_bench.benchmark.protocol import benchmark_task, method_name, protocol_starts
 from barc_bench.benchmark.results import append_record, validate_record
 from barc_bench.experiment.rundir import EvaluationError, load_policy, read_log
+from barc_bench.experiment.runner import stops
 
 SOURCE_ROOT = Path(__file__).resolve().parents[2]  # the checkout (for the record's git commit)
 
@@ -117,8 +118,10 @@ def build_record(run_dir: str | Path, iteration: int | None = None) -> dict[str,
         )
     if policy.iteration >= len(rows):
         raise EvaluationError(f"{policy.path}: iteration {policy.iteration} is past the log's {len(rows)} rows")
+    _check_frames(run_dir, rows, policy)
     # Solved and frames-to-solve: the first iteration whose *policy* meets the threshold. The log names the
-    # candidate; its policy is evaluated here (a log edited to claim a solve does not survive this).
+    # candidate; its policy is evaluated here (a log edited to claim a solve does not survive this), so a
+    # published folder must keep the solving iteration's policy: a claim that cannot be checked is refused.
     solved_row = next((r for r in rows if r["test_success"] >= threshold), None)
     if solved_row is not None:
         if solved_row["iteration"] == policy.iteration:
@@ -126,14 +129,14 @@ def build_record(run_dir: str | Path, iteration: int | None = None) -> dict[str,
         else:
             try:
                 solver = load_policy(run_dir, solved_row["iteration"])
-            except EvaluationError:
-                solver = None  # a pruned run folder keeps its last policy only: the log's claim stands unchecked
-            solve_success = (
-                None
-                if solver is None
-                else evaluate(solver.act, bench, starts, goal=policy.goal, seed=seed).success_rate
-            )
-        if solve_success is not None and solve_success < threshold:
+            except EvaluationError as exc:
+                raise EvaluationError(
+                    f"{run_dir / 'log.jsonl'}: iteration {solved_row['iteration']} is logged as solving, but its "
+                    f"policy cannot be re-checked ({exc}); publish the solving iteration's policy with the run"
+                ) from None
+            _check_frames(run_dir, rows, solver)
+            solve_success = evaluate(solver.act, bench, starts, goal=policy.goal, seed=seed).success_rate
+        if solve_success < threshold:
             raise EvaluationError(
                 f"{run_dir / 'log.jsonl'}: iteration {solved_row['iteration']} is logged as "
                 f"solving (test success {solved_row['test_success']}), but its policy scores "
@@ -165,7 +168,13 @@ def build_record(run_dir: str | Path, iteration: int | None = None) -> dict[str,
             "max_frames": int(run["max_frames"]),
             "stop_when_solved": bool(run.get("stop_when_solved", True)),
             "ppo_iters": (cfg.get("curriculum") or {}).get("ppo_iters"),
-            "protocol": bool(run["max_iters"] >= proto["max_outer_iters"] and run["max_frames"] >= proto["max_frames"]),
+            # a protocol budget, and spent (or stopped solved) under it: a run that stopped short of the budget
+            # config.json states was not trained under that budget (or is unfinished)
+            "protocol": bool(
+                run["max_iters"] >= proto["max_outer_iters"]
+                and run["max_frames"] >= proto["max_frames"]
+                and stops(run, len(rows), rows[-1]["frames"], solved_row is not None)
+            ),
         },
         "policy_sha256": policy.sha256,
         "run_dir": str(run_dir),
@@ -178,6 +187,16 @@ def build_record(run_dir: str | Path, iteration: int | None = None) -> dict[str,
         return validate_record(record, f"record of {run_dir}")
     except ValueError as exc:
         raise EvaluationError(str(exc)) from None
+
+
+def _check_frames(run_dir: Path, rows: list[dict[str, Any]], policy) -> None:
+    """The log's frame count at the policy's iteration must be the one the policy file was saved with."""
+    logged = rows[policy.iteration]["frames"]
+    if policy.frames is not None and logged != policy.frames:
+        raise EvaluationError(
+            f"{run_dir / 'log.jsonl'}: iteration {policy.iteration} logs {logged} frames, but {policy.path.name} "
+            f"was saved after {policy.frames}"
+        )
 
 
 def evaluate_run(run_dir: str | Path, iteration: int | None = None, results_dir: str | Path | None = None) -> dict:

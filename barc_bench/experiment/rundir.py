@@ -93,6 +93,37 @@ def policy_path(run_dir: Path, iteration: int | None = None) -> Path:
     return found[-1][1]
 
 
+def published_iterations(rows: list[dict[str, Any]], threshold: float) -> list[int]:
+    """The iterations whose policies a published run folder keeps: the first (what ``verify --retrain``
+    re-trains to), the first logged as solving (so the solve is re-checked), and the last (the record's)."""
+    if not rows:
+        return []
+    solving = next((r["iteration"] for r in rows if r["test_success"] >= threshold), None)
+    return sorted({rows[0]["iteration"], rows[-1]["iteration"]} | ({solving} if solving is not None else set()))
+
+
+def publish_run(src: Path, dst: Path, rows: list[dict[str, Any]] | None = None) -> list[Path]:
+    """Copy a finished run folder for publishing: ``config.json``, the log (``rows``, default the folder's own)
+    and the policies of :func:`published_iterations` (no checkpoint); returns the copied policy files."""
+    import shutil
+
+    src, dst = Path(src), Path(dst)
+    rows = read_log(src) if rows is None else rows
+    spec = load_spec(read_config(src)["run"]["task"])
+    from barc_bench.benchmark.protocol import benchmark_task
+
+    threshold = benchmark_task(spec)["protocol"]["solved_threshold"]
+    (dst / "policies").mkdir(parents=True, exist_ok=True)
+    shutil.copy2(src / "config.json", dst / "config.json")
+    (dst / "log.jsonl").write_text("".join(json.dumps(r, sort_keys=True) + "\n" for r in rows))
+    copied = []
+    for it in published_iterations(rows, threshold):
+        path = policy_path(src, it)
+        shutil.copy2(path, dst / "policies" / path.name)
+        copied.append(dst / "policies" / path.name)
+    return copied
+
+
 def hold_folder_lock(path: Path, busy: str) -> int:
     """Take an exclusive ``flock`` on ``path`` (created if missing) and return its descriptor; the lock lasts
     until the descriptor is closed or the process exits. Raises ``ValueError(busy)`` when another process
@@ -120,6 +151,7 @@ class LoadedPolicy:
     goal: tuple[float, float] | None
 
     exact: Any = None  # barc_bench.rl.exact.ExactPolicy of the same weights
+    frames: int | None = None  # frames trained when it was saved (policy files since the population runner)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The protocol's deterministic action: float64, the same bits on every CPU (:mod:`barc_bench.rl.exact`)."""
@@ -173,4 +205,8 @@ def load_policy(run_dir: str | Path, iteration: int | None = None) -> LoadedPoli
     from barc_bench.rl.exact import ExactPolicy
 
     exact = ExactPolicy.of_agent(agent)
-    return LoadedPolicy(agent, want_iter, path, digest, cfg, spec, None if goal is None else tuple(goal), exact)
+    frames = payload.get("frames")
+    if frames is not None and (not isinstance(frames, int) or isinstance(frames, bool) or frames < 0):
+        raise EvaluationError(f"{path}: frames {frames!r} is not a frame count")
+    goal = None if goal is None else tuple(goal)
+    return LoadedPolicy(agent, want_iter, path, digest, cfg, spec, goal, exact, frames)

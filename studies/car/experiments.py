@@ -210,10 +210,11 @@ PUBLISH = ("barc_default", "random_default", "ppo_default", "barc_wide_control",
 
 
 def publish(root: Path) -> None:
-    """Copy the default methods' run folders (config, log, final policy) into ``leaderboard/runs/car_study``
-    and append their records to ``leaderboard/results`` (run from the repository root)."""
+    """Copy the default methods' run folders (config, log, first, solving and final policies) into
+    ``leaderboard/runs/car_study`` and append their records to ``leaderboard/results``
+    (run from the repository root)."""
     from barc_bench.benchmark.scoring import evaluate_run
-    from barc_bench.experiment.rundir import policy_path
+    from barc_bench.experiment.rundir import publish_run
 
     repo = HERE.parent.parent
     for name in PUBLISH:
@@ -221,11 +222,7 @@ def publish(root: Path) -> None:
             if not (seed_dir / "log.jsonl").is_file():
                 continue
             dst = repo / "leaderboard" / "runs" / "car_study" / name / seed_dir.name
-            (dst / "policies").mkdir(parents=True, exist_ok=True)
-            for f in ("config.json", "log.jsonl"):
-                shutil.copy2(seed_dir / f, dst / f)
-            last = policy_path(seed_dir)
-            shutil.copy2(last, dst / "policies" / last.name)
+            publish_run(seed_dir, dst)
             rec = evaluate_run(dst.relative_to(repo), results_dir=repo / "leaderboard" / "results")
             print(f"{name} {seed_dir.name}: {rec['method']} on {rec['task']}, success {rec['success_rate']:.2f}")
 
