@@ -381,6 +381,16 @@ def _verify(p: argparse.ArgumentParser):
         help="append a fresh record after each one that differs only in its evaluated fields (success, return, "
         "solve), as written by an earlier version of the protocol's evaluation; other differences still fail",
     )
+    p.add_argument(
+        "--retrain",
+        type=int,
+        nargs="?",
+        const=1,
+        default=0,
+        metavar="N",
+        help="also re-train the first N outer iterations (default 1) of each record's run from its config and "
+        "compare log rows and policies (bit-identical only on the trainer's CPU type)",
+    )
 
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
@@ -389,7 +399,10 @@ def _verify(p: argparse.ArgumentParser):
         from barc_bench.benchmark.verify import verify
 
         root = Path(args.root) if args.root else None
-        failed = verify(args.results or [default_results_dir()], root, args.update, rederive_records=args.rederive)
+        if args.retrain < 0:
+            raise ValueError(f"--retrain takes a number of iterations >= 1, got {args.retrain}")
+        results = args.results or [default_results_dir()]
+        failed = verify(results, root, args.update, rederive_records=args.rederive, retrain=args.retrain)
         print(f"verify: {'all records verified' if not failed else f'{failed} record(s) failed'}")
         return 1 if failed else 0
 

@@ -510,3 +510,59 @@ def test_demo_refuses_a_symlinked_out(tmp_path, capsys):
     (tmp_path / "link").symlink_to(tmp_path / "real")
     assert main(["demo", "--out", str(tmp_path / "link"), "--fresh", "--max-iters", "1"]) == 2
     assert "symbolic link" in capsys.readouterr().err
+
+
+# -- verify --retrain: training claims re-derived from the seed's own training ---------------------------------
+def _publish_and_record(tmp_path, src, name):
+    from barc_bench.experiment.rundir import publish_run
+
+    dst = tmp_path / "pub" / name
+    publish_run(src, dst)
+    evaluate_run(dst, results_dir=tmp_path / name / "results")
+    return dst, tmp_path / name / "results"
+
+
+def _edit_policy(path, **fields):
+    from barc_bench.experiment import checkpoint
+
+    payload = checkpoint.load(path, "policy", required=("agent",))
+    payload.update(fields)
+    checkpoint.save(path, payload, kind="policy")
+
+
+def test_verify_retrain_passes_an_honest_run(tmp_path, quad_run):
+    _, results = _publish_and_record(tmp_path, quad_run, "honest")
+    lines = []
+    assert verify([results], root=tmp_path, out=lines.append, retrain=1) == 0, lines
+
+
+def test_verify_retrain_catches_a_relabelled_policy(tmp_path, quad_run):
+    """The issue's case 6: one seed's policies relabelled as another seed's verify as a record, but the first
+    iteration does not follow from the claimed seed's training."""
+    dst, results = _publish_and_record(tmp_path, quad_run, "relabelled")
+    for p in (dst / "policies").glob("iter_*.pt"):
+        _edit_policy(p, seed=3)
+    cfg = json.loads((dst / "config.json").read_text())
+    cfg["run"]["seed"] = 3
+    (dst / "config.json").write_text(json.dumps(cfg))
+    (results / "PlanarQuad.jsonl").unlink()
+    evaluate_run(dst, results_dir=results)
+    assert verify([results], root=tmp_path, out=[].append) == 0  # the record alone verifies
+    lines = []
+    assert verify([results], root=tmp_path, out=lines.append, retrain=1) == 1
+    assert "retrain: " in lines[-1] and "weights differ" in lines[-1], lines
+
+
+def test_verify_retrain_catches_a_transplanted_policy(tmp_path, quad_run):
+    """The issue's case 7: a trained policy saved as iteration 0 of a fresh one-iteration run."""
+    fresh = tmp_path / "fresh"
+    _train(fresh, max_iters=1)
+    (fresh / "checkpoint.pt").unlink()
+    donor = sorted((quad_run / "policies").glob("iter_*.pt"))[-1]
+    shutil.copy(donor, fresh / "policies" / "iter_0000.pt")
+    _edit_policy(fresh / "policies" / "iter_0000.pt", iteration=0, frames=read_log(fresh)[0]["frames"])
+    _, results = _publish_and_record(tmp_path, fresh, "transplanted")
+    assert verify([results], root=tmp_path, out=[].append) == 0
+    lines = []
+    assert verify([results], root=tmp_path, out=lines.append, retrain=1) == 1
+    assert "weights differ" in lines[-1], lines

@@ -106,13 +106,17 @@ def verify(
     update: bool = False,
     out: Callable[[str], object] = print,
     rederive_records: bool = False,
+    retrain: int = 0,
 ) -> int:
     """Verify every record of ``paths``; prints one line per record; returns the number that failed (a file
     that does not parse counts as one failure).
 
     With ``rederive_records``, a record whose only differences are in :data:`EVALUATED` (an evaluation made by
     an earlier version of the protocol's numerics) gets its fresh record appended to the same file, which
-    supersedes it; the old line stays as history. Anything else that differs still fails."""
+    supersedes it; the old line stays as history. Anything else that differs still fails.
+
+    With ``retrain`` > 0, every record that verifies also has the first ``retrain`` outer iterations of its run
+    re-trained from its config and compared (:mod:`barc_bench.benchmark.retrain`)."""
     from barc_bench.benchmark.results import append_record
 
     root = Path.cwd() if root is None else root
@@ -132,6 +136,12 @@ def verify(
                 out(f"skip {name}: superseded by a later record of the same task, method and seed")
                 continue
             fresh, problems, keys = rederive(record, root)
+            if not problems and retrain:
+                from barc_bench.benchmark.retrain import retrain_problems
+
+                run_dir = Path(record["run_dir"]) if Path(record["run_dir"]).is_absolute() else root / record["run_dir"]
+                problems = [f"retrain: {p}" for p in retrain_problems(run_dir, retrain)]
+                keys = ["retrain"] if problems else []
             if problems and rederive_records and fresh is not None and set(keys) <= set(EVALUATED):
                 append_record(path.parent, fresh)
                 good.append(record_digest(fresh))
