@@ -311,6 +311,28 @@ def _demo(p: argparse.ArgumentParser):
     return run
 
 
+@command("publish", "copy a finished run folder for the leaderboard: config, log, first, solving and final policies")
+def _publish(p: argparse.ArgumentParser):
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder (with its checkpoint)")
+    p.add_argument("dest", metavar="DEST", help="new folder to create, e.g. leaderboard/runs/mine/Car/barc/seed0")
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from barc_bench.experiment.rundir import publish_run
+
+        src, dst = Path(args.run_dir), Path(args.dest)
+        if not (src / "config.json").is_file():
+            raise ValueError(f"{src}: not a run folder (no config.json)")
+        if dst.exists() and (not dst.is_dir() or any(dst.iterdir())):
+            raise ValueError(f"{dst} exists and is not an empty folder; publishing never overwrites")
+        copied = publish_run(src, dst)
+        print(f"publish: {dst}: config.json, log.jsonl, " + ", ".join(f"policies/{p.name}" for p in copied))
+        return 0
+
+    return run
+
+
 @command("evaluate", "evaluate a run's policy on its task's protocol and append a leaderboard record")
 def _evaluate(p: argparse.ArgumentParser):
     p.add_argument("run_dir", metavar="RUN_DIR", help="run folder (config.json, log.jsonl, policies/)")

@@ -566,3 +566,14 @@ def test_verify_retrain_catches_a_transplanted_policy(tmp_path, quad_run):
     lines = []
     assert verify([results], root=tmp_path, out=lines.append, retrain=1) == 1
     assert "weights differ" in lines[-1], lines
+
+
+def test_publish_copies_the_policies_records_need_and_never_overwrites(tmp_path, quad_run, capsys):
+    dst = tmp_path / "pub"
+    assert main(["publish", str(quad_run), str(dst)]) == 0
+    have = sorted(p.name for p in (dst / "policies").iterdir())
+    assert have == ["iter_0000.pt", "iter_0001.pt"] and not (dst / "checkpoint.pt").exists()
+    assert read_log(dst) == read_log(quad_run)
+    before = _snapshot(dst)
+    assert main(["publish", str(quad_run), str(dst)]) == 2
+    assert "never overwrites" in capsys.readouterr().err and _snapshot(dst) == before
