@@ -50,17 +50,19 @@ def _minibatch(policy: StackedPolicy, k: int, b: int = 64) -> Minibatch:
 
 @pytest.fixture(params=["float64", "float32"])
 def precision(request):
-    """float64: the maths must agree to 1e-6 (rounding is ~1e-15); float32, the trainer's precision: to 1e-5
-    (summation order differs from autograd's, ~1e-6 on gradients of order 1e-2)."""
+    """(atol, rtol). float64: the maths must agree to 1e-6 (rounding is ~1e-15). float32, the trainer's
+    precision: to 1e-5 absolute or 1e-4 relative. Summation order differs from autograd's and with the thread
+    count and CPU kernels: a log_std gradient of 4.8 differed by 2.1e-5 (4.4e-6 relative) on one thread of an
+    AMD EPYC, so an absolute 1e-5 alone held on one machine only; a wrong formula is off by O(1)."""
     old = torch.get_default_dtype()
     torch.set_default_dtype(getattr(torch, request.param))
-    yield 1e-6 if request.param == "float64" else 1e-5
+    yield (1e-6, 0.0) if request.param == "float64" else (1e-5, 1e-4)
     torch.set_default_dtype(old)
 
 
 @pytest.mark.parametrize("normalized_actions, entropy_coeff", [(False, 0.0), (True, 0.01)])
 def test_loss_and_gradients_equal_clip_ppo_loss(normalized_actions, entropy_coeff, precision):
-    tol = precision
+    tol, rtol = precision
     cfg = PPOConfig(normalized_actions=normalized_actions, entropy_coeff=entropy_coeff)
     k = 3
     policy = _policy(k, cfg)
@@ -101,7 +103,7 @@ def test_loss_and_gradients_equal_clip_ppo_loss(normalized_actions, entropy_coef
             ("loss_entropy",) if entropy_coeff > 0 else ()
         ):
             torch.testing.assert_close(
-                ours[key][j], out[key].detach().reshape(()).to(ours[key].dtype), rtol=0, atol=tol
+                ours[key][j], out[key].detach().reshape(()).to(ours[key].dtype), rtol=rtol, atol=tol
             )
         clipped_somewhere |= float(out["clip_fraction"]) > 0
         expected = policy.unflatten(rows[j])
@@ -111,7 +113,7 @@ def test_loss_and_gradients_equal_clip_ppo_loss(normalized_actions, entropy_coef
             torch.testing.assert_close(
                 expected[name],
                 param.grad.to(expected[name].dtype),
-                rtol=0,
+                rtol=rtol,
                 atol=tol,
                 msg=lambda m, name=name: f"{name}: {m}",
             )

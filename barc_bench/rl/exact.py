@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from barc_bench import numerics
+from barc_bench.rl.agent import Agent
 
 _LAYER = re.compile(r"head\.net\.(\d+)\.weight")
 
@@ -36,7 +37,7 @@ class ExactPolicy:
         self.half = f64("head.act_half")
 
     @classmethod
-    def of_agent(cls, agent) -> ExactPolicy:
+    def of_agent(cls, agent: Agent) -> ExactPolicy:
         return cls(agent.state_dict(), agent.norm.clip)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
