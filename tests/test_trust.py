@@ -577,3 +577,63 @@ def test_publish_copies_the_policies_records_need_and_never_overwrites(tmp_path,
     before = _snapshot(dst)
     assert main(["publish", str(quad_run), str(dst)]) == 2
     assert "never overwrites" in capsys.readouterr().err and _snapshot(dst) == before
+
+
+# -- bad input gets one line naming the problem (issue 28, "low") ---------------------------------------------
+def test_bad_command_lines_fail_with_one_line(tmp_path, quad_run, capsys):
+    (tmp_path / "a_file").write_text("x")
+    (tmp_path / "a_dir").mkdir()
+    train = ["train", "--task", "barc_bench/PlanarQuad-v0", "--curriculum", "none", "--out", str(tmp_path / "t")]
+    cases = [
+        (
+            ["leaderboard", "--results-dir", str(REPO / "leaderboard" / "results"), "--out", str(tmp_path / "a_dir")],
+            "is a folder",
+        ),
+        (
+            ["leaderboard", "--results-dir", str(tmp_path / "nowhere"), "--out", str(tmp_path / "p.md")],
+            "no such results folder",
+        ),
+        (["evaluate", str(quad_run), "--results-dir", str(tmp_path / "a_file")], "is a file"),
+        (["video", str(quad_run), "--out", str(tmp_path / "v.mp4"), "--width", "0"], "at least 2 pixels"),
+        (["video", str(quad_run), "--out", str(tmp_path / "a_dir")], "is a folder"),
+        (
+            ["video", str(quad_run), "--out", str(tmp_path / "v.mp4"), "--max-steps", "-1"],
+            "max_steps must be at least 1",
+        ),
+        ([*train, "--max-iters", "0"], "max_iters must be a positive integer"),
+        ([*train, "--max-frames", "0"], "max_frames must be a positive integer"),
+    ]
+    for argv, message in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, (argv, err)
+    assert not (tmp_path / "t").exists() and not (tmp_path / "p.md").exists() and not (tmp_path / "v.mp4").exists()
+    assert list((tmp_path / "a_dir").iterdir()) == [] and (tmp_path / "a_file").read_text() == "x"
+
+
+@pytest.mark.parametrize("value", ['"1.0"', "NaN", "1.5"])
+def test_a_log_with_a_bad_test_success_is_named(tmp_path, quad_run, value):
+    run = tmp_path / "run"
+    shutil.copytree(quad_run, run)
+    lines = (run / "log.jsonl").read_text().splitlines()
+    row = json.loads(lines[0])
+    row["test_success"] = "__X__"
+    lines[0] = json.dumps(row).replace('"__X__"', value)
+    (run / "log.jsonl").write_text("\n".join(lines) + "\n")
+    with pytest.raises(EvaluationError, match=r"log.jsonl:1: malformed log row .*test_success"):
+        build_record(run)
+
+
+def test_complex_states_and_batched_single_actions_are_refused():
+    import gymnasium as gym
+
+    from barc_bench.envs import suite
+
+    env = gym.make("barc_bench/Car-v0")
+    with pytest.raises(ValueError, match="real numbers"):
+        env.reset(options={"state": np.array([0.5 + 1j, 0.0, 0.0, 0.0, 0.0])})
+    env.close()
+    dm = suite.load("car", "nominal")
+    dm.reset()
+    with pytest.raises(ValueError, match=r"action must have shape \(2,\)"):
+        dm.step(np.zeros((1, 2)))

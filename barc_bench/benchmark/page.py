@@ -192,8 +192,12 @@ def write_leaderboard(results_dir: str | Path, out: str | Path) -> Path:
     """Read ``results_dir`` (raises ResultsError on a malformed line) and write the page to ``out``."""
     from barc_bench.benchmark.verify import read_verified
 
+    if not Path(results_dir).is_dir():
+        raise FileNotFoundError(f"{results_dir}: no such results folder")
+    out = Path(out)
+    if out.is_dir():
+        raise ValueError(f"{out} is a folder; the page needs a file name, e.g. {out / 'README.md'}")
     verified = {d for digests in read_verified(Path(results_dir)).values() for d in digests}
     page = build_page(read_all(results_dir), verified)
-    out = Path(out)
     atomic_write_bytes(out, page.encode())
     return out

@@ -301,6 +301,8 @@ def append_record(results_dir: str | Path, record: dict[str, Any]) -> Path:
     descriptor followed by ``fsync``, so a reader never sees part of a record next to other writers' lines.
     """
     validate_record(record)
+    if Path(results_dir).exists() and not Path(results_dir).is_dir():
+        raise ValueError(f"{results_dir} is a file; the results folder must be a folder of <task>.jsonl files")
     path = results_path(results_dir, record["task"])
     line = encode(record)
     if path.exists():

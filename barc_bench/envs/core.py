@@ -78,6 +78,8 @@ class TaskSimulator:
     # -- validation -------------------------------------------------------------------------------------
     def check_states(self, states: npt.ArrayLike, count: int | None = None) -> np.ndarray:
         """Validated (k, d) float64 curriculum states; ValueError names the bad component."""
+        if np.asarray(states).dtype.kind not in "iuf":
+            raise ValueError(f"start state must be real numbers, got dtype {np.asarray(states).dtype}")
         s = np.asarray(states, dtype=np.float64)
         if s.ndim == 1:
             s = s[None]

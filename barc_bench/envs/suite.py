@@ -120,6 +120,8 @@ class BarcTask(control.Task):
 
     def before_step(self, action: npt.ArrayLike, physics: Physics) -> None:
         sim = self.sim
+        if np.shape(action) != (sim.action_dim,):
+            raise ValueError(f"action must have shape ({sim.action_dim},), got {np.shape(action)}")
         a = sim.check_actions(np.asarray(action), 1)
         u = sim.disturbance.controls(a, [self.rng])
         sim.physics.state[0] = physics.full_state()

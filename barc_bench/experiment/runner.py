@@ -69,10 +69,10 @@ class RunConfig:
         for key in ("seed", "max_iters", "max_frames", "threads"):
             value = getattr(self, key)
             if value is not None and (
-                not isinstance(value, int) or isinstance(value, bool) or value < 0 or (key == "threads" and value < 1)
+                not isinstance(value, int) or isinstance(value, bool) or value < 0 or (key != "seed" and value < 1)
             ):
                 raise ValueError(
-                    f"{key} must be a {'positive' if key == 'threads' else 'non-negative'} integer, got {value!r}"
+                    f"{key} must be a {'non-negative' if key == 'seed' else 'positive'} integer, got {value!r}"
                 )
         PPOConfig.from_dict(dict(self.ppo or {}))  # bad settings fail here, before any folder is touched
         build_curriculum_config(self.curriculum, self.curriculum_config)

@@ -182,6 +182,14 @@ def render_video(
     """Write the rollouts of :func:`render_rollouts` to ``out_mp4`` (H.264); returns the path."""
     import mediapy
 
+    if width < 2 or height < 2:
+        raise ValueError(f"video width and height must be at least 2 pixels, got {width}x{height}")
+    if max_steps is not None and max_steps < 1:
+        raise ValueError(f"max_steps must be at least 1, got {max_steps}")
+    if Path(out_mp4).is_dir():
+        raise ValueError(
+            f"{out_mp4} is a folder; --out takes the video's file name, e.g. {Path(out_mp4) / 'rollouts.mp4'}"
+        )
     if width % 2 or height % 2:
         raise ValueError(f"video width and height must be even (H.264), got {width}x{height}")
     rollouts = render_rollouts(run_dir, starts, iteration, width, height, max_steps, pause, camera, layout)
