@@ -152,8 +152,20 @@ KINDS: dict[str, TaskKind] = {
                 "heading_halfwidth": _NUM,
             },
         },
-        # the curriculum model may keep other control bounds than the env (CarWideControl)
-        {"protocol.goals", "curriculum.accel_limit", "curriculum.kappa_rate_limit", "curriculum.kappa_limit"},
+        # the curriculum model may keep other control bounds than the env (CarWideControl), and take the
+        # released code's BRS choices (CarReleased: fixed speed and heading-rate bounds, a v grid of its own);
+        # the env may drop the arena failure and draw its test starts as the released code did (CarReleased)
+        {
+            "protocol.goals",
+            "curriculum.accel_limit",
+            "curriculum.kappa_rate_limit",
+            "curriculum.kappa_limit",
+            "curriculum.v_limit",
+            "curriculum.speed_range",
+            "curriculum.heading_rate_limit",
+            "arena.failure",
+            "test_starts.sampler",
+        },
     ),
     "planar_quad": _kind(
         "planar_quad",
@@ -191,6 +203,10 @@ def task_kind(spec_or_kind: TaskSpec | str) -> TaskKind:
     return KINDS[name]
 
 
+# How a car task draws its test starts (``test_starts.sampler``): "oversample" (default) keeps the first
+# ``count`` in-box points of oversized batches; "released" is the released code's batch acceptance (batches of
+# ``count`` from numpy's legacy RandomState(seed), every in-box point of a batch kept: more than ``count``).
+CAR_TEST_START_SAMPLERS = ("oversample", "released")
 MAX_SUBSTEPS = 10_000  # physics steps per control step at most (a typo like physics_dt = 1e-12 fails here)
 
 
@@ -281,6 +297,20 @@ def _check_values(where: str, data: dict, kind: str) -> None:
                 raise SpecError(f"{where}: key 'goal.{key}' must be [lo, hi] with lo <= hi, got {[lo, hi]}")
         for i, g in enumerate(p.get("goals", [])):
             _numbers(where, f"protocol.goals[{i}]", g, 2)
+        if not isinstance(data["arena"].get("failure", True), bool):
+            raise SpecError(f"{where}: key 'arena.failure' must be true or false")
+        sampler = data["test_starts"].get("sampler", "oversample")
+        if sampler not in CAR_TEST_START_SAMPLERS:
+            known = list(CAR_TEST_START_SAMPLERS)
+            raise SpecError(f"{where}: key 'test_starts.sampler' is {sampler!r}; known: {known}")
+        cur = data.get("curriculum", {})
+        for key in ("v_limit", "heading_rate_limit"):
+            if key in cur and not (isinstance(cur[key], _NUM) and not isinstance(cur[key], bool) and cur[key] > 0):
+                raise SpecError(f"{where}: key 'curriculum.{key}' must be a positive number, got {cur[key]!r}")
+        if "speed_range" in cur:
+            lo, hi = _numbers(where, "curriculum.speed_range", cur["speed_range"], 2)
+            if lo > hi:
+                raise SpecError(f"{where}: key 'curriculum.speed_range' must be [lo, hi] with lo <= hi, got {[lo, hi]}")
     if kind == "planar_quad":
         _positive(
             where,

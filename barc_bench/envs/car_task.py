@@ -110,10 +110,15 @@ class CarTask:
     | CarControlNoise-v0 | d ~ N(0, 0.05) added to both actions (2) |
     | CarOversteer-v0 | a_kappa is multiplied by ``disturbance.kappa_rate_scale`` (1.5) |
     | CarWideControl-v0 | ``dynamics``: ``accel_limit`` 10, ``kappa_rate_limit`` 10, ``kappa_limit`` 4 (3) |
+    | CarReleased-v0 | the released code's car (5): wide bounds, 0.099 s step, no arena failure, its goal |
+    | CarReleasedGoals-v0 | CarReleased with car.toml's five protocol goals |
 
     (1) added to the speed for each step's propagation and removed after it: it moves x, y, theta but is
     never seen in v. (2) one draw per action component and step, in that component's unit. (3) the
     curriculum model keeps car.toml's bounds (2, 0.5, 1; ``[curriculum]`` of car_wide_control.toml).
+    (5) CarWideControl's bounds and ``v_limit`` 10; ``arena.failure`` false; the released goal (-0.3691,
+    0.4524) and its 153 test starts (``test_starts.sampler``); the released BRS model. Each switch is listed in
+    ``tasks/car_released.toml`` and ``studies/released/README.md``.
 
     **Arguments** of ``gymnasium.make(id, ...)``:
 
@@ -158,6 +163,8 @@ class CarTask:
             raise ValueError(f"goal v_g={goal[1]} outside [{v_lo}, {v_hi}]")
         self.goal = goal
         self.half_width = arena["half_width"]
+        # ``arena.failure`` = false (CarReleased): leaving the arena ends nothing, as in the released code
+        self.arena_failure = bool(arena.get("failure", True))
         self.success_reward = spec["reward"]["success"]
         self.tol = (g["pos_tol"], g["theta_tol"], g["v_tol"])
         # Curriculum-state bounds accepted by reset (theta is periodic: [-pi, pi]).
@@ -202,6 +209,8 @@ class CarTask:
         Both are judged at the step's end state (``substep_cs``, (k, substeps, 5), is not needed here)."""
         success = self.is_success(cs)
         failure = (np.abs(cs[..., _X]) > self.half_width) | (np.abs(cs[..., _Y]) > self.half_width)
+        if not self.arena_failure:
+            failure = np.zeros_like(failure)
         success &= ~failure
         reward = np.where(success, self.success_reward, 0.0)
         return reward, success, failure
@@ -215,8 +224,11 @@ class CarTask:
         return self.test_starts()
 
     def test_starts(self) -> np.ndarray:
-        """The ``test_starts.count`` deterministic starts "behind the goal" (k, 5)."""
+        """The ``test_starts.count`` deterministic starts "behind the goal" (k, 5); with ``test_starts.sampler``
+        = "released", the released code's batch acceptance instead (:meth:`released_test_starts`)."""
         t = self.spec["test_starts"]
+        if t.get("sampler", "oversample") == "released":
+            return self.released_test_starts()
         rng = np.random.default_rng(t["seed"])
         theta_g = self.goal[0]
         out = np.empty((0, len(self.state_names)))
@@ -231,6 +243,25 @@ class CarTask:
             batch = np.stack([cols[n] for n in self.state_names], axis=1)[ok]
             out = np.concatenate([out, batch])
         return out[: t["count"]]
+
+    def released_test_starts(self) -> np.ndarray:
+        """The released code's ``sample_behind_goal`` (its ``code/problem.py``, called under seed
+        ``test_starts.seed``): batches of ``count`` draws from numpy's legacy ``RandomState(seed)`` (polar
+        angles, then radii in [0, radius_max), then headings), and every in-box point of a batch is kept until
+        there are at least ``count``. Released goal, seed 2018, count 100: 153 starts (two batches)."""
+        t = self.spec["test_starts"]
+        rng = np.random.RandomState(t["seed"])
+        theta_g, n = self.goal[0], t["count"]
+        out = np.empty((0, len(self.state_names)))
+        while len(out) < n:
+            ang = rng.uniform(theta_g + np.pi - t["angle_halfwidth"], theta_g + np.pi + t["angle_halfwidth"], n)
+            rad = rng.uniform(0.0, t["radius_max"], n)
+            th = wrap_angle(rng.uniform(theta_g - t["heading_halfwidth"], theta_g + t["heading_halfwidth"], n))
+            x, y = rad * np.cos(ang), rad * np.sin(ang)
+            ok = (np.abs(x) <= t["box_half"]) & (np.abs(y) <= t["box_half"])
+            cols = {"x": x, "y": y, "theta": th, "v": np.zeros(n), "kappa": np.zeros(n)}
+            out = np.concatenate([out, np.stack([cols[k] for k in self.state_names], axis=1)[ok]])
+        return out
 
     # -- rendering ----------------------------------------------------------------------------------------
     def configure_renderer(self, renderer: StateRenderer) -> None:

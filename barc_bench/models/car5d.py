@@ -6,7 +6,9 @@ State ``(x, y, theta, v, kappa)`` in m, m, rad, m/s, 1/m; controls ``(a_v, a_kap
 
 Decomposition (x, theta), (y, theta), v, kappa: v and kappa are solved first; in the 2-D subsystems the speed
 ``v`` and the heading rate ``w = v kappa`` are fictitious controls, bounded by the v-tube's range and by the
-interval product of the v and kappa ranges (within ``+-max|v| max|kappa|``).
+interval product of the v and kappa ranges (within ``+-max|v| max|kappa|``). A spec may replace both bounds by
+the released code's fixed ones (``curriculum.speed_range``, ``curriculum.heading_rate_limit``: CarReleased) and
+give the model its own v range (``curriculum.v_limit``).
 """
 
 from __future__ import annotations
@@ -35,14 +37,19 @@ def heading_rate_range(v: tuple[float, float], kappa: tuple[float, float]) -> tu
     return min(products), max(products)
 
 
-def _planar(axis_fn: object) -> object:
+def _planar(axis_fn: object, speed: tuple[float, float] | None = None, heading_rate: float | None = None) -> object:
+    """A 2-D (position, theta) subsystem. Its speed bound is ``speed`` if given (the released code's fixed
+    "disturbance" range [0, v_max]), else the v set's range; its heading-rate bound is ``+-heading_rate`` if
+    given (the released ``wMax``), else the interval product of the v and kappa sets' ranges."""
+
     def build(ranges: Ranges) -> ControlAffine:
-        w = heading_rate_range(ranges[V], ranges[KAPPA])
+        v = ranges[V] if speed is None else speed
+        w = heading_rate_range(ranges[V], ranges[KAPPA]) if heading_rate is None else (-heading_rate, heading_rate)
         return ControlAffine(
             f=lambda x: [0.0, 0.0],
             g=lambda x: [[axis_fn(x[1]), 0.0], [0.0, 1.0]],
-            u_lo=[ranges[V][0], w[0]],
-            u_hi=[ranges[V][1], w[1]],
+            u_lo=[v[0], w[0]],
+            u_hi=[v[1], w[1]],
         )
 
     return build
@@ -62,8 +69,12 @@ def build_car5d(spec: TaskSpec) -> CurriculumModel:
     cur = spec["curriculum"]
     accel = float(cur.get("accel_limit", need(spec, "dynamics.accel_limit")))
     kappa_rate = float(cur.get("kappa_rate_limit", need(spec, "dynamics.kappa_rate_limit")))
-    v_lim = float(need(spec, "dynamics.v_limit"))
+    v_lim = float(cur.get("v_limit", need(spec, "dynamics.v_limit")))
     k_lim = float(cur.get("kappa_limit", need(spec, "dynamics.kappa_limit")))
+    # the released code's BRS model (CarReleased): a fixed speed range and heading-rate bound in the 2-D
+    # subsystems instead of bounds derived from the v and kappa sets (None: derived, the default)
+    speed = tuple(float(b) for b in cur["speed_range"]) if "speed_range" in cur else None
+    heading_rate = float(cur["heading_rate_limit"]) if "heading_rate_limit" in cur else None
     half = float(need(spec, "arena.half_width"))
     names = STATE
     settings = curriculum_settings(spec, names)
@@ -77,8 +88,8 @@ def build_car5d(spec: TaskSpec) -> CurriculumModel:
     subsystems = (
         Subsystem("v", (V,), grid("v", (V,)), (), _integrator(accel)),
         Subsystem("kappa", (KAPPA,), grid("kappa", (KAPPA,)), (), _integrator(kappa_rate)),
-        Subsystem("x_theta", (X, THETA), grid("x_theta", (X, THETA)), (V, KAPPA), _planar(np.cos)),
-        Subsystem("y_theta", (Y, THETA), grid("y_theta", (Y, THETA)), (V, KAPPA), _planar(np.sin)),
+        Subsystem("x_theta", (X, THETA), grid("x_theta", (X, THETA)), (V, KAPPA), _planar(np.cos, speed, heading_rate)),
+        Subsystem("y_theta", (Y, THETA), grid("y_theta", (Y, THETA)), (V, KAPPA), _planar(np.sin, speed, heading_rate)),
     )
     return CurriculumModel(
         name="car5d",

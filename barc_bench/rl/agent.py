@@ -37,12 +37,26 @@ class RunningNorm(nn.Module):
         return ((x - self.mean.to(x.dtype)) / std.to(x.dtype)).clamp(-self.clip, self.clip)
 
 
-def mlp(sizes: list[int], out_scale: float) -> nn.Sequential:
+@torch.no_grad()
+def normc_(weight: torch.Tensor, std: float) -> torch.Tensor:
+    """ppo1's ``normc_initializer(std)`` for a Linear weight (out, in): standard normal entries, each output
+    unit's incoming weight vector rescaled to norm ``std`` (in place; draws from torch's global RNG)."""
+    weight.normal_()
+    weight *= std / weight.square().sum(dim=1, keepdim=True).sqrt()
+    return weight
+
+
+def mlp(sizes: list[int], out_scale: float, init: str = "orthogonal", normc_out: float = 1.0) -> nn.Sequential:
+    """tanh MLP, zero biases; ``init`` "orthogonal" (gain sqrt(2), last layer ``out_scale``) or "normc" (norm
+    1 per unit, last layer ``normc_out``)."""
     layers: list[nn.Module] = []
     for i in range(len(sizes) - 1):
         lin = nn.Linear(sizes[i], sizes[i + 1])
         last = i == len(sizes) - 2
-        nn.init.orthogonal_(lin.weight, out_scale if last else np.sqrt(2))
+        if init == "normc":
+            normc_(lin.weight, normc_out if last else 1.0)
+        else:
+            nn.init.orthogonal_(lin.weight, out_scale if last else np.sqrt(2))
         nn.init.zeros_(lin.bias)
         layers += [lin] if last else [lin, nn.Tanh()]
     return nn.Sequential(*layers)
@@ -58,7 +72,7 @@ class GaussianHead(nn.Module):
     def __init__(self, norm: RunningNorm, obs_dim: int, act_dim: int, cfg: PPOConfig):
         super().__init__()
         self.norm = norm
-        self.net = mlp([obs_dim, *cfg.hidden, act_dim], out_scale=0.01)
+        self.net = mlp([obs_dim, *cfg.hidden, act_dim], out_scale=0.01, init=cfg.init, normc_out=0.01)
         self.log_std = nn.Parameter(torch.full((act_dim,), float(cfg.init_log_std)))
         self.register_buffer("act_centre", torch.zeros(act_dim))
         self.register_buffer("act_half", torch.ones(act_dim))
@@ -72,7 +86,7 @@ class ValueNet(nn.Module):
     def __init__(self, norm: RunningNorm, obs_dim: int, cfg: PPOConfig):
         super().__init__()
         self.norm = norm
-        self.net = mlp([obs_dim, *cfg.hidden, 1], out_scale=1.0)
+        self.net = mlp([obs_dim, *cfg.hidden, 1], out_scale=1.0, init=cfg.init, normc_out=1.0)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.net(self.norm(obs))

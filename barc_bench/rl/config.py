@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+INITS = ("orthogonal", "normc")
+
 
 @dataclass
 class PPOConfig:
@@ -44,6 +46,14 @@ class PPOConfig:
     reset_adam: bool = False
     """True: Adam's moments and step count restart at every TrainPolicy call, as in the released code (a new
     MpiAdam every 20 PPO iterations). False (default): Adam's state persists."""
+    init: str = "orthogonal"
+    """Initial weights of both MLPs (biases 0). "orthogonal" (default): orthogonal, gain sqrt(2) for hidden
+    layers, 0.01 for the policy's mean layer and 1 for the value layer. "normc": the released code's (ppo1's
+    ``normc_initializer``): Gaussian weights with each unit's incoming weight vector scaled to norm 1 in the
+    hidden and value layers and to 0.01 in the mean layer."""
+    timeout_terminal: bool = False
+    """True: an episode cut at the horizon counts as terminal in GAE (no bootstrap), as in the released code
+    (ppo1 saw the TimeLimit's done). False (default): timeouts bootstrap from the value of the last state."""
 
     def __post_init__(self) -> None:
         for name in ("frames_per_iter", "num_envs", "epochs", "minibatch_size"):
@@ -58,6 +68,8 @@ class PPOConfig:
             raise ValueError(f"frames_per_iter={self.frames_per_iter} is not a multiple of num_envs={self.num_envs}")
         if self.frames_per_iter % self.minibatch_size:
             raise ValueError("frames_per_iter must be a multiple of minibatch_size")
+        if self.init not in INITS:
+            raise ValueError(f"PPO init must be one of {INITS}, got {self.init!r}")
         self.hidden = tuple(self.hidden)
 
     @property

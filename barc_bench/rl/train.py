@@ -128,7 +128,8 @@ class PopulationTrainer:
                 eps_buf[:, :, t] = eps
                 act_buf[:, :, t] = action
                 rew_buf[:, :, t] = torch.from_numpy(reward.astype(np.float32)).view(a, n)
-                term_buf[:, :, t] = torch.from_numpy(terminated).view(a, n)
+                # timeout_terminal (released): an episode cut at the horizon is terminal too (no bootstrap)
+                term_buf[:, :, t] = torch.from_numpy(done if cfg.timeout_terminal else terminated).view(a, n)
                 done_buf[:, :, t] = torch.from_numpy(done).view(a, n)
                 for j in range(a):
                     rewards[j].append(float(reward[j * n : (j + 1) * n].mean()))

@@ -1,0 +1,77 @@
+"""The released profile of issue 24: BaRC as the authors' released code ran the car, every item a switch.
+
+Env side: the task ``barc_bench/CarReleased-v0`` (``tasks/car_released.toml``, the released single goal) and
+``barc_bench/CarReleasedGoals-v0`` (the protocol's five goals). BRS side: the ``[curriculum]`` keys of those
+files. Curriculum and PPO sides: :data:`BARC` and :data:`PPO` below, passed as ``--curriculum-config`` and
+``--ppo``. Each key is one item; dropping it switches that item back to Car-v0's choice.
+``studies/released/README.md`` has the table.
+
+Usage::
+
+    python studies/released/profile.py list                  # the command lines
+    python studies/released/profile.py run --root /work/runs/released [--only NAME ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
+from barc_bench.experiment.sweep import train_command
+
+# the curriculum side: the released contour_edges sampler; its pass test |selected| / |unique starts of rho|
+# >= 0.5 from the training episodes, with no round cap. (Select by mean training return in [0.5, 1.0] and
+# replay with replacement are BaRC's defaults already.)
+BARC = {"sampler": "contour_edges", "pass_criterion": "selected", "max_rounds": 0}
+# the PPO side: one env with 2048-frame batches, Adam reset at every TrainPolicy, timeouts terminal, ppo1's
+# normc initialization. (In-progress episodes dropped at each TrainPolicy, gamma 0.998, std 1 in physical
+# units and observations clipped to +-5 are the defaults already.)
+PPO = {"num_envs": 1, "frames_per_iter": 2048, "reset_adam": True, "timeout_terminal": True, "init": "normc"}
+SEEDS = "0-4"
+
+# name -> task; each at the task's protocol budget (100 outer iterations, 8 M frames), stopping when solved
+EXPERIMENTS: dict[str, str] = {
+    "barc_released": "barc_bench/CarReleased-v0",
+    "barc_released_goals": "barc_bench/CarReleasedGoals-v0",
+}
+
+
+def command(name: str, root: Path) -> list[str]:
+    return train_command(EXPERIMENTS[name], "barc", SEEDS, root / name, threads=1, ppo=PPO, curriculum_config=BARC)
+
+
+def run(names: list[str], root: Path) -> int:
+    """Train the experiments one after the other (each resumes where a killed run stopped)."""
+    for name in names:
+        out = root / name
+        out.mkdir(parents=True, exist_ok=True)
+        print(f"{name}: {' '.join(command(name, root))}", flush=True)
+        with open(out / "train.out", "a") as log:
+            rc = subprocess.call(command(name, root), stdout=log, stderr=subprocess.STDOUT)
+        print(f"{name}: exit {rc}", flush=True)
+        if rc:
+            return rc
+    return 0
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("action", choices=["list", "run"])
+    ap.add_argument("--only", nargs="*", help="experiment names (default: all, in order)")
+    ap.add_argument("--root", type=Path, default=Path("/work/runs/released"))
+    args = ap.parse_args()
+    names = args.only or list(EXPERIMENTS)
+    unknown = [n for n in names if n not in EXPERIMENTS]
+    if unknown:
+        ap.error(f"unknown experiments {unknown}; choose from {list(EXPERIMENTS)}")
+    if args.action == "list":
+        for n in names:
+            print(n, " ".join(command(n, args.root)))
+        return 0
+    return run(names, args.root)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
