@@ -94,6 +94,7 @@ _CURRICULUM_OPTIONAL = frozenset(
         "curriculum.dtype",
         "curriculum.sampler",
         "curriculum.certify",
+        "curriculum.target",
     }
 )
 

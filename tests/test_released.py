@@ -182,3 +182,18 @@ def test_timeout_terminal_stops_the_bootstrap(monkeypatch):
         trainer.close()
         assert seen["done"].any()
         assert bool(torch.equal(seen["terminated"], seen["done"])) == flag
+
+
+def test_squared_target_is_the_released_cylinder_with_the_same_set():
+    from barc_bench.reach.grid import Grid
+    from barc_bench.reach.targets import ellipsoid_union
+
+    grid = Grid([-1.0, -np.pi], [1.0, np.pi], [41, 32], [False, True])
+    centres, r = np.array([[0.2, 0.5], [-0.3, -1.0]]), np.array([0.1, 0.1])
+    sq = ellipsoid_union(grid, centres, r, squared=True)
+    el = ellipsoid_union(grid, centres, r)
+    nodes = grid.states().reshape(-1, 2)
+    d2 = np.min([np.sum((nodes - c) ** 2, axis=1) for c in centres], axis=0)
+    np.testing.assert_allclose(sq.reshape(-1), np.minimum(d2 - 0.01, 2.0), atol=1e-12)
+    assert np.array_equal(sq <= 0, el <= 0)
+    assert from_spec(RELEASED).target == "squared" and from_spec(CAR).target == "ellipsoid"

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from barc_bench.reach.grid import Grid
-from barc_bench.reach.system import DTYPES, MODES, SCHEMES, DecomposedSystem
+from barc_bench.reach.system import DTYPES, MODES, SCHEMES, TARGETS, DecomposedSystem
 from barc_bench.spec import SpecError, TaskSpec
 
 
@@ -45,7 +45,8 @@ def need(spec: TaskSpec, dotted: str) -> Any:
 
 
 def curriculum_settings(spec: TaskSpec, names: tuple[str, ...]) -> dict[str, Any]:
-    """The ``[curriculum]`` numbers shared by every model: horizon, mode, scheme, dtype, radii per state."""
+    """The ``[curriculum]`` numbers shared by every model: horizon, mode, scheme, dtype, radii per state, and
+    the target function (``curriculum.target``, default "ellipsoid")."""
     mode, scheme, dtype = need(spec, "curriculum.mode"), need(spec, "curriculum.scheme"), need(spec, "curriculum.dtype")
     if mode not in MODES or scheme not in SCHEMES or dtype not in DTYPES:
         raise SpecError(f"{spec.path.name}: bad 'curriculum.mode', 'curriculum.scheme' or 'curriculum.dtype'")
@@ -53,7 +54,11 @@ def curriculum_settings(spec: TaskSpec, names: tuple[str, ...]) -> dict[str, Any
     radius = np.array([float(need(spec, f"curriculum.radius.{n}")) for n in names])
     if horizon <= 0 or np.any(radius <= 0):
         raise SpecError(f"{spec.path.name}: 'curriculum.horizon' and 'curriculum.radius.*' must be positive")
-    return {"horizon": horizon, "mode": mode, "scheme": scheme, "dtype": np.dtype(dtype).type, "radius": radius}
+    target = spec["curriculum"].get("target", "ellipsoid")
+    if target not in TARGETS:
+        raise SpecError(f"{spec.path.name}: key 'curriculum.target' is {target!r}; known: {list(TARGETS)}")
+    dtype = np.dtype(dtype).type
+    return {"horizon": horizon, "mode": mode, "scheme": scheme, "dtype": dtype, "radius": radius, "target": target}
 
 
 def subsystem_grid(

@@ -157,7 +157,7 @@ def expand_backwards(model: DecomposedSystem, starts: np.ndarray, horizon: float
     parts = []
     for sub in _order(model.subsystems):
         dims = list(sub.dims)
-        target = ellipsoid_union(sub.grid, starts[:, dims], model.radius[dims])
+        target = ellipsoid_union(sub.grid, starts[:, dims], model.radius[dims], squared=model.target == "squared")
         dynamics = sub.build({d: ranges[d] for d in sub.inputs})
         values = solve(sub.grid, dynamics, target, [horizon], model.scheme, model.mode, model.dtype)[-1]
         try:

@@ -22,6 +22,9 @@ Ranges = Mapping[int, tuple[float, float]]
 MODES = ("set", "tube")  # "set": reach the target exactly at T; "tube": at some time within T
 SCHEMES = ("weno5", "eno2", "first")  # spatial scheme (+ TVD-RK3, RK2, Euler in time)
 DTYPES = ("float32", "float64")
+# start-neighbourhood target functions (``reach.targets``): "ellipsoid" (default) ||(x - c) / r|| - 1;
+# "squared": r^2 (||(x - c) / r||^2 - 1), the released code's shapeCylinderSquared ||x - c||^2 - r^2 for equal r
+TARGETS = ("ellipsoid", "squared")
 
 
 @dataclass(frozen=True)
@@ -42,7 +45,8 @@ class DecomposedSystem:
 
     ``state_lo``/``state_hi``: the state box the grids cover (periodic components: ``[lo, lo + period)``).
     ``radius``: half-widths of the start neighbourhoods (the BRS target), per state component. Solver
-    settings: ``horizon`` (T, s), ``mode`` (:data:`MODES`), ``scheme`` (:data:`SCHEMES`) and ``dtype``.
+    settings: ``horizon`` (T, s), ``mode`` (:data:`MODES`), ``scheme`` (:data:`SCHEMES`) and ``dtype``;
+    ``target`` (:data:`TARGETS`): the target function of the start neighbourhoods (the same zero level).
     """
 
     name: str
@@ -56,6 +60,7 @@ class DecomposedSystem:
     mode: str
     scheme: str
     dtype: type
+    target: str
 
     @property
     def state_dim(self) -> int:
