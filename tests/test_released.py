@@ -197,3 +197,19 @@ def test_squared_target_is_the_released_cylinder_with_the_same_set():
     np.testing.assert_allclose(sq.reshape(-1), np.minimum(d2 - 0.01, 2.0), atol=1e-12)
     assert np.array_equal(sq <= 0, el <= 0)
     assert from_spec(RELEASED).target == "squared" and from_spec(CAR).target == "ellipsoid"
+
+
+def test_log_extremes_records_the_largest_actions_and_observations():
+    import barc_bench.rl.train as train
+
+    far = np.array([[-3.0, -3.0, 0.0, 0.0, 0.0]])
+    for flag in (False, True):
+        cfg = PPOConfig(num_envs=1, frames_per_iter=128, minibatch_size=64, epochs=1, log_extremes=flag)
+        trainer = train.PopulationTrainer(RELEASED, cfg, [0], goals=[RELEASED_GOAL], nthread=1)
+        trainer.train_policy([0], [far], 2)
+        stats = trainer.last_stats[0]
+        trainer.close()
+        assert ("max_abs_action" in stats) == flag and ("max_abs_obs" in stats) == flag
+    assert len(stats["max_abs_action"]) == 2 and len(stats["max_abs_obs"]) == 6
+    assert 0 < max(stats["max_abs_action"]) < 10  # std-1 noise: far from the +-10 bound
+    assert stats["max_abs_obs"][0] >= 3.0  # x starts at -3

@@ -51,6 +51,11 @@ class PPOConfig:
     layers, 0.01 for the policy's mean layer and 1 for the value layer. "normc": the released code's (ppo1's
     ``normc_initializer``): Gaussian weights with each unit's incoming weight vector scaled to norm 1 in the
     hidden and value layers and to 0.01 in the mean layer."""
+    log_extremes: bool = False
+    """True: each round's PPO log also holds the largest magnitude of every sampled action component
+    (``max_abs_action``, before the env's clipping) and observation component (``max_abs_obs``) over the
+    round's training batches (CarReleased: evidence that its wide bounds are never reached). False
+    (default): no such fields."""
     timeout_terminal: bool = False
     """True: an episode cut at the horizon counts as terminal in GAE (no bootstrap), as in the released code
     (ppo1 saw the TimeLimit's done). False (default): timeouts bootstrap from the value of the last state."""

@@ -99,6 +99,8 @@ class PopulationTrainer:
         obs = self._reset(rows, np.arange(a * n), dists, start_index)
         T, d, act = cfg.steps_per_iter, self.obs_dim, self.act_dim
         rewards = [[] for _ in range(a)]
+        max_act = torch.zeros(a, act)  # log_extremes: per seed, over the round's batches
+        max_obs = torch.zeros(a, d)
         for _ in range(iterations):
             t0 = time.perf_counter()
             norm = self.policy.norms.of(members)
@@ -145,6 +147,9 @@ class PopulationTrainer:
                     obs = obs.copy()
                     obs[pos] = self._reset(rows, pos, dists, start_index)
                     sim_time += time.perf_counter() - s0
+            if cfg.log_extremes:
+                max_act = torch.maximum(max_act, act_buf.abs().amax(dim=(1, 2)))
+                max_obs = torch.maximum(max_obs, torch.maximum(obs_buf.abs(), next_buf.abs()).amax(dim=(1, 2)))
             t1 = time.perf_counter()
             stats = self._update(
                 work, m, v, steps, members, obs_buf, next_buf, act_buf, eps_buf, rew_buf, term_buf, done_buf, log_scale
@@ -163,6 +168,9 @@ class PopulationTrainer:
             for key, t in (("simulation", t_sim), ("inference", t_infer), ("update", t_update)):
                 self.timings[k][key] += t / a  # shared costs are split evenly between the seeds
             self.last_stats[k]["mean_step_reward"] = float(np.mean(rewards[j])) if rewards[j] else float("nan")
+            if cfg.log_extremes:
+                self.last_stats[k]["max_abs_action"] = max_act[j].tolist()
+                self.last_stats[k]["max_abs_obs"] = max_obs[j].tolist()
         return smaps
 
     def _reset(

@@ -28,7 +28,14 @@ BARC = {"sampler": "contour_edges", "pass_criterion": "selected", "max_rounds": 
 # the PPO side: one env with 2048-frame batches, Adam reset at every TrainPolicy, timeouts terminal, ppo1's
 # normc initialization. (In-progress episodes dropped at each TrainPolicy, gamma 0.998, std 1 in physical
 # units and observations clipped to +-5 are the defaults already.)
-PPO = {"num_envs": 1, "frames_per_iter": 2048, "reset_adam": True, "timeout_terminal": True, "init": "normc"}
+PPO = {
+    "num_envs": 1,
+    "frames_per_iter": 2048,
+    "reset_adam": True,
+    "timeout_terminal": True,
+    "init": "normc",
+    "log_extremes": True,  # not a released item: the evidence that the wide bounds are never reached
+}
 SEEDS = "0-4"
 
 # name -> task; each at the task's protocol budget (100 outer iterations, 8 M frames), stopping when solved
