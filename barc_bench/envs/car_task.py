@@ -258,7 +258,7 @@ class CarTask:
             ang = rng.uniform(theta_g + np.pi - t["angle_halfwidth"], theta_g + np.pi + t["angle_halfwidth"], n)
             rad = rng.uniform(0.0, t["radius_max"], n)
             th = wrap_angle(rng.uniform(theta_g - t["heading_halfwidth"], theta_g + t["heading_halfwidth"], n))
-            x, y = rad * np.cos(ang), rad * np.sin(ang)
+            x, y = rad * numerics.cos(ang), rad * numerics.sin(ang)
             ok = (np.abs(x) <= t["box_half"]) & (np.abs(y) <= t["box_half"])
             cols = {"x": x, "y": y, "theta": th, "v": np.zeros(n), "kappa": np.zeros(n)}
             out = np.concatenate([out, np.stack([cols[k] for k in self.state_names], axis=1)[ok]])
