@@ -300,6 +300,25 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
     else:
         not_run("Car: BaRC reaches > 95 % test success within 30 outer iterations", "> 0.95")
 
+    # 1b. the same claim for BaRC as the authors released it (issue 24: studies/released/, published under
+    # runs/released/CarReleased/barc/); the verdict rule is claim 1's
+    released = sorted((board / "runs" / "released" / "CarReleased" / "barc").glob("seed*"))
+    logs = [(d.name, read_log(d)) for d in released if (d / "log.jsonl").is_file()]
+    if logs:
+        by30 = [max(r["test_success"] for r in rs[:30]) for _, rs in logs]
+        solved_at = [next((r["iteration"] + 1 for r in rs if r["test_success"] >= 0.95), None) for _, rs in logs]
+        k = sum(b >= 0.95 for b in by30)
+        measured = (
+            f"{k}/{len(logs)} seeds reach 0.95 by iteration 30 (solved at iterations "
+            + ", ".join("never" if it is None else str(it) for it in solved_at)
+            + f"); best success by then {_ci(by30)}"
+        )
+        verdict = ("reproduced" if k == len(logs) else "partly: " if k else "not reproduced: ") + (
+            "" if k == len(logs) else f"{len(logs) - k} of {len(logs)} seeds stay below 0.95 by iteration 30"
+        )
+        claim = "Car as released (`CarReleased-v0`, the released code's profile): BaRC > 95 % within 30 iterations"
+        rows.append([claim, "> 0.95", measured, verdict])
+
     # 2, 3. random 20-40 %, PPO ~0 (car, final success of finished runs)
     for curriculum, claim, paper, ok in (
         ("random", "Car: the random curriculum reaches 20-40 %", "0.2-0.4", lambda m: 0.2 <= m <= 0.4),
