@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import tomllib
 import types
 import typing
@@ -448,7 +449,63 @@ def validate(path: Path, data: dict[str, Any]) -> TaskSpec:
     if kind == "car" and len(data["protocol"].get("goals", [])) != len(data["protocol"]["seeds"]):
         raise SpecError(f"{where}: key 'protocol.goals' needs one (theta_g, v_g) per seed")
     _check_values(where, data, kind)
+    _check_sane(where, data)
     return TaskSpec(path=path, data=data)
+
+
+# Resource bounds, checked before anything is allocated: a spec beyond them would end in a MemoryError or a BRS
+# solve of minutes. They are far above every registered task (largest grid 201 x 128 nodes, 153 test starts).
+MAX_GRID_NODES = 4_000_000  # nodes of one subsystem grid (the solver holds ~20 float64 arrays of that size)
+MAX_TEST_STARTS = 100_000
+MAX_CURRICULUM_HORIZON = 10.0  # s, T of one ExpandBackwards
+MAX_HORIZON_STEPS = 100_000  # env steps per episode
+_NAME = re.compile(r"[A-Z][A-Za-z0-9]*")
+METRICS = ("success", "return")
+
+
+def _check_sane(where: str, data: dict) -> None:
+    """Values that load and run, but mean nonsense or would exhaust the machine: names usable in ids and file
+    names, versions, the metric, costs, tolerances, discount, and resource bounds."""
+    task = data["task"]
+    if not isinstance(task.get("name"), str) or not _NAME.fullmatch(task["name"]):
+        raise SpecError(f"{where}: key 'task.name' must be a CamelCase identifier like 'Car', got {task.get('name')!r}")
+    if not isinstance(task.get("version"), int) or isinstance(task.get("version"), bool) or task["version"] < 0:
+        raise SpecError(f"{where}: key 'task.version' must be a non-negative integer, got {task.get('version')!r}")
+    metric = data["protocol"].get("metric")
+    if metric not in METRICS:
+        raise SpecError(f"{where}: key 'protocol.metric' must be one of {list(METRICS)}, got {metric!r}")
+    gamma = data.get("ppo", {}).get("gamma")
+    if gamma is not None and not (isinstance(gamma, _NUM) and not isinstance(gamma, bool) and 0 < gamma <= 1):
+        raise SpecError(f"{where}: key 'ppo.gamma' must be in (0, 1], got {gamma!r}")
+    for table in ("reward", "goal"):
+        for key, v in data.get(table, {}).items():
+            if isinstance(v, _NUM) and not isinstance(v, bool) and v < 0 and (key.endswith(("cost", "tol"))):
+                raise SpecError(f"{where}: key '{table}.{key}' must be non-negative, got {v}")
+    scale = data.get("arena", {}).get("half_width")
+    for key in ("pos_tol",):
+        v = data.get("goal", {}).get(key)
+        if isinstance(v, _NUM) and isinstance(scale, _NUM) and v > scale:
+            raise SpecError(
+                f"{where}: key 'goal.{key}' = {v} exceeds the arena's half width {scale}: every state succeeds"
+            )
+    if data["time"]["horizon"] > MAX_HORIZON_STEPS:
+        raise SpecError(f"{where}: key 'time.horizon' = {data['time']['horizon']} exceeds {MAX_HORIZON_STEPS} steps")
+    count = data.get("test_starts", {}).get("count")
+    if isinstance(count, _NUM) and count > MAX_TEST_STARTS:
+        raise SpecError(f"{where}: key 'test_starts.count' = {count} exceeds {MAX_TEST_STARTS}")
+    cur = data.get("curriculum", {})
+    h = cur.get("horizon")
+    if isinstance(h, _NUM) and not 0 < h <= MAX_CURRICULUM_HORIZON:
+        raise SpecError(f"{where}: key 'curriculum.horizon' must be in (0, {MAX_CURRICULUM_HORIZON}] s, got {h}")
+    for name, nodes in cur.get("grid", {}).items():
+        if isinstance(nodes, list) and all(isinstance(n, int) and not isinstance(n, bool) for n in nodes):
+            total = math.prod(nodes)
+            if total > MAX_GRID_NODES:
+                gib = total * 8 * 20 / 2**30
+                raise SpecError(
+                    f"{where}: key 'curriculum.grid.{name}' = {nodes} is {total:,} nodes (about {gib:,.0f} GiB for "
+                    f"the solver); at most {MAX_GRID_NODES:,}"
+                )
 
 
 def load_spec_file(path: str | Path) -> TaskSpec:
@@ -465,6 +522,14 @@ def all_specs() -> dict[str, TaskSpec]:
         spec = load_spec_file(path)
         if spec.name in specs:
             raise SpecError(f"{path.name}: task name {spec.name!r} also used by {specs[spec.name].path.name}")
+        suite = spec["task"].get("suite_task")
+        clash = next(
+            (o for o in specs.values() if suite and o.kind == spec.kind and o["task"].get("suite_task") == suite), None
+        )
+        if clash is not None:
+            raise SpecError(
+                f"{path.name}: suite task {spec.kind}/{suite} is also {clash.path.name}'s; suite names must be unique"
+            )
         specs[spec.name] = spec
     return specs
 

@@ -81,3 +81,43 @@ def test_physics_dt_must_divide_control_dt(tmp_path):
 def test_unknown_task_lists_ids():
     with pytest.raises(KeyError, match="barc_bench/Car-v0"):
         load_spec("Boat")
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ('[task]\nname = ""\n', "task.name' must be a CamelCase identifier"),
+        ('[task]\nname = "../../evil"\n', "task.name' must be a CamelCase identifier"),
+        ("[task]\nname = 'Bad'\nversion = -1\n", "task.version' must be a non-negative integer"),
+        ("[task]\nname = 'Bad'\n[protocol]\nmetric = \"bogus\"\n", "protocol.metric' must be one of"),
+        ("[task]\nname = 'Bad'\n[ppo]\ngamma = 5.0\n", r"ppo.gamma' must be in \(0, 1\]"),
+        ("[task]\nname = 'Bad'\n[goal]\npos_tol = 1e6\n", "exceeds the arena's half width"),
+        ("[task]\nname = 'Bad'\n[goal]\nv_tol = -0.1\n", "goal.v_tol' must be"),
+        ("[task]\nname = 'Bad'\n[test_starts]\ncount = 100_000_000\n", "test_starts.count' = 100000000 exceeds"),
+        ("[task]\nname = 'Bad'\n[curriculum]\nhorizon = 1e9\n", r"curriculum.horizon' must be in \(0, 10.0\]"),
+        ("[task]\nname = 'Bad'\n[curriculum.grid]\nx_theta = [50000, 40000]\n", "2,000,000,000 nodes"),
+    ],
+)
+def test_nonsense_and_oversized_specs_are_refused_before_anything_runs(tmp_path, override, message):
+    """A spec that would load and run but mean nonsense, or exhaust memory or time, fails with one line."""
+    _write(tmp_path, "car.toml", (data_dir("tasks") / "car.toml").read_text())
+    bad = _write(tmp_path, "bad.toml", 'extends = "car.toml"\n' + override)
+    with pytest.raises(SpecError, match=message):
+        load_spec_file(bad)
+
+
+def test_a_quad_control_cost_must_not_be_negative(tmp_path):
+    _write(tmp_path, "planar_quad.toml", (data_dir("tasks") / "planar_quad.toml").read_text())
+    bad = _write(
+        tmp_path, "bad.toml", 'extends = "planar_quad.toml"\n[task]\nname = "Bad"\n[reward]\ncontrol_cost = -1.0\n'
+    )
+    with pytest.raises(SpecError, match="reward.control_cost' must be non-negative"):
+        load_spec_file(bad)
+
+
+def test_suite_task_names_are_unique(tmp_path, monkeypatch):
+    tasks = data_dir("tasks")
+    _write(tmp_path, "car.toml", (tasks / "car.toml").read_text())
+    _write(tmp_path, "shadow.toml", 'extends = "car.toml"\n[task]\nname = "Shadow"\n')  # inherits suite_task
+    with pytest.raises(SpecError, match="suite task car/nominal is also car.toml's"):
+        _specs_in(monkeypatch, tmp_path)
