@@ -39,6 +39,14 @@ def _numpy_dispatch_found() -> list[str]:
     return [name for name in __cpu_dispatch__ if __cpu_features__.get(name)]
 
 
+KNOBS = ("ATEN_CPU_CAPABILITY", "MKL_CBWR", "NPY_DISABLE_CPU_FEATURES")
+
+
+def _native() -> dict[str, str]:
+    """This process's environment without the CPU-feature knobs (the suite itself may run under one)."""
+    return {k: v for k, v in os.environ.items() if k not in KNOBS}
+
+
 def emulated_settings() -> list[tuple[str, dict[str, str]]]:
     """(name, environment) of every CPU-feature setting this machine can emulate besides its own."""
     flags = _cpu_flags()
@@ -95,7 +103,7 @@ def test_committed_records_rederive_bit_identically(sample, name, env):
         capture_output=True,
         text=True,
         timeout=600,
-        env={**os.environ, **env},
+        env={**_native(), **env},
         cwd=REPO,
     )
     assert result.returncode == 0, f"{name}:\n{result.stdout}\n{result.stderr[-2000:]}"
@@ -119,7 +127,7 @@ def test_the_settings_take_effect():
     )
 
     def probe(env: dict[str, str]) -> list:
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ, **env})
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**_native(), **env})
         assert out.returncode == 0, out.stderr
         return json.loads(out.stdout)
 
