@@ -25,7 +25,7 @@ import numpy as np
 from barc_bench import numerics
 from barc_bench.benchmark.protocol import benchmark_task, method_name, protocol_starts
 from barc_bench.benchmark.results import append_record, validate_record
-from barc_bench.experiment.rundir import EvaluationError, load_policy, read_log
+from barc_bench.experiment.rundir import EvaluationError, first_solving_row, load_policy, read_log
 from barc_bench.experiment.runner import stops
 
 SOURCE_ROOT = Path(__file__).resolve().parents[2]  # the checkout (for the record's git commit)
@@ -122,7 +122,7 @@ def build_record(run_dir: str | Path, iteration: int | None = None) -> dict[str,
     # Solved and frames-to-solve: the first iteration whose *policy* meets the threshold. The log names the
     # candidate; its policy is evaluated here (a log edited to claim a solve does not survive this), so a
     # published folder must keep the solving iteration's policy: a claim that cannot be checked is refused.
-    solved_row = next((r for r in rows if r["test_success"] >= threshold), None)
+    solved_row = first_solving_row(rows, threshold)
     if solved_row is not None:
         if solved_row["iteration"] == policy.iteration:
             solve_success = ev.success_rate

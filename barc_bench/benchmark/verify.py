@@ -70,15 +70,19 @@ def results_files(paths: list[str | Path]) -> list[Path]:
 EVALUATED = ("success_rate", "mean_return", "solved", "iterations_to_solve", "frames_to_solve")
 
 
+def _run_dir(record: dict[str, Any], root: Path) -> Path:
+    """The record's run folder; a relative ``run_dir`` starts from ``root``."""
+    run_dir = Path(record["run_dir"])
+    return run_dir if run_dir.is_absolute() else root / run_dir
+
+
 def rederive(record: dict[str, Any], root: Path) -> tuple[dict[str, Any] | None, list[str], list[str]]:
     """(fresh record or None, problems, keys that differ) of one record; ``root`` resolves a relative
     ``run_dir``. The fresh record keeps the recorded ``run_dir`` string."""
     from barc_bench.benchmark.scoring import build_record
     from barc_bench.experiment.rundir import EvaluationError
 
-    run_dir = Path(record["run_dir"])
-    if not run_dir.is_absolute():
-        run_dir = root / run_dir
+    run_dir = _run_dir(record, root)
     policy = run_dir / "policies" / f"iter_{record['evaluated_iteration']:04d}.pt"
     if not policy.is_file():
         return None, [f"policy file {policy} is missing"], []
@@ -139,8 +143,7 @@ def verify(
             if not problems and retrain:
                 from barc_bench.benchmark.retrain import retrain_problems
 
-                run_dir = Path(record["run_dir"]) if Path(record["run_dir"]).is_absolute() else root / record["run_dir"]
-                problems = [f"retrain: {p}" for p in retrain_problems(run_dir, retrain)]
+                problems = [f"retrain: {p}" for p in retrain_problems(_run_dir(record, root), retrain)]
                 keys = ["retrain"] if problems else []
             if problems and rederive_records and fresh is not None and set(keys) <= set(EVALUATED):
                 append_record(path.parent, fresh)

@@ -11,7 +11,7 @@ import hashlib
 import json
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -115,13 +115,18 @@ def policy_path(run_dir: Path, iteration: int | None = None) -> Path:
     return found[-1][1]
 
 
+def first_solving_row(rows: list[dict[str, Any]], threshold: float) -> dict[str, Any] | None:
+    """The first log row whose test success meets the solved threshold (None: the log never says solved)."""
+    return next((r for r in rows if r["test_success"] >= threshold), None)
+
+
 def published_iterations(rows: list[dict[str, Any]], threshold: float) -> list[int]:
     """The iterations whose policies a published run folder keeps: the first (what ``verify --retrain``
     re-trains to), the first logged as solving (so the solve is re-checked), and the last (the record's)."""
     if not rows:
         return []
-    solving = next((r["iteration"] for r in rows if r["test_success"] >= threshold), None)
-    return sorted({rows[0]["iteration"], rows[-1]["iteration"]} | ({solving} if solving is not None else set()))
+    solving = first_solving_row(rows, threshold)
+    return sorted({rows[0]["iteration"], rows[-1]["iteration"]} | ({solving["iteration"]} if solving else set()))
 
 
 def publish_run(src: Path, dst: Path, rows: list[dict[str, Any]] | None = None) -> list[Path]:
@@ -146,10 +151,10 @@ def publish_run(src: Path, dst: Path, rows: list[dict[str, Any]] | None = None) 
     return copied
 
 
-def hold_folder_lock(path: Path, busy: str) -> int:
+def hold_folder_lock(path: Path, busy: str, error: type[ValueError] = ValueError) -> int:
     """Take an exclusive ``flock`` on ``path`` (created if missing) and return its descriptor; the lock lasts
-    until the descriptor is closed or the process exits. Raises ``ValueError(busy)`` when another process
-    holds it."""
+    until the descriptor is closed or the process exits. Raises ``error(busy)`` when another process holds
+    it."""
     import fcntl
     import os
 
@@ -158,7 +163,7 @@ def hold_folder_lock(path: Path, busy: str) -> int:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
         os.close(fd)
-        raise ValueError(busy) from None
+        raise error(busy) from None
     return fd
 
 
@@ -172,8 +177,13 @@ class LoadedPolicy:
     spec: TaskSpec  # the task the run trained on
     goal: tuple[float, float] | None
 
-    exact: Any = None  # barc_bench.rl.exact.ExactPolicy of the same weights
     frames: int | None = None  # frames trained when it was saved (policy files since the population runner)
+    exact: Any = field(init=False)  # barc_bench.rl.exact.ExactPolicy of the agent's weights
+
+    def __post_init__(self) -> None:
+        from barc_bench.rl.exact import ExactPolicy
+
+        self.exact = ExactPolicy.of_agent(self.agent)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The protocol's deterministic action: float64, the same bits on every CPU (:mod:`barc_bench.rl.exact`)."""
@@ -224,11 +234,8 @@ def load_policy(run_dir: str | Path, iteration: int | None = None) -> LoadedPoli
     except Exception as exc:  # wrong shapes, missing keys, non-tensors: not a policy of this code
         raise EvaluationError(f"{path}: policy does not fit the agent ({type(exc).__name__}: {exc})") from None
     agent.eval()
-    from barc_bench.rl.exact import ExactPolicy
-
-    exact = ExactPolicy.of_agent(agent)
     frames = payload.get("frames")
     if frames is not None and (not isinstance(frames, int) or isinstance(frames, bool) or frames < 0):
         raise EvaluationError(f"{path}: frames {frames!r} is not a frame count")
     goal = None if goal is None else tuple(goal)
-    return LoadedPolicy(agent, want_iter, path, digest, cfg, spec, goal, exact, frames)
+    return LoadedPolicy(agent, want_iter, path, digest, cfg, spec, goal, frames)

@@ -221,15 +221,8 @@ class Member:
 
     # -- the folder lock --------------------------------------------------------------------------------------
     def _lock(self) -> None:
-        import fcntl
-
-        fd = os.open(self.out / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            raise RunLockedError(f"{self.out}: another barc-bench process is writing this run folder") from None
-        self._lock_fd = fd
+        busy = f"{self.out}: another barc-bench process is writing this run folder"
+        self._lock_fd = rundir.hold_folder_lock(self.out / LOCK_NAME, busy, RunLockedError)
 
     def release(self) -> None:
         if getattr(self, "_lock_fd", None) is not None:

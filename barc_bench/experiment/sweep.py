@@ -40,6 +40,24 @@ def run_dir(root: str | Path, task: str, curriculum: str, seed: int) -> Path:
     return population_root(root, task, curriculum) / f"seed{seed}"
 
 
+def run_queue(commands: dict[str, list[str]], root: Path, stop_on_failure: bool = True) -> int:
+    """Run named ``barc-bench`` command lines one after the other, each writing ``root/<name>/train.out`` (the
+    queue of a study on one core; each command resumes where a killed one stopped). Returns the first non-zero
+    exit code (and stops there with ``stop_on_failure``), else 0."""
+    first = 0
+    for name, argv in commands.items():
+        out = root / name
+        out.mkdir(parents=True, exist_ok=True)
+        print(f"{name}: {' '.join(argv)}", flush=True)
+        with open(out / "train.out", "a") as log:
+            rc = subprocess.call(argv, stdout=log, stderr=subprocess.STDOUT)
+        print(f"{name}: exit {rc}", flush=True)
+        first = first or rc
+        if rc and stop_on_failure:
+            break
+    return first
+
+
 def train_command(
     task: str,
     curriculum: str,

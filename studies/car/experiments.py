@@ -20,12 +20,11 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
 from barc_bench.experiment.rundir import read_log
-from barc_bench.experiment.sweep import train_command
+from barc_bench.experiment.sweep import run_queue, train_command
 
 HERE = Path(__file__).resolve().parent
 SEEDS = "0-4"
@@ -135,13 +134,8 @@ def command(name: str, root: Path) -> list[str]:
 
 
 def run(names: list[str], root: Path) -> int:
-    for name in names:
-        out = root / name
-        out.mkdir(parents=True, exist_ok=True)
-        print(f"{name}: {' '.join(command(name, root))}", flush=True)
-        with open(out / "train.out", "a") as log:
-            rc = subprocess.call(command(name, root), stdout=log, stderr=subprocess.STDOUT)
-        print(f"{name}: exit {rc}", flush=True)
+    """Every experiment of ``names`` in turn; one that fails does not stop the lane."""
+    run_queue({name: command(name, root) for name in names}, root, stop_on_failure=False)
     return 0
 
 

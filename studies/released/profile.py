@@ -15,11 +15,10 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
 from pathlib import Path
 
-from barc_bench.experiment.sweep import train_command
+from barc_bench.experiment.sweep import run_queue, train_command
 
 # the curriculum side: the released contour_edges sampler; its pass test |selected| / |unique starts of rho|
 # >= 0.5 from the training episodes, with no round cap. (Select by mean training return in [0.5, 1.0] and
@@ -50,17 +49,8 @@ def command(name: str, root: Path) -> list[str]:
 
 
 def run(names: list[str], root: Path) -> int:
-    """Train the experiments one after the other (each resumes where a killed run stopped)."""
-    for name in names:
-        out = root / name
-        out.mkdir(parents=True, exist_ok=True)
-        print(f"{name}: {' '.join(command(name, root))}", flush=True)
-        with open(out / "train.out", "a") as log:
-            rc = subprocess.call(command(name, root), stdout=log, stderr=subprocess.STDOUT)
-        print(f"{name}: exit {rc}", flush=True)
-        if rc:
-            return rc
-    return 0
+    """Train the experiments one after the other (each resumes where a killed run stopped); a failure stops."""
+    return run_queue({name: command(name, root) for name in names}, root)
 
 
 def main() -> int:
