@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from barc_bench.experiment.rundir import read_config, read_log
+from barc_bench.experiment.rundir import first_solving_row, read_config, read_log
 from barc_bench.experiment.runner import stops
 from barc_bench.spec import TaskSpec, load_spec
 
@@ -262,6 +262,17 @@ def _state(entries, n_expected: int) -> str:
     return "" if done == n_expected else f" (in progress: {done} of {n_expected} seeds finished)"
 
 
+def _by_iteration_30(logs: list[list[dict[str, Any]]]) -> tuple[list[float], int, str]:
+    """The car claim's numbers: each seed's best logged test success within its first 30 outer iterations, how
+    many reach 0.95, and the verdict (reproduced only when every seed does)."""
+    by30 = [max(r["test_success"] for r in rs[:30]) for rs in logs]
+    k, n = sum(b >= 0.95 for b in by30), len(logs)
+    verdict = ("reproduced" if k == n else "partly: " if k else "not reproduced: ") + (
+        "" if k == n else f"{n - k} of {n} seeds stay below 0.95"
+    )
+    return by30, k, verdict
+
+
 def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
     """(claim rows, cost rows) from every published grid run under ``board``."""
     recs = _records(board)
@@ -283,19 +294,13 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
     key = ("Car", "barc")
     entries = runs.get(key, [])
     if entries:
-        by30 = [max(r["test_success"] for r in rs[:30]) for _, rs, _ in entries]
+        by30, k, all_pass = _by_iteration_30([rs for _, rs, _ in entries])
         long_enough = [e for e in entries if e[2] or len(e[1]) >= 30]
-        k = sum(b >= 0.95 for b in by30)
         measured = (
             f"{k}/{len(entries)} seeds reach 0.95 by iteration 30; best success by then "
             f"{_ci(by30)}{_state(entries, expected[key])}"
         )
-        if len(long_enough) < len(entries):
-            verdict = "open: seeds still below 30 iterations"
-        else:
-            verdict = ("reproduced" if k == len(entries) else "partly: " if k else "not reproduced: ") + (
-                "" if k == len(entries) else f"{len(entries) - k} of {len(entries)} seeds stay below 0.95"
-            )
+        verdict = "open: seeds still below 30 iterations" if len(long_enough) < len(entries) else all_pass
         rows.append(["Car: BaRC reaches > 95 % test success within 30 outer iterations", "> 0.95", measured, verdict])
     else:
         not_run("Car: BaRC reaches > 95 % test success within 30 outer iterations", "> 0.95")
@@ -303,19 +308,16 @@ def claims(board: Path, root: Path) -> tuple[list[list[str]], list[list[str]]]:
     # 1b. the same claim for BaRC as the authors released it (issue 24: studies/released/, published under
     # runs/released/CarReleased/barc/); the verdict rule is claim 1's
     released = sorted((board / "runs" / "released" / "CarReleased" / "barc").glob("seed*"))
-    logs = [(d.name, read_log(d)) for d in released if (d / "log.jsonl").is_file()]
+    logs = [read_log(d) for d in released if (d / "log.jsonl").is_file()]
     if logs:
-        by30 = [max(r["test_success"] for r in rs[:30]) for _, rs in logs]
-        solved_at = [next((r["iteration"] + 1 for r in rs if r["test_success"] >= 0.95), None) for _, rs in logs]
-        k = sum(b >= 0.95 for b in by30)
+        by30, k, verdict = _by_iteration_30(logs)
+        solved_at = [(row["iteration"] + 1) if (row := first_solving_row(rs, 0.95)) else None for rs in logs]
         measured = (
             f"{k}/{len(logs)} seeds reach 0.95 by iteration 30 (solved at iterations "
             + ", ".join("never" if it is None else str(it) for it in solved_at)
             + f"); best success by then {_ci(by30)}"
         )
-        verdict = ("reproduced" if k == len(logs) else "partly: " if k else "not reproduced: ") + (
-            "" if k == len(logs) else f"{len(logs) - k} of {len(logs)} seeds stay below 0.95 by iteration 30"
-        )
+        verdict += " by iteration 30" if k < len(logs) else ""
         claim = "Car as released (`CarReleased-v0`, the released code's profile): BaRC > 95 % within 30 iterations"
         rows.append([claim, "> 0.95", measured, verdict])
 
