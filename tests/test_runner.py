@@ -8,6 +8,7 @@ import sys
 import time
 
 import pytest
+import torch
 
 from barc_bench.experiment.checkpoint import CheckpointError
 from barc_bench.experiment.rundir import read_log
@@ -252,3 +253,31 @@ def test_resume_after_a_kill_between_checkpoint_and_log_row(tmp_path):
     rows = _run(out, cfg, resume=True)
     assert [strip_timing(r) for r in rows] == expected  # the row comes back from the checkpoint
     assert [strip_timing(r) for r in read_log(out)] == expected
+
+
+def test_resume_after_a_kill_between_checkpoint_and_policy(tmp_path):
+    """The checkpoint is written first: a kill before the iteration's policy and log row leaves a folder
+    holding config and checkpoint only, and the resume writes back the same policy and row."""
+    out = tmp_path / "r"
+    cfg = RunConfig(
+        task="barc_bench/Car-v0",
+        curriculum="none",
+        seed=0,
+        max_iters=1,
+        ppo=TINY_PPO,
+        curriculum_config={"ppo_iters": 1},
+    )
+    expected = [strip_timing(r) for r in _run(out, cfg)]
+    policy = out / "policies" / "iter_0000.pt"
+    written = torch.load(policy, weights_only=True)
+    policy.unlink()
+    (out / "log.jsonl").unlink()  # the first iteration: no log file yet
+    rows = _run(out, cfg, resume=True)
+    assert [strip_timing(r) for r in rows] == expected and [strip_timing(r) for r in read_log(out)] == expected
+    again = torch.load(policy, weights_only=True)
+    assert again.keys() == written.keys()
+    for key, value in written.items():
+        if key == "agent":
+            assert all(torch.equal(value[k], again[key][k]) for k in value), key
+        else:
+            assert again[key] == value, key

@@ -265,11 +265,9 @@ class Member:
         (``last_row``) when a kill came between the checkpoint and the log append; any other damage is an
         error naming the file and line."""
         log = self.out / "log.jsonl"
-        if not log.exists():
-            if keep:
-                raise ValueError(f"{log}: missing, but the checkpoint has {keep} iterations")
+        if not log.exists() and keep == 0:
             return
-        lines = log.read_text().splitlines()
+        lines = log.read_text().splitlines() if log.exists() else []  # a kill before the first row's append
         rows = []
         for lineno, line in enumerate(lines, start=1):
             if not line.strip():
@@ -412,7 +410,11 @@ class Population:
         m.iteration = int(state["iteration"])
         m.wall_time = float(state["wall_time"])
         m.solved_at = state["solved_at"]
-        m.truncate_log(m.iteration, state.get("last_row"))
+        last_row = state.get("last_row")
+        m.truncate_log(m.iteration, last_row)
+        if isinstance(last_row, dict) and last_row.get("iteration") == m.iteration - 1:
+            if not self._policy_path(j, m.iteration - 1).is_file():  # killed after the checkpoint
+                self._save_policy(j, last_row)  # the restored weights are that iteration's
 
     # -- the loop -----------------------------------------------------------------------------------------
     def finished(self, j: int) -> bool:
@@ -590,16 +592,29 @@ class Population:
             },
         }
         m.iteration += 1
-        agent = self.trainer.policy
+        # The checkpoint (holding the row) comes first, then the iteration's policy, then the log row: a kill
+        # after the checkpoint is repaired from it on resume (policy and row), so a folder without a
+        # checkpoint never holds a policy or row from a kill of this run.
+        checkpoint.save(m.out / "checkpoint.pt", {**self._state(j), "last_row": row}, kind="run")
+        self._save_policy(j, row)
+        m.append_row(row)
+        return row
+
+    def _policy_path(self, j: int, iteration: int) -> Path:
+        return self.members[j].out / "policies" / f"iter_{iteration:04d}.pt"
+
+    def _save_policy(self, j: int, row: dict[str, Any]) -> None:
+        """The policy of the outer iteration ``row`` just ended (the trainer holds its weights)."""
+        m, agent = self.members[j], self.trainer.policy
         checkpoint.save(
-            m.out / "policies" / f"iter_{row['iteration']:04d}.pt",
+            self._policy_path(j, row["iteration"]),
             {
                 "task": self.spec.id,
                 "iteration": row["iteration"],
                 "goal": m.goal,
                 "curriculum": m.config.curriculum,
                 "seed": m.config.seed,
-                "frames": frames,
+                "frames": row["frames"],
                 "obs_dim": agent.obs_dim,
                 "act_dim": agent.act_dim,
                 "ppo": self.ppo_cfg.to_dict(),
@@ -607,11 +622,6 @@ class Population:
             },
             kind="policy",
         )
-        # The checkpoint (holding the row) before the log append: a kill between the two is repaired from the
-        # checkpoint on resume, so log rows without a checkpoint never come from a kill.
-        checkpoint.save(m.out / "checkpoint.pt", {**self._state(j), "last_row": row}, kind="run")
-        m.append_row(row)
-        return row
 
     def close(self) -> None:
         self.trainer.close()
