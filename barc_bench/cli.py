@@ -1,4 +1,12 @@
-"""``barc-bench`` command line: list tasks, train, sweep, evaluate, build the leaderboard, render videos."""
+"""``barc-bench`` command line: list tasks, train, sweep, evaluate, build the leaderboard, render videos.
+
+Startup stays light: this module imports only the standard library and the task registry; torch, mujoco,
+torchrl, matplotlib and ray are imported inside the command that needs them (``--help`` and argument errors
+return at once; ``tests/test_packaging.py`` checks it). Long commands show a progress bar on stderr when it
+is a terminal (:mod:`barc_bench.progress`) and print one line per step otherwise. Text for people counts
+outer iterations from 1; data (``log.jsonl`` rows, ``policies/iter_NNNN.pt``, records, ``--iteration``)
+counts from 0.
+"""
 
 from __future__ import annotations
 
@@ -41,6 +49,24 @@ def _tasks(p: argparse.ArgumentParser):
         return 0
 
     return run
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """Appends "(default: X)" to an option's help when it has a default worth showing (not None or False) and
+    the help does not state one already."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        shown = default not in (None, False, argparse.SUPPRESS) and not isinstance(default, bool)
+        if shown and "default" not in text and (action.option_strings or action.nargs in ("?", "*")):
+            if isinstance(default, list):
+                default = ",".join(map(str, default)) if default else "none"
+            text += f" (default: {default})"
+        return text
+
+
+ITERATION_HELP = "0-based, as in log.jsonl and policies/iter_NNNN.pt; printed text counts from 1"
 
 
 def _json_arg(text: str) -> dict:
@@ -116,12 +142,26 @@ def _train(p: argparse.ArgumentParser):
         action="store_true",
         help="on --resume, continue with PPO / curriculum settings other than the run's (recorded)",
     )
+    p.add_argument(
+        "--tensorboard",
+        metavar="DIR",
+        help="also write each outer iteration's log scalars as TensorBoard events to DIR (DIR/seed<k> with "
+        "--seeds); needs pip install 'barc-bench[tensorboard]'",
+    )
     _add_run_args(p)
 
     def run(args: argparse.Namespace) -> int:
-        from barc_bench.experiment.runner import Population, RunConfig, population_dirs
+        from pathlib import Path
 
         seeds = args.seeds if args.seeds is not None else [0 if args.seed is None else args.seed]
+        tb = None
+        if args.tensorboard:  # before any training: a missing package fails at once
+            from barc_bench.experiment.logexport import TensorBoardLog
+
+            tb_root = Path(args.tensorboard)
+            tb = TensorBoardLog([tb_root / f"seed{s}" for s in seeds] if args.seeds is not None else [tb_root])
+        from barc_bench.experiment.runner import Population, RunConfig, population_dirs
+
         outs = population_dirs(args.out, seeds) if args.seeds is not None else [args.out]
         cfgs = [
             RunConfig(
@@ -139,9 +179,17 @@ def _train(p: argparse.ArgumentParser):
         ]
         population = Population(outs, cfgs, resume=args.resume, allow_changes=args.allow_config_change)
         try:
-            logs = population.run()
+            if tb is not None:  # a resumed run's earlier rows first, so the event folder holds the whole run
+                for j, member in enumerate(population.members):
+                    for row in member.rows():
+                        tb.write(j, row)
+            logs = population.run(on_row=tb.write if tb is not None else None)
         finally:
             population.close()
+            if tb is not None:
+                tb.close()
+        if tb is not None:
+            print(f"tensorboard: {args.tensorboard} (tensorboard --logdir {args.tensorboard})")
         for out, member, rows in zip(outs, population.members, logs, strict=True):
             if rows:
                 last = rows[-1]
@@ -190,7 +238,7 @@ def _sweep(p: argparse.ArgumentParser):
     "rebuild the leaderboard page, figures and claims table",
 )
 def _reproduce(p: argparse.ArgumentParser):
-    from barc_bench.benchmark.reproduce import EXPERIMENTS
+    from barc_bench.benchmark.reproduce import EXPERIMENTS  # light: torch is imported only by its runners
 
     p.add_argument(
         "experiment", choices=list(EXPERIMENTS), help="; ".join(f"{k}: {e.what}" for k, e in EXPERIMENTS.items())
@@ -231,26 +279,52 @@ DEMO_MARKER = ".barc-bench-demo"  # written into a demo folder; --fresh deletes 
 DEMO_LOCK = ".demo.lock"  # flock of the demo writing the folder; --fresh takes it before deleting anything
 
 
-@command("demo", "the main job: a short BaRC run on the car, its learning curve, a leaderboard row and a video")
+PUBLISHED_METHOD = "barc"  # the demo's second video: a published, verified policy of this method that solved
+
+
+def _demo_published(task: str) -> tuple[str, object] | None:
+    """(task id, Published) of the best verified solved BaRC record of ``task``, else of another task of the same
+    kind with committed records (e.g. the released profile's car), else None."""
+    from barc_bench.benchmark.published import solved_verified
+    from barc_bench.spec import all_specs, load_spec
+
+    kind = load_spec(task)["task"]["kind"]
+    others = [s.id for s in all_specs().values() if s["task"]["kind"] == kind and s.id != load_spec(task).id]
+    for candidate in [load_spec(task).id, *others]:
+        try:
+            pub = solved_verified(candidate, PUBLISHED_METHOD)
+        except FileNotFoundError:  # no committed records of that task
+            continue
+        if pub is not None:
+            return candidate, pub
+    return None
+
+
+@command(
+    "demo",
+    "the main job: a short BaRC run on the car (learning curve, leaderboard rows, video), then a video of a "
+    "published BaRC policy that solves the car",
+)
 def _demo(p: argparse.ArgumentParser):
     p.add_argument("--out", default="runs/demo", help="folder for the runs, figures, result rows and video")
-    p.add_argument("--task", default="barc_bench/Car-v0")
-    p.add_argument("--seeds", type=_seeds_arg, default=[0, 1], help="seeds trained together (default 0-1)")
+    p.add_argument("--task", default="barc_bench/Car-v0", help="task id or name")
+    p.add_argument("--seeds", type=_seeds_arg, default=[0, 1], help="seeds trained together")
     p.add_argument("--max-iters", type=int, default=3, help="outer iterations (short on purpose)")
     p.add_argument("--ppo-iters", type=int, default=5, help="PPO iterations per TrainPolicy round (paper: 20)")
     p.add_argument("--max-rounds", type=int, default=2, help="TrainPolicy rounds per outer iteration at most")
+    p.add_argument("--video-starts", type=int, default=3, help="test starts in each video")
+    p.add_argument(
+        "--no-published",
+        dest="published",
+        action="store_false",
+        help="skip the video of the published, verified BaRC policy",
+    )
     p.add_argument("--fresh", action="store_true", help="delete an earlier demo in --out first (only a demo folder)")
 
     def run(args: argparse.Namespace) -> int:
         import os
         import shutil
         from pathlib import Path
-
-        from barc_bench.benchmark.scoring import evaluate_run
-        from barc_bench.experiment.rundir import hold_folder_lock
-        from barc_bench.experiment.runner import Population, RunConfig, population_dirs
-        from barc_bench.viz.curves import plot_runs
-        from barc_bench.viz.video import render_video
 
         out = Path(args.out)
         if out.is_symlink():
@@ -259,6 +333,18 @@ def _demo(p: argparse.ArgumentParser):
             raise ValueError(f"{out}: not a folder")
         if out.is_dir() and any(out.iterdir()) and not (out / DEMO_MARKER).is_file():
             raise ValueError(f"{out} holds files that are not a barc-bench demo; choose another --out")
+        if args.video_starts < 1:
+            raise ValueError(f"--video-starts must be >= 1, got {args.video_starts}")
+        print(
+            f"demo: BaRC on {args.task}, seeds {args.seeds} trained together, {args.max_iters} outer iterations of "
+            f"at most {args.max_rounds} x {args.ppo_iters} PPO iterations (a smoke-sized budget, not the paper's)",
+            flush=True,
+        )
+        from barc_bench.benchmark.scoring import evaluate_run
+        from barc_bench.experiment.rundir import hold_folder_lock
+        from barc_bench.experiment.runner import Population, RunConfig, population_dirs
+        from barc_bench.viz.curves import plot_runs
+
         out.mkdir(parents=True, exist_ok=True)
         # Held until this process exits: a second demo (with --fresh or not) stops here, before deleting anything.
         lock = hold_folder_lock(out / DEMO_LOCK, f"{out}: another barc-bench demo is running in this folder")
@@ -279,36 +365,73 @@ def _demo(p: argparse.ArgumentParser):
                 )
                 for s in args.seeds
             ]
-            print(
-                f"demo: BaRC on {args.task}, seeds {args.seeds} trained together, {args.max_iters} outer iterations of "
-                f"at most {args.max_rounds} x {args.ppo_iters} PPO iterations (a smoke-sized budget, not the paper's)"
-            )
             population = Population(runs, cfgs, resume=True)
             try:
                 logs = population.run()
             finally:
                 population.close()
+            print("demo: 1/4 drawing the learning curve ...", flush=True)
             (curve,) = plot_runs([out / "run"], out)
             shutil.move(curve, out / "curve.png")
+            print("demo: 2/4 evaluating each seed on the protocol's test starts (leaderboard rows) ...", flush=True)
             records = [evaluate_run(r, results_dir=out / "results") for r in runs]
-            video = render_video(runs[0], out / "rollouts.mp4", starts=3)
-            for s, rows in zip(args.seeds, logs, strict=True):
-                print(
-                    f"demo: seed {s}: {len(rows)} iterations, {rows[-1]['frames']} frames, test success "
-                    f"{rows[-1]['test_success']:.3f}"
-                )
+            print(f"demo: 3/4 rendering seed {args.seeds[0]}'s rollouts from {args.video_starts} test starts ...")
+            video, short_outcomes = _write_video(
+                str(runs[0]), str(out / "rollouts.mp4"), starts=args.video_starts, say_prefix="demo: video"
+            )
+            published = None
+            if args.published:
+                found = _demo_published(args.task)
+                if found is None:
+                    print(f"demo: 4/4 skipped: no verified, solved {PUBLISHED_METHOD} record of the car is committed")
+                else:
+                    task_id, published = found
+                    rec = published.record
+                    print(
+                        f"demo: 4/4 rendering the published {rec['method']} policy ({task_id}, seed {rec['seed']}, "
+                        f"{published.run_dir}) from its first {args.video_starts} test starts ...",
+                        flush=True,
+                    )
+                    pub_video, pub_outcomes = _write_video(
+                        str(published.run_dir),
+                        str(out / "published.mp4"),
+                        iteration=published.iteration,
+                        starts=args.video_starts,
+                        say_prefix="demo: video",
+                    )
+            print("demo: done.")
             print(f"demo: learning curve {out / 'curve.png'}")
             for rec in records:
                 print(
                     f"demo: leaderboard row ({rec['method']}, seed {rec['seed']}, success {rec['success_rate']:.3f}) "
                     f"in {out / 'results'}"
                 )
-            print(f"demo: video {video} (seed {args.seeds[0]})")
+            for s, rows in zip(args.seeds, logs, strict=True):
+                print(
+                    f"demo: the short run, seed {s}: {len(rows)} outer iterations, {rows[-1]['frames']} frames, test "
+                    f"success {rows[-1]['test_success']:.3f} (a smoke-sized budget: not expected to solve)"
+                )
+            print(
+                f"demo: video {video}: seed {args.seeds[0]} of the short run, "
+                f"{_tally(short_outcomes)} of {len(short_outcomes)} test starts reached the goal"
+            )
+            if published is not None:
+                rec = published.record
+                print(
+                    f"demo: video {pub_video}: the published {rec['method']} policy ({rec['task']}, "
+                    f"seed {rec['seed']}, after {published.iteration + 1} outer iterations), {_tally(pub_outcomes)} of "
+                    f"{len(pub_outcomes)} test starts reached the goal; its verified record: success "
+                    f"{rec['success_rate']:.3f} on all {rec['n_test_starts']} test starts"
+                )
             return 0
         finally:
             os.close(lock)
 
     return run
+
+
+def _tally(outcomes: list[str]) -> int:
+    return sum(o == "success" for o in outcomes)
 
 
 @command("publish", "copy a finished run folder for the leaderboard: config, log, first, solving and final policies")
@@ -336,12 +459,15 @@ def _publish(p: argparse.ArgumentParser):
 @command("evaluate", "evaluate a run's policy on its task's protocol and append a leaderboard record")
 def _evaluate(p: argparse.ArgumentParser):
     p.add_argument("run_dir", metavar="RUN_DIR", help="run folder (config.json, log.jsonl, policies/)")
-    p.add_argument("--iteration", type=int, help="outer iteration whose policy to evaluate (default: the last)")
+    p.add_argument(
+        "--iteration", type=int, help=f"outer iteration whose policy to evaluate ({ITERATION_HELP}; default: the last)"
+    )
     p.add_argument(
         "--results-dir", help="folder of <task name>.jsonl files (default: ./leaderboard/results of the project here)"
     )
 
     def run(args: argparse.Namespace) -> int:
+        print(f"evaluate: {args.run_dir}: rolling out the policy from every test start ...", file=sys.stderr)
         from barc_bench.benchmark.results import results_path
         from barc_bench.benchmark.scoring import default_results_dir, evaluate_run
 
@@ -349,7 +475,8 @@ def _evaluate(p: argparse.ArgumentParser):
         rec = evaluate_run(args.run_dir, iteration=args.iteration, results_dir=results_dir)
         path = results_path(results_dir, rec["task"])
         print(
-            f"{rec['task']} {rec['method']} seed {rec['seed']} iteration {rec['evaluated_iteration']}: success "
+            f"{rec['task']} {rec['method']} seed {rec['seed']} iteration {rec['evaluated_iteration'] + 1} "
+            f"(policies/iter_{rec['evaluated_iteration']:04d}.pt): success "
             f"{rec['success_rate']:.3f}, return {rec['mean_return']:.2f} over {rec['n_test_starts']} test starts "
             f"-> {path}"
         )
@@ -417,28 +544,103 @@ def _verify(p: argparse.ArgumentParser):
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
 
+        from barc_bench.benchmark.results import ResultsError, read_results
         from barc_bench.benchmark.scoring import default_results_dir
-        from barc_bench.benchmark.verify import verify
+        from barc_bench.benchmark.verify import results_files, verify
+        from barc_bench.progress import Progress
 
         root = Path(args.root) if args.root else None
         if args.retrain < 0:
             raise ValueError(f"--retrain takes a number of iterations >= 1, got {args.retrain}")
         results = args.results or [default_results_dir()]
-        failed = verify(results, root, args.update, rederive_records=args.rederive, retrain=args.retrain)
+        total = 0
+        for path in results_files(results):
+            try:
+                total += len(read_results(path))
+            except ResultsError:
+                pass  # verify reports it
+        with Progress(total, "verify", unit="record") as bar:
+
+            def out(line: str) -> None:  # one line per record: above the bar on a terminal
+                bar.say(line)
+                if line.startswith(("ok ", "FAIL ", "new ", "skip ")) and " record " in line:
+                    bar.step()
+
+            failed = verify(results, root, args.update, out=out, rederive_records=args.rederive, retrain=args.retrain)
         print(f"verify: {'all records verified' if not failed else f'{failed} record(s) failed'}")
         return 1 if failed else 0
 
     return run
 
 
-@command("video", "render deterministic rollouts of a run's policy to an mp4 (offscreen MuJoCo)")
+def _published_arg(values: list[str]) -> tuple[str, str, int]:
+    task, method, seed = values
+    try:
+        return task, method, int(seed)
+    except ValueError:
+        raise ValueError(f"--published TASK METHOD SEED: SEED must be an integer, got {seed!r}") from None
+
+
+def _write_video(
+    run_dir: str,
+    out: str,
+    iteration: int | None = None,
+    starts: int = 3,
+    width: int = 480,
+    height: int = 480,
+    max_steps: int | None = None,
+    camera: str | None = None,
+    layout: str = "sequence",
+    say_prefix: str = "video",
+) -> tuple[str, list[str]]:
+    """Render ``run_dir``'s rollouts to ``out`` with progress (a bar on a terminal, a line per rollout
+    otherwise); returns the path and each rollout's outcome."""
+    from barc_bench.progress import Progress
+    from barc_bench.viz.video import render_video
+
+    outcomes: list[str] = []
+    with Progress(starts, say_prefix, unit="rollout") as bar:
+        if not bar.bar:
+            print(f"{say_prefix}: rendering {run_dir} to {out} ...", flush=True)
+
+        def done(i: int, n: int, steps: int, outcome: str) -> None:
+            outcomes.append(outcome)
+            bar.set_total(n)
+            bar.step(f"start {i + 1}/{n}: {outcome} after {steps} steps", outcome=outcome)
+
+        path = render_video(
+            run_dir,
+            out,
+            starts=starts,
+            iteration=iteration,
+            width=width,
+            height=height,
+            max_steps=max_steps,
+            camera=camera,
+            layout=layout,
+            on_rollout=done,
+        )
+    return str(path), outcomes
+
+
+@command("video", "render deterministic rollouts of a run's policy (or a published run's) to an mp4 (offscreen MuJoCo)")
 def _video(p: argparse.ArgumentParser):
-    p.add_argument("run_dir", metavar="RUN_DIR")
+    p.add_argument("run_dir", nargs="?", metavar="RUN_DIR", help="run folder (or give --published)")
+    p.add_argument(
+        "--published",
+        nargs=3,
+        metavar=("TASK", "METHOD", "SEED"),
+        help="render the committed run behind a leaderboard record instead, e.g. --published Car barc 1 "
+        "(its evaluated policy; the record's run_dir names the folder)",
+    )
+    p.add_argument("--board", help="leaderboard folder of --published (default: ./leaderboard, else the checkout's)")
     p.add_argument("--out", required=True, help="video file, e.g. rollouts.mp4")
     p.add_argument("--starts", type=int, default=3, help="first K test starts (the quad has one)")
-    p.add_argument("--iteration", type=int, help="outer iteration whose policy to roll out (default: the last)")
-    p.add_argument("--width", type=int, default=480)
-    p.add_argument("--height", type=int, default=480)
+    p.add_argument(
+        "--iteration", type=int, help=f"outer iteration whose policy to roll out ({ITERATION_HELP}; default: the last)"
+    )
+    p.add_argument("--width", type=int, default=480, help="frame width in pixels (even)")
+    p.add_argument("--height", type=int, default=480, help="frame height in pixels (even)")
     p.add_argument("--max-steps", type=int, help="control steps per rollout at most (default: the horizon)")
     p.add_argument("--camera", help="a camera of the model (default: car: one framing the path; quad: the side view)")
     p.add_argument(
@@ -449,18 +651,31 @@ def _video(p: argparse.ArgumentParser):
     )
 
     def run(args: argparse.Namespace) -> int:
-        from barc_bench.viz.video import render_video
+        if (args.run_dir is None) == (args.published is None):
+            raise ValueError("give a run folder or --published TASK METHOD SEED (one of them)")
+        run_dir, iteration = args.run_dir, args.iteration
+        if args.published is not None:
+            from barc_bench.benchmark.published import published_run
 
-        out = render_video(
-            args.run_dir,
+            pub = published_run(*_published_arg(args.published), board=args.board)
+            rec = pub.record
+            run_dir = str(pub.run_dir)
+            iteration = pub.iteration if iteration is None else iteration
+            print(
+                f"video: published {rec['task']} {rec['method']} seed {rec['seed']}: success {rec['success_rate']:.3f}"
+                f" on {rec['n_test_starts']} test starts ({'verified' if pub.verified else 'not verified'}), "
+                f"policies/iter_{iteration:04d}.pt of {rec['run_dir']}"
+            )
+        out, _ = _write_video(
+            run_dir,
             args.out,
-            starts=args.starts,
-            iteration=args.iteration,
-            width=args.width,
-            height=args.height,
-            max_steps=args.max_steps,
-            camera=args.camera,
-            layout=args.layout,
+            iteration,
+            args.starts,
+            args.width,
+            args.height,
+            args.max_steps,
+            args.camera,
+            args.layout,
         )
         print(f"video: {out}")
         return 0
@@ -472,8 +687,15 @@ def _video(p: argparse.ArgumentParser):
 def _view(p: argparse.ArgumentParser):
     p.add_argument("run_dir", nargs="?", metavar="RUN_DIR", help="run folder whose policy to watch")
     p.add_argument("--task", help="watch a random policy on this task instead")
-    p.add_argument("--iteration", type=int, help="outer iteration whose policy to watch (default: the last)")
+    p.add_argument(
+        "--iteration", type=int, help=f"outer iteration whose policy to watch ({ITERATION_HELP}; default: the last)"
+    )
     p.add_argument("--episodes", type=int, default=3, help="episodes from the first test starts")
+    p.add_argument(
+        "--video-out",
+        metavar="FILE",
+        help="without a display, the video written instead (default: RUN_DIR/view.mp4)",
+    )
 
     def run(args: argparse.Namespace) -> int:
         import os
@@ -484,12 +706,24 @@ def _view(p: argparse.ArgumentParser):
         if (args.run_dir is None) == (args.task is None):
             raise ValueError("give a run folder or --task ID (one of them)")
         if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+            if args.run_dir is None:
+                print(
+                    "barc-bench view: no display on this machine (DISPLAY and WAYLAND_DISPLAY are unset); "
+                    "`barc-bench video RUN_DIR --out FILE.mp4` renders a run offscreen instead",
+                    file=sys.stderr,
+                )
+                return 2
+            from pathlib import Path
+
+            out = Path(args.video_out or Path(args.run_dir) / "view.mp4")
             print(
-                "barc-bench view: no display on this machine (DISPLAY is unset); use `barc-bench video` for an "
-                "offscreen mp4 instead",
+                f"view: no display on this machine (DISPLAY and WAYLAND_DISPLAY are unset); writing a video of "
+                f"the first {args.episodes} test starts to {out} instead",
                 file=sys.stderr,
             )
-            return 2
+            path, _ = _write_video(args.run_dir, str(out), args.iteration, args.episodes)
+            print(f"view: video {path}")
+            return 0
         import mujoco.viewer
 
         import barc_bench
@@ -546,11 +780,11 @@ def _plot(p: argparse.ArgumentParser):
     )
 
     def run(args: argparse.Namespace) -> int:
-        from barc_bench.viz.curves import plot_runs, plot_task_brs
-
         if not args.runs and not args.brs:
-            print("barc-bench plot: give run folders and/or --brs TASK", file=sys.stderr)
+            print("barc-bench plot: error: give run folders and/or --brs TASK", file=sys.stderr)
             return 2
+        from barc_bench.viz.curves import plot_runs, plot_task_brs  # matplotlib: only once there is work
+
         written = plot_runs(args.runs, args.out) if args.runs else []
         written += [plot_task_brs(task, args.out, args.horizons) for task in args.brs]
         for path in written:
@@ -560,14 +794,40 @@ def _plot(p: argparse.ArgumentParser):
     return run
 
 
+@command("log-csv", "a run's log.jsonl as CSV: one line per outer iteration, nested numbers as time/total etc.")
+def _log_csv(p: argparse.ArgumentParser):
+    p.add_argument("run_dir", metavar="RUN_DIR", help="run folder (its log.jsonl)")
+    p.add_argument("--out", help="CSV file to write (default: standard output)")
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from barc_bench.experiment.logexport import log_csv, write_log_csv
+        from barc_bench.experiment.rundir import read_log
+
+        if not (Path(args.run_dir) / "log.jsonl").is_file():
+            raise FileNotFoundError(f"{args.run_dir}: no log.jsonl (not a run folder, or no iteration finished)")
+        if args.out:
+            print(f"log-csv: {write_log_csv(args.run_dir, args.out)}")
+        else:
+            sys.stdout.write(log_csv(read_log(Path(args.run_dir))))
+        return 0
+
+    return run
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from barc_bench import __version__
+
     parser = argparse.ArgumentParser(
         prog="barc-bench",
         description="MuJoCo benchmark suite for curriculum RL: BaRC (backward reachability curriculum) and baselines.",
+        formatter_class=HelpFormatter,
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (help, add_args) in COMMANDS.items():
-        p = sub.add_parser(name, help=help, description=help)
+        p = sub.add_parser(name, help=help, description=help, formatter_class=HelpFormatter)
         p.set_defaults(_run=add_args(p))
     return parser
 

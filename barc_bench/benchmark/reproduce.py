@@ -29,7 +29,6 @@ from typing import Any
 import numpy as np
 
 from barc_bench.experiment.rundir import first_solving_row, read_config, read_log
-from barc_bench.experiment.runner import stops
 from barc_bench.spec import TaskSpec, load_spec
 
 METHODS = ("barc", "random", "none")  # the paper's methods (a new curriculum does not join the paper grid)
@@ -82,6 +81,8 @@ def source_dir(out: Path, task: str, curriculum: str, seed: int) -> Path:
 # -- reading run folders -----------------------------------------------------------------------------------
 def is_finished(run_dir: Path, rows: list[dict[str, Any]] | None = None) -> bool:
     """Whether the run has spent its budget or stopped solved (the runner's own rule)."""
+    from barc_bench.experiment.runner import stops  # imports torch: only when a run folder is read
+
     rows = read_log(run_dir, missing_ok=True, live=True) if rows is None else rows
     if not rows:
         return False

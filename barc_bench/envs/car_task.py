@@ -278,8 +278,11 @@ class CarTask:
         return [("arrow", [0.0, 0.0, z], [n * np.cos(th), n * np.sin(th), z], GOAL_ARROW_WIDTH, GOAL_ARROW_RGBA)]
 
     def video_framing(self, states: np.ndarray) -> tuple[list[float], float, float, float]:
-        """Top-down free camera (lookat, half extent, azimuth, elevation) framing the rollout and the goal."""
-        pts = np.vstack([states[:, [_X, _Y]], [[0.0, 0.0]]])
+        """Top-down free camera (lookat, half extent, azimuth, elevation) framing the rollout and the goal: the
+        goal position and its heading arrow's tip are always inside the frame."""
+        th = self.goal[0]
+        tip = [GOAL_ARROW_LENGTH * np.cos(th), GOAL_ARROW_LENGTH * np.sin(th)]
+        pts = np.vstack([states[:, [_X, _Y]], [[0.0, 0.0], tip]])
         lo, hi = pts.min(0), pts.max(0)
         half = max(float(np.max(hi - lo)) / 2 + FRAME_MARGIN, FRAME_MIN_HALF)  # room for car body and goal arrow
         centre = (lo + hi) / 2

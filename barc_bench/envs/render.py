@@ -29,12 +29,13 @@ class StateRenderer:
     def frame(
         self, lookat: Sequence[float], half_extent: float, azimuth: float = 90.0, elevation: float = -90.0
     ) -> None:
-        """Use a free camera looking at ``lookat`` (world, m) that fits a square of half-side ``half_extent``."""
+        """Use a free camera looking at ``lookat`` (world, m) that fits a square of half-side ``half_extent``
+        (in a frame narrower than it is tall, the camera backs off so the square still fits across)."""
         cam = mujoco.MjvCamera()
         cam.type = mujoco.mjtCamera.mjCAMERA_FREE
         cam.lookat[:] = lookat
         fovy = np.deg2rad(self.model.vis.global_.fovy)
-        cam.distance = half_extent / np.tan(fovy / 2)
+        cam.distance = half_extent * max(1.0, self.height / self.width) / np.tan(fovy / 2)
         cam.azimuth, cam.elevation = azimuth, elevation
         self.free_camera = cam
 

@@ -9,8 +9,6 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-import torch
-
 
 class CheckpointError(ValueError):
     """A checkpoint or policy file is missing, corrupt, or not one of ours."""
@@ -47,6 +45,8 @@ def save(path: Path, payload: dict[str, Any], kind: str) -> None:
     """Save ``payload`` atomically with a format tag and ``kind`` ("run" or "policy")."""
     import io
 
+    import torch  # lazily: reading run folders (configs, logs) needs no torch
+
     buf = io.BytesIO()
     torch.save({"format": FORMAT, "kind": kind, **payload}, buf)
     atomic_write_bytes(path, buf.getvalue())
@@ -57,6 +57,8 @@ def load(path: Path, kind: str, required: tuple[str, ...] = ()) -> dict[str, Any
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"{path}: no such checkpoint file")
+    import torch
+
     try:
         obj = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # truncated zip, foreign pickle with code, random bytes ...

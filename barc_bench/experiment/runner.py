@@ -24,6 +24,7 @@ import json
 import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -424,8 +425,17 @@ class Population:
     def active(self) -> list[int]:
         return [j for j in range(len(self.members)) if not self.finished(j)]
 
-    def run(self, progress: bool | None = None, verbose: bool = True) -> list[list[dict[str, Any]]]:
-        """Rounds until every seed has spent its budget or solved the task; returns each seed's log rows."""
+    def run(
+        self,
+        progress: bool | None = None,
+        verbose: bool = True,
+        on_row: Callable[[int, dict[str, Any]], object] | None = None,
+    ) -> list[list[dict[str, Any]]]:
+        """Rounds until every seed has spent its budget or solved the task; returns each seed's log rows.
+
+        ``progress``: a tqdm bar on stderr (default: when stderr is a terminal), else one line per outer
+        iteration (and round, with ``verbose``), iterations counted from 1. ``on_row(j, row)`` is called with
+        each log row of seed ``j`` as it is written (e.g. a TensorBoard writer)."""
         progress = sys.stderr.isatty() if progress is None else progress
         self.verbose = not progress and verbose
         bar = None
@@ -441,13 +451,15 @@ class Population:
         while self.active():
             for j, row in self.round():
                 m = self.members[j]
+                if on_row is not None:
+                    on_row(j, row)
                 if bar is not None:
                     bar.update(1)
                     bar.set_postfix(seed=m.config.seed, success=f"{row['test_success']:.2f}", frames=row["frames"])
                 elif verbose:
                     print(
                         f"[{m.config.curriculum} {self.spec.name} seed {m.config.seed}] iteration "
-                        f"{row['iteration']}: test success {row['test_success']:.3f}, return "
+                        f"{row['iteration'] + 1}/{m.config.max_iters}: test success {row['test_success']:.3f}, return "
                         f"{row['test_return']:.1f}, frames {row['frames']}, {row['time']['total']:.1f} s",
                         flush=True,
                     )
@@ -529,7 +541,7 @@ class Population:
             if self.verbose:
                 r = m.open["rounds"][-1]
                 print(
-                    f"  seed {m.config.seed} iteration {m.iteration} round {len(m.open['rounds'])}: "
+                    f"  seed {m.config.seed} iteration {m.iteration + 1} round {len(m.open['rounds'])}: "
                     f"{r['train_episodes']} episodes, success {r['train_success']:.2f}, frames "
                     f"{self.trainer.frames[j]}"
                     + (f", selected {r['frac_selected']:.2f}" if "frac_selected" in r else "")

@@ -4,12 +4,15 @@ when headless) of one rollout per start, written with mediapy at 1 / control_dt 
 Starts: the first ``starts`` test starts of the task (car: "behind the goal", a camera framing the path and
 the goal pose as an arrow; quad: its single start, rangefinder rays drawn). A rollout is the start frame plus
 one frame per control step until the episode ends (goal, failure) or the horizon / ``max_steps``, with a
-fading trail and a caption. Rollouts play one after another (``pause`` copies of a rollout's last frame
-between them) or side by side in a grid.
+fading trail and a two-line caption: the policy's iteration (counted from 1), the start (from 1), the step,
+the outcome and the return, then a legend of the colours. Rollouts play one after another (``pause`` copies
+of a rollout's last frame between them) or side by side in a grid; the video's last frame is held for
+``hold`` s, so a short rollout (a crash after 12 steps) does not end before it can be seen.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,6 +29,13 @@ class Rollouts:
 
 LAYOUTS = ("sequence", "grid")
 TRAIL = 150  # past positions drawn, fading
+HOLD = 1.0  # s the video's last frame is held
+# The caption's second line, by task kind: what the colours of a frame mean.
+LEGENDS = {
+    "car": "green: goal (disc: position tolerance, arrow: heading)  orange: path",
+    "planar_quad": "green: goal box  red: obstacles  yellow: rangefinders  orange: path",
+}
+RolloutDone = Callable[[int, int, int, str], object]  # (start index from 0, starts, steps, outcome)
 
 
 def set_ffmpeg() -> None:
@@ -36,20 +46,30 @@ def set_ffmpeg() -> None:
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
 
 
-def caption(frame: np.ndarray, text: str) -> np.ndarray:
-    """``frame`` with ``text`` on a dark band at the top."""
-    from PIL import Image, ImageDraw, ImageFont
+def caption(frame: np.ndarray, text: str, legend: str = "") -> np.ndarray:
+    """``frame`` with ``text`` (and a smaller grey ``legend`` line below it) on a dark band at the top."""
+    from PIL import Image, ImageDraw
 
     img = Image.fromarray(frame)
     draw = ImageDraw.Draw(img)
     size = max(12, frame.shape[0] // 30)
-    try:
-        font = ImageFont.load_default(size=size)
-    except TypeError:  # Pillow < 10.1
-        font = ImageFont.load_default()
-    draw.rectangle([0, 0, frame.shape[1], size + 8], fill=(20, 20, 20))
+    small = max(10, size * 3 // 4)
+    font, font_small = _font(size), _font(small)
+    band = size + 8 + (small + 4 if legend else 0)
+    draw.rectangle([0, 0, frame.shape[1], band], fill=(20, 20, 20))
     draw.text((6, 3), text, fill=(255, 255, 255), font=font)
+    if legend:
+        draw.text((6, size + 7), legend, fill=(190, 190, 190), font=font_small)
     return np.asarray(img)
+
+
+def _font(size: int):
+    from PIL import ImageFont
+
+    try:
+        return ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1
+        return ImageFont.load_default()
 
 
 def _episode(env, policy, state, seed: int, horizon: int):
@@ -79,6 +99,8 @@ def render_rollouts(
     pause: int = 5,
     camera: str | None = None,
     layout: str = "sequence",
+    hold: float = HOLD,
+    on_rollout: RolloutDone | None = None,
 ) -> Rollouts:
     """Frames of deterministic rollouts of the run's policy from its first ``starts`` test starts.
 
@@ -86,7 +108,8 @@ def render_rollouts(
     and the goal (unless ``camera`` names one of the model's cameras), the goal pose as a green arrow; both
     tasks with a fading trail of the path and a caption (start index, step, success / failure / running,
     return so far). ``layout``: "sequence" plays the rollouts one after another (``pause`` frames between),
-    "grid" plays them side by side in tiles of ``width`` x ``height``."""
+    "grid" plays them side by side in tiles of ``width`` x ``height``. The last frame is held for ``hold`` s.
+    ``on_rollout(i, starts, steps, outcome)`` is called after each rollout is drawn (progress)."""
     import gymnasium as gym
 
     from barc_bench.experiment.rundir import load_policy
@@ -95,6 +118,8 @@ def render_rollouts(
         raise ValueError(f"starts must be >= 1, got {starts}")
     if layout not in LAYOUTS:
         raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
+    if hold < 0:
+        raise ValueError(f"hold must be >= 0 s, got {hold}")
     policy = load_policy(run_dir, iteration)
     spec = policy.spec
     env = gym.make(spec.id, render_mode="rgb_array", width=width, height=height, goal=policy.goal, camera=camera)
@@ -106,7 +131,9 @@ def render_rollouts(
         renderer = inner.renderer()
         horizon = spec["time"]["horizon"] if max_steps is None else min(max_steps, spec["time"]["horizon"])
         seed = int(policy.config["run"]["seed"])
-        for i, state in enumerate(inner.test_starts()[:starts]):
+        chosen = inner.test_starts()[:starts]
+        legend = LEGENDS.get(spec["task"]["kind"], "orange: path")
+        for i, state in enumerate(chosen):
             full, cs, rewards, ok, failed = _episode(env, policy, state, seed + i, horizon)
             framing = None if camera is not None else task.video_framing(cs)
             renderer.free_camera = None
@@ -114,28 +141,38 @@ def render_rollouts(
                 renderer.frame(*framing)
             renderer.extra = task.video_decorations()
             points = np.array([task.world_point(c) for c in cs])
+            cut = len(full) - 1 < spec["time"]["horizon"] and not (ok or failed)  # stopped by max_steps
+            outcome = "success" if ok else "failure" if failed else "stopped (max steps)" if cut else "time out"
             clip = []
             for t in range(len(full)):
                 past = points[max(0, t - TRAIL) : t + 1]
                 alpha = np.linspace(0.15, 0.9, len(past))
                 trail = [("sphere", p, 0.025, [0.95, 0.55, 0.1, a]) for p, a in zip(past, alpha, strict=True)]
-                status = "running" if t < len(full) - 1 else ("success" if ok else "failure" if failed else "time out")
-                text = f"start {i}  step {t}/{horizon}  {status}  return {rewards[:t].sum():.1f}"
+                status = "running" if t < len(full) - 1 else outcome
+                text = (
+                    f"iteration {policy.iteration + 1}  start {i + 1}/{len(chosen)}  step {t}/{horizon}  {status}  "
+                    f"return {rewards[:t].sum():.1f}"
+                )
                 clip.append(
                     caption(
                         task.render(renderer, full[t])
                         if not trail
                         else renderer.render(full[t], extra=trail, **_mocap(task)),
                         text,
+                        legend,
                     )
                 )
             clips.append(clip)
             steps.append(len(full) - 1)
             success.append(ok)
+            if on_rollout is not None:
+                on_rollout(i, len(chosen), len(full) - 1, outcome)
         fps = 1.0 / spec["time"]["control_dt"]
     finally:
         env.close()
-    return Rollouts(_layout(clips, layout, pause), steps, success, fps)
+    frames = _layout(clips, layout, pause)
+    frames += [frames[-1]] * int(round(hold * fps))
+    return Rollouts(frames, steps, success, fps)
 
 
 def _mocap(task) -> dict:
@@ -178,6 +215,8 @@ def render_video(
     pause: int = 5,
     camera: str | None = None,
     layout: str = "sequence",
+    hold: float = HOLD,
+    on_rollout: RolloutDone | None = None,
 ) -> Path:
     """Write the rollouts of :func:`render_rollouts` to ``out_mp4`` (H.264); returns the path."""
     import mediapy
@@ -192,7 +231,9 @@ def render_video(
         )
     if width % 2 or height % 2:
         raise ValueError(f"video width and height must be even (H.264), got {width}x{height}")
-    rollouts = render_rollouts(run_dir, starts, iteration, width, height, max_steps, pause, camera, layout)
+    rollouts = render_rollouts(
+        run_dir, starts, iteration, width, height, max_steps, pause, camera, layout, hold, on_rollout
+    )
     set_ffmpeg()
     out = Path(out_mp4)
     out.parent.mkdir(parents=True, exist_ok=True)

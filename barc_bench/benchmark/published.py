@@ -1,0 +1,81 @@
+"""Published runs: the committed run folders behind the leaderboard's records (``leaderboard/runs/...``),
+found from the records of ``leaderboard/results/<task name>.jsonl`` (their ``run_dir`` fields), never from
+paths written into the code. ``barc-bench video --published`` and the demo render them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from barc_bench.benchmark.results import latest, read_results, results_path
+from barc_bench.spec import load_spec
+
+SOURCE_ROOT = Path(__file__).resolve().parents[2]  # the checkout (its leaderboard/ holds the published runs)
+
+
+@dataclass(frozen=True)
+class Published:
+    """One record and its run folder."""
+
+    record: dict[str, Any]
+    run_dir: Path
+    verified: bool  # listed in the results folder's verified.json (``barc-bench verify --update``)
+
+    @property
+    def iteration(self) -> int:
+        """The evaluated policy's iteration (0-based, as in the log and the policy file name)."""
+        return int(self.record["evaluated_iteration"])
+
+
+def default_board() -> Path:
+    """``./leaderboard`` when the working directory has one, else the checkout's."""
+    here = Path.cwd() / "leaderboard"
+    return here if (here / "results").is_dir() else SOURCE_ROOT / "leaderboard"
+
+
+def published_runs(
+    task: str, method: str | None = None, seed: int | None = None, board: str | Path | None = None
+) -> list[Published]:
+    """The current records of ``task`` (a task id or name; superseded records left out), filtered by method
+    and seed, with their run folders (a relative ``run_dir`` starts from the board's parent folder)."""
+    from barc_bench.benchmark.verify import read_verified, record_digest
+
+    board = Path(board) if board is not None else default_board()
+    spec = load_spec(task)
+    path = results_path(board / "results", spec.id)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no published records of {spec.id}")
+    digests = set(read_verified(path.parent).get(path.name, []))
+    out = []
+    for rec in latest(read_results(path)):
+        if (method is None or rec["method"] == method) and (seed is None or rec["seed"] == seed):
+            run_dir = Path(rec["run_dir"])
+            run_dir = run_dir if run_dir.is_absolute() else board.resolve().parent / run_dir
+            out.append(Published(rec, run_dir, record_digest(rec) in digests))
+    return out
+
+
+def published_run(task: str, method: str, seed: int, board: str | Path | None = None) -> Published:
+    """The current record of (task, method, seed); a clear error naming what exists otherwise."""
+    found = published_runs(task, method, seed, board)
+    if not found:
+        others = sorted({(r.record["method"], r.record["seed"]) for r in published_runs(task, board=board)})
+        listing = ", ".join(f"{m} seed {s}" for m, s in others) or "none"
+        raise ValueError(f"no published record of {load_spec(task).id} {method} seed {seed}; published: {listing}")
+    pub = found[-1]
+    if not (pub.run_dir / "config.json").is_file():
+        raise FileNotFoundError(f"{pub.run_dir}: the record's run folder is not here (no config.json)")
+    return pub
+
+
+def solved_verified(task: str, method: str, board: str | Path | None = None) -> Published | None:
+    """The best verified, solved current record of (task, method) whose run folder is here (highest success
+    rate, then lowest seed), or None."""
+    found = [
+        p
+        for p in published_runs(task, method, board=board)
+        if p.verified and p.record["solved"] and (p.run_dir / "config.json").is_file()
+    ]
+    found.sort(key=lambda p: (-p.record["success_rate"], p.record["seed"]))
+    return found[0] if found else None
