@@ -204,7 +204,7 @@ def _train(p: argparse.ArgumentParser):
 
 @command("sweep", "train one population of seeds per (task, curriculum), on local processes or Ray; resumable")
 def _sweep(p: argparse.ArgumentParser):
-    p.add_argument("--tasks", nargs="+", required=True)
+    p.add_argument("--tasks", nargs="+", required=True, help="task ids or names")
     p.add_argument("--curricula", nargs="+", required=True, choices=list(CURRICULA))
     p.add_argument("--seeds", type=_seeds_arg, default=[0], help="seeds of every population, e.g. 0-4")
     p.add_argument(
@@ -253,7 +253,7 @@ def _reproduce(p: argparse.ArgumentParser):
     p.add_argument("--seeds", type=_seeds_arg, help="seeds (default: the experiment's, from the task spec)")
     p.add_argument("--methods", nargs="+", help="only these curricula of the experiment (default: all)")
     p.add_argument("--workers", type=int, default=1, help="populations trained at once")
-    p.add_argument("--launcher", choices=["local", "ray"], default="local")
+    p.add_argument("--launcher", choices=["local", "ray"], default="local", help="local processes, or Ray tasks")
     p.add_argument("--address", help="with --launcher ray: join this cluster")
     p.add_argument("--retries", type=int, default=3, help="with --launcher ray: re-runs of a population that died")
     p.add_argument(

@@ -12,9 +12,17 @@ from barc_bench.cli import main
 from barc_bench.experiment.rundir import load_policy
 from barc_bench.experiment.runner import Run, RunConfig
 from barc_bench.rl.rollouts import evaluate
-from barc_bench.viz.video import render_video, set_ffmpeg
+from barc_bench.viz.video import HOLD, render_rollouts, render_video, set_ffmpeg
 
 SIZE = 96
+HELD = int(round(HOLD * 10))  # frames of the held last frame at the car's and quad's 10 frames per s
+GOAL_GREEN = (0.1, 0.75, 0.2)  # car.xml's goal material
+
+
+def _green(frame: np.ndarray) -> np.ndarray:
+    """Pixels of the goal's green (disc, heading bar and arrow), lit or not: green well above red and blue."""
+    f = frame.astype(int)
+    return (f[..., 1] > 90) & (f[..., 1] > f[..., 0] + 50) & (f[..., 1] > f[..., 2] + 50)
 
 
 @pytest.fixture(scope="module")
@@ -40,11 +48,12 @@ def runs(tmp_path_factory) -> dict[str, Path]:
 
 
 def _expected_frames(run_dir: Path, k: int, max_steps: int, pause: int) -> int:
-    """Start frame + one per step of each rollout (from the protocol's own evaluation), pauses between."""
+    """Start frame + one per step of each rollout (from the protocol's own evaluation), pauses between, the
+    last frame held."""
     policy = load_policy(run_dir)
     starts, _ = protocol_starts(policy.spec, policy.goal)
     lengths = evaluate(policy.act, policy.spec, starts[:k], goal=policy.goal, seed=0).lengths
-    return int(np.minimum(lengths, max_steps).sum()) + len(lengths) + pause * (len(lengths) - 1)
+    return int(np.minimum(lengths, max_steps).sum()) + len(lengths) + pause * (len(lengths) - 1) + HELD
 
 
 def _read(path: Path):
@@ -91,12 +100,10 @@ def test_odd_size_rejected(runs, tmp_path):
 
 
 def test_grid_layout_tiles_rollouts_with_captions_and_a_framing_camera(runs, tmp_path):
-    from barc_bench.viz.video import render_rollouts
-
     grid = render_rollouts(runs["car"], starts=3, width=SIZE, height=SIZE, max_steps=6, layout="grid", pause=2)
     frames = np.stack(grid.frames)
     assert frames.shape[1:] == (2 * SIZE, 2 * SIZE, 3)  # 3 rollouts in a 2 x 2 grid
-    assert len(frames) == max(grid.steps) + 1 + 2
+    assert len(frames) == max(grid.steps) + 1 + 2 + HELD
     assert np.all(frames[:, 2 * SIZE - 4 :, SIZE:] == 0)  # the fourth tile is blank
     band = frames[0, :4, :SIZE].astype(int)  # the caption band of the first tile is dark
     assert band.mean() < 60
@@ -114,3 +121,40 @@ def test_view_without_a_display_says_so(monkeypatch, capsys):
     assert main(["view", "--task", "barc_bench/Car-v0"]) == 2
     err = capsys.readouterr().err
     assert "no display" in err and "Traceback" not in err
+
+
+def test_last_frame_is_held_and_the_goal_is_in_every_frame(runs):
+    """A short rollout does not end at once: its last frame is repeated for HOLD s. The car's framing camera
+    keeps the goal (green disc and arrow) in frame from the first frame to the last, also in a frame that is
+    narrower than it is tall."""
+    done = []
+    clip = render_rollouts(
+        runs["car"], starts=2, width=SIZE, height=SIZE, max_steps=12, on_rollout=lambda *a: done.append(a)
+    )
+    frames = np.stack(clip.frames)
+    assert len(frames) == sum(clip.steps) + 2 + 5 + HELD
+    assert all((f == frames[-1]).all() for f in frames[-HELD - 1 :])
+    assert not (frames[-HELD - 2] == frames[-1]).all()  # the hold starts at the end
+    body = frames[:, SIZE // 4 :]  # below the caption
+    assert all(_green(f).sum() >= 4 for f in body), [int(_green(f).sum()) for f in body]
+    assert [(i, n) for i, n, _, _ in done] == [(0, 2), (1, 2)]
+    assert [s for _, _, s, _ in done] == clip.steps
+    assert all(o in ("success", "failure", "time out", "stopped (max steps)") for *_, o in done)
+    narrow = render_rollouts(runs["car"], starts=1, width=48, height=SIZE, max_steps=12, hold=0)
+    assert len(narrow.frames) == narrow.steps[0] + 1
+    assert all(_green(f[SIZE // 4 :]).sum() >= 2 for f in narrow.frames)
+    with pytest.raises(ValueError, match="hold"):
+        render_rollouts(runs["car"], starts=1, hold=-1)
+
+
+def test_caption_has_a_legend_line():
+    from barc_bench.viz.video import LEGENDS, caption
+
+    blank = np.full((240, 240, 3), 255, dtype=np.uint8)
+    one = caption(blank, "iteration 1  start 1/3")
+    two = caption(blank, "iteration 1  start 1/3", LEGENDS["car"])
+    dark = lambda f: int((f.max(axis=-1) < 40).any(axis=1).sum())  # noqa: E731  rows of the dark band
+    assert dark(two) > dark(one) > 0
+    legend_rows = two[dark(one) + 1 : dark(two)]
+    assert ((legend_rows > 120) & (legend_rows < 230)).any()  # grey legend text in the band's second line
+    assert set(LEGENDS) == {s["task"]["kind"] for s in barc_bench.spec.all_specs().values()}
