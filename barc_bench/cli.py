@@ -408,7 +408,8 @@ def _demo(p: argparse.ArgumentParser):
                 )
             for s, rows in zip(args.seeds, logs, strict=True):
                 print(
-                    f"demo: the short run, seed {s}: {len(rows)} outer iterations, {rows[-1]['frames']} frames, test "
+                    f"demo: the short run, seed {s}: {len(rows)} outer iteration{'s' * (len(rows) != 1)}, "
+                    f"{rows[-1]['frames']} frames, test "
                     f"success {rows[-1]['test_success']:.3f} (a smoke-sized budget: not expected to solve)"
                 )
             print(

@@ -17,17 +17,19 @@ from png_helpers import read_png
 
 import barc_bench
 from barc_bench.benchmark.protocol import protocol_starts
+from barc_bench.benchmark.published import solved_verified
 from barc_bench.benchmark.results import read_results
 from barc_bench.experiment.rundir import load_policy
 from barc_bench.experiment.runner import Run, RunConfig, strip_timing
 from barc_bench.rl import PPOConfig
 from barc_bench.rl.rollouts import evaluate
-from barc_bench.viz.video import set_ffmpeg
+from barc_bench.viz.video import HOLD, set_ffmpeg
 
 CAR = "barc_bench/Car-v0"
 QUAD = "barc_bench/PlanarQuad-v0"
 TINY_PPO = {"frames_per_iter": 256, "num_envs": 8, "epochs": 1, "minibatch_size": 64}
 FRAMES = TINY_PPO["frames_per_iter"]
+REPO = Path(__file__).resolve().parent.parent
 
 
 def _run(out: Path, cfg: RunConfig, **kw) -> list[dict]:
@@ -47,7 +49,8 @@ def _agent(run_dir: Path, iteration: int = 0) -> dict[str, torch.Tensor]:
 def test_demo_end_to_end(tmp_path):
     """``barc-bench demo`` with the smallest budget: both seeds' run folders (one outer iteration of one
     TrainPolicy round of one PPO iteration each), the learning-curve figure, valid leaderboard records and a
-    readable video of three rollouts of seed 0's policy."""
+    readable video of three rollouts of seed 0's policy, then a video of the published, verified BaRC policy
+    from three test starts, with both outcomes printed."""
     out = tmp_path / "demo"
     cmd = [
         sys.executable,
@@ -86,15 +89,30 @@ def test_demo_end_to_end(tmp_path):
         assert rec["task"] == rec["train_task"] == spec.id and rec["method"] == rec["curriculum"] == "barc"
         assert rec["evaluated_iteration"] == 0 and rec["total_iterations"] == 1 and rec["total_frames"] == frames
         assert rec["n_test_starts"] == spec["test_starts"]["count"] and 0.0 <= rec["success_rate"] <= 1.0
-    # the video: the start frame plus one per step of each of 3 rollouts, 5 pause frames between them
+    # the video: the start frame plus one per step of each of 3 rollouts, 5 pause frames between them, the
+    # last frame held for HOLD s
     set_ffmpeg()
+    held = int(round(HOLD / spec["time"]["control_dt"]))
     video = mediapy.read_video(out / "rollouts.mp4")
     policy = load_policy(runs[0])
     starts, _ = protocol_starts(policy.spec, policy.goal)
     lengths = evaluate(policy.act, policy.spec, starts[:3], goal=policy.goal, seed=0).lengths
-    assert video.shape == (int(lengths.sum()) + 3 + 5 * 2, 480, 480, 3)
+    assert video.shape == (int(lengths.sum()) + 3 + 5 * 2 + held, 480, 480, 3)
     assert video.dtype == np.uint8 and len(np.unique(video[0].reshape(-1, 3), axis=0)) > 50
     assert np.abs(video[0].astype(int) - video[int(lengths[0])].astype(int)).mean() > 0.1  # the car moved
+    # the published policy's video: the verified, solved BaRC record's evaluated policy, from its first 3 starts
+    pub = solved_verified(CAR, "barc", board=REPO / "leaderboard")
+    assert pub is not None
+    solver = load_policy(pub.run_dir, pub.iteration)
+    own, _ = protocol_starts(solver.spec, solver.goal)  # the test starts of the published seed's goal
+    ev = evaluate(solver.act, solver.spec, own[:3], goal=solver.goal, seed=pub.record["seed"])
+    video = mediapy.read_video(out / "published.mp4")
+    assert video.shape == (int(ev.lengths.sum()) + 3 + 5 * 2 + held, 480, 480, 3)
+    text = res.stdout
+    for s in seeds:
+        assert f"demo: the short run, seed {s}: 1 outer iteration," in text
+    assert f"{int(ev.success.sum())} of 3 test starts reached the goal; its verified record: success" in text
+    assert f"success {pub.record['success_rate']:.3f} on all {pub.record['n_test_starts']} test starts" in text
 
 
 # -- the runner's stop rules ------------------------------------------------------------------------------
