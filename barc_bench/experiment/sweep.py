@@ -11,7 +11,7 @@ Launchers:
 
 Every population is resumable, so a sweep run again continues where it stopped and skips finished runs.
 Progress: one line per job state change (``sweep.jsonl`` in each population folder records them), and on a
-terminal a bar of frames done against the frame budget.
+terminal (both launchers) a bar of frames done against the frame budget.
 """
 
 from __future__ import annotations
@@ -196,16 +196,49 @@ def launch(args: argparse.Namespace, jobs: list[tuple[str, str]]) -> int:
 
 
 def _run_local(args, jobs) -> list[int]:
+    import threading
+
+    bar = _frames_bar(args, jobs)
+    say = (lambda line: bar.write(line)) if bar is not None else (lambda line: print(line, flush=True))
+
     def one(job):
         task, curriculum = job
         out = population_root(args.out, task, curriculum)
-        print(f"running: {out} (seeds {args.seeds})", flush=True)
+        say(f"running: {out} (seeds {args.seeds})")
         rc = run_job(_command(args, task, curriculum), str(out))
-        print(f"{'done' if rc == 0 else f'FAILED (exit {rc})'}: {out}", flush=True)
+        say(f"{'done' if rc == 0 else f'FAILED (exit {rc})'}: {out}")
         return rc
 
-    with ThreadPoolExecutor(max_workers=max(1, args.workers)) as pool:
-        return list(pool.map(one, jobs))
+    stop = threading.Event()
+
+    def watch() -> None:  # the children write their logs; the bar follows the frames they report
+        while not stop.wait(2.0):
+            bar.n = _frames(args, jobs)[0]
+            bar.refresh()
+
+    watcher = threading.Thread(target=watch, daemon=True) if bar is not None else None
+    if watcher is not None:
+        watcher.start()
+    try:
+        with ThreadPoolExecutor(max_workers=max(1, args.workers)) as pool:
+            return list(pool.map(one, jobs))
+    finally:
+        stop.set()
+        if bar is not None:
+            if watcher is not None:
+                watcher.join()
+            bar.n = _frames(args, jobs)[0]
+            bar.close()
+
+
+def _frames_bar(args, jobs):
+    """A tqdm bar of frames done against the sweep's frame budget, on stderr when it is a terminal."""
+    if not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    done, budget = _frames(args, jobs)
+    return tqdm(total=budget, initial=done, unit="frames", unit_scale=True, desc="sweep", file=sys.stderr)
 
 
 def _run_ray(args, jobs) -> list[int]:
@@ -244,11 +277,7 @@ def _watch(args, jobs, futures) -> list[int]:
 
     seen = {out: 0 for _, _, out in futures.values()}
     codes = {}
-    bar = None
-    if sys.stderr.isatty():
-        from tqdm import tqdm
-
-        bar = tqdm(total=_frames(args, jobs)[1], unit="frames", unit_scale=True, desc="sweep")
+    bar = _frames_bar(args, jobs)
     pending = list(futures)
     while pending:
         ready, pending = ray.wait(pending, timeout=2.0)
