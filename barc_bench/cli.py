@@ -312,7 +312,8 @@ def _demo(p: argparse.ArgumentParser):
     p.add_argument("--max-iters", type=int, default=3, help="outer iterations (short on purpose)")
     p.add_argument("--ppo-iters", type=int, default=5, help="PPO iterations per TrainPolicy round (paper: 20)")
     p.add_argument("--max-rounds", type=int, default=2, help="TrainPolicy rounds per outer iteration at most")
-    p.add_argument("--video-starts", type=int, default=3, help="test starts in each video")
+    p.add_argument("--run-video-starts", type=int, default=1, help="test starts in the short run's video")
+    p.add_argument("--video-starts", type=int, default=3, help="test starts in the published policy's video")
     p.add_argument(
         "--no-published",
         dest="published",
@@ -333,8 +334,9 @@ def _demo(p: argparse.ArgumentParser):
             raise ValueError(f"{out}: not a folder")
         if out.is_dir() and any(out.iterdir()) and not (out / DEMO_MARKER).is_file():
             raise ValueError(f"{out} holds files that are not a barc-bench demo; choose another --out")
-        if args.video_starts < 1:
-            raise ValueError(f"--video-starts must be >= 1, got {args.video_starts}")
+        for name in ("run_video_starts", "video_starts"):
+            if getattr(args, name) < 1:
+                raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
         print(
             f"demo: BaRC on {args.task}, seeds {args.seeds} trained together, {args.max_iters} outer iterations of "
             f"at most {args.max_rounds} x {args.ppo_iters} PPO iterations (a smoke-sized budget, not the paper's)",
@@ -375,9 +377,10 @@ def _demo(p: argparse.ArgumentParser):
             shutil.move(curve, out / "curve.png")
             print("demo: 2/4 evaluating each seed on the protocol's test starts (leaderboard rows) ...", flush=True)
             records = [evaluate_run(r, results_dir=out / "results") for r in runs]
-            print(f"demo: 3/4 rendering seed {args.seeds[0]}'s rollouts from {args.video_starts} test starts ...")
+            n_run = args.run_video_starts
+            print(f"demo: 3/4 rendering seed {args.seeds[0]}'s rollouts from {n_run} test start{'s' * (n_run > 1)} ...")
             video, short_outcomes = _write_video(
-                str(runs[0]), str(out / "rollouts.mp4"), starts=args.video_starts, say_prefix="demo: video"
+                str(runs[0]), str(out / "rollouts.mp4"), starts=n_run, say_prefix="demo: video"
             )
             published = None
             if args.published:

@@ -89,18 +89,19 @@ def test_demo_end_to_end(tmp_path):
         assert rec["task"] == rec["train_task"] == spec.id and rec["method"] == rec["curriculum"] == "barc"
         assert rec["evaluated_iteration"] == 0 and rec["total_iterations"] == 1 and rec["total_frames"] == frames
         assert rec["n_test_starts"] == spec["test_starts"]["count"] and 0.0 <= rec["success_rate"] <= 1.0
-    # the video: the start frame plus one per step of each of 3 rollouts, 5 pause frames between them, the
-    # last frame held for HOLD s
+    # the video: the start frame plus one per step of the rollout from the first test start (--run-video-starts
+    # 1 by default), the last frame held for HOLD s
     set_ffmpeg()
     held = int(round(HOLD / spec["time"]["control_dt"]))
     video = mediapy.read_video(out / "rollouts.mp4")
     policy = load_policy(runs[0])
     starts, _ = protocol_starts(policy.spec, policy.goal)
-    lengths = evaluate(policy.act, policy.spec, starts[:3], goal=policy.goal, seed=0).lengths
-    assert video.shape == (int(lengths.sum()) + 3 + 5 * 2 + held, 480, 480, 3)
+    lengths = evaluate(policy.act, policy.spec, starts[:1], goal=policy.goal, seed=0).lengths
+    assert video.shape == (int(lengths.sum()) + 1 + held, 480, 480, 3)
     assert video.dtype == np.uint8 and len(np.unique(video[0].reshape(-1, 3), axis=0)) > 50
     assert np.abs(video[0].astype(int) - video[int(lengths[0])].astype(int)).mean() > 0.1  # the car moved
-    # the published policy's video: the verified, solved BaRC record's evaluated policy, from its first 3 starts
+    # the published policy's video: the verified, solved BaRC record's evaluated policy, from its first 3 starts,
+    # 5 pause frames between them
     pub = solved_verified(CAR, "barc", board=REPO / "leaderboard")
     assert pub is not None
     solver = load_policy(pub.run_dir, pub.iteration)

@@ -198,3 +198,22 @@ def test_view_without_a_display_writes_a_video(run, tmp_path, monkeypatch, capsy
     assert calls == [(str(run), str(run / "view.mp4"), None, 2)]
     assert f"writing a video of the first 2 test starts to {run / 'view.mp4'}" in captured.err
     assert f"view: video {run / 'view.mp4'}" in captured.out
+
+
+def test_progress_bar_on_a_terminal_lines_otherwise(capsys):
+    from barc_bench.progress import Progress
+
+    with Progress(2, "work", enabled=False) as p:
+        assert not p.bar
+        p.step("start 1/2: success")
+        p.say("above")
+    assert capsys.readouterr().out == "work: start 1/2: success\nabove\n"
+    with Progress(3, "work", enabled=True) as p:  # as on a terminal: the bar goes to stderr, lines to stdout
+        assert p.bar
+        p.set_total(2)
+        p.step("not printed", outcome="success")
+        p.say("above the bar")
+        p.step()
+    captured = capsys.readouterr()
+    assert captured.out == "above the bar\n" and "not printed" not in captured.out + captured.err
+    assert "2/2" in captured.err and "outcome=success" in captured.err
