@@ -116,6 +116,13 @@ def _train(p: argparse.ArgumentParser):
         action="store_true",
         help="on --resume, continue with PPO / curriculum settings other than the run's (recorded)",
     )
+    p.add_argument(
+        "--portable",
+        action="store_true",
+        default=None,
+        help="train with CPU-independent kernels on one thread, so the run retrains bit for bit on any x86-64 "
+        "CPU (slower; the process re-executes itself with the settings; on --resume: the run's own)",
+    )
     _add_run_args(p)
 
     def run(args: argparse.Namespace) -> int:
@@ -123,6 +130,11 @@ def _train(p: argparse.ArgumentParser):
 
         seeds = args.seeds if args.seeds is not None else [0 if args.seed is None else args.seed]
         outs = population_dirs(args.out, seeds) if args.seeds is not None else [args.out]
+        if args.portable or (args.resume and _stored_portable(outs)):
+            from barc_bench.experiment import portable
+
+            if portable.problems():
+                return _run_pinned(portable.pinned_env())
         cfgs = [
             RunConfig(
                 task=args.task,
@@ -134,6 +146,7 @@ def _train(p: argparse.ArgumentParser):
                 curriculum_config=args.curriculum_config,
                 threads=args.threads,
                 stop_when_solved=args.stop_when_solved,
+                portable=args.portable,
             )
             for s in seeds
         ]
@@ -560,6 +573,37 @@ def _plot(p: argparse.ArgumentParser):
     return run
 
 
+def _stored_portable(outs: Sequence[str]) -> bool:
+    """Whether a run folder to resume was started as a portable run (its config.json says so)."""
+    import json
+    from pathlib import Path
+
+    for out in outs:
+        try:
+            if json.loads((Path(out) / "config.json").read_text())["run"].get("portable"):
+                return True
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):
+            continue  # no or malformed config: the runner names the problem
+    return False
+
+
+_ARGV: list[str] = []  # the command line main() parsed, to re-run it in a pinned process
+
+
+def _run_pinned(env: dict[str, str]) -> int:
+    """Run this command again in a process started with ``env`` (the portable settings): replace this process
+    when it is the ``barc-bench`` command itself, else wait for a child (main() called from Python)."""
+    import os
+    import subprocess
+
+    cmd = [sys.executable, "-m", "barc_bench.cli", *_ARGV]
+    sys.stdout.flush()
+    sys.stderr.flush()
+    if sys.argv[1:] == _ARGV:
+        os.execve(sys.executable, cmd, env)
+    return subprocess.call(cmd, env=env)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="barc-bench",
@@ -574,6 +618,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    _ARGV[:] = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()

@@ -7,13 +7,19 @@ to another seed, or a solved policy transplanted into a fresh run, fails here al
 The published folder keeps the policies of those iterations (:func:`barc_bench.experiment.rundir.publish_run`
 keeps the first).
 
-The limit: training runs float32 torch kernels chosen by CPU, so a retrain reproduces the rows only on a
-machine with the trainer's CPU type (README, "Same numbers on every machine"). Elsewhere a mismatch says
-"another CPU or another run" and proves nothing either way.
+The limit depends on how the run was trained:
+
+- a **portable** run (``barc-bench train --portable``, :mod:`barc_bench.experiment.portable`) is retrained in a
+  process with the same pinned kernels, and reproduces bit for bit on any x86-64 CPU with AVX2 and FMA;
+- any other run trained float32 torch kernels chosen by its CPU, so its retrain reproduces the rows only on a
+  machine with the trainer's CPU type. Elsewhere a mismatch says "another CPU or another run" and proves
+  nothing either way; the problems then say so.
 """
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -44,7 +50,7 @@ def _policy_problems(published: Path, fresh: Path) -> list[str]:
 def retrain_problems(run_dir: str | Path, iterations: int = 1) -> list[str]:
     """Problems of re-running the first ``iterations`` outer iterations of ``run_dir`` (empty when every log
     row, timing aside, and every policy of those iterations comes out the same)."""
-    from barc_bench.experiment.runner import CHANGEABLE, Run, RunConfig, strip_timing
+    from barc_bench.experiment.runner import CHANGEABLE, strip_timing
 
     run_dir = Path(run_dir)
     cfg = read_config(run_dir)
@@ -63,14 +69,20 @@ def retrain_problems(run_dir: str | Path, iterations: int = 1) -> list[str]:
     changed = sorted({k for c in cfg.get("changes", []) for k in c.get("changed", {}) if k not in CHANGEABLE})
     if changed:
         return [f"{run_dir}: settings changed during the run ({', '.join(changed)}): its config cannot replay it"]
-    run: dict[str, Any] = {**cfg["run"], "max_iters": n}
+    portable = bool(cfg["run"].get("portable"))
     with tempfile.TemporaryDirectory(prefix="barc-bench-retrain-") as tmp:
         out = Path(tmp) / "run"
-        trainer = Run(out, RunConfig(**run))
-        try:
-            fresh = trainer.run(progress=False, verbose=False)
-        finally:
-            trainer.close()
+        if portable:
+            from barc_bench.experiment import portable as pinning
+
+            cmd = [sys.executable, "-c", _PINNED_RETRAIN, str(run_dir), str(n), str(out)]
+            res = subprocess.run(cmd, env=pinning.pinned_env(), capture_output=True, text=True)
+            if res.returncode != 0:
+                tail = (res.stderr.strip().splitlines() or ["no output"])[-1]
+                return [f"{run_dir}: the pinned retrain process failed (exit {res.returncode}): {tail}"]
+        else:
+            retrain_into(run_dir, n, out)
+        fresh = read_log(out)
         problems = []
         for it in range(n):
             want, got = strip_timing(rows[it]), strip_timing(fresh[it])
@@ -78,4 +90,30 @@ def retrain_problems(run_dir: str | Path, iterations: int = 1) -> list[str]:
             if keys:
                 problems.append(f"log row {it}: {', '.join(keys)} differ from the retrained row")
             problems += _policy_problems(policy_path(run_dir, it), policy_path(out, it))
+    if problems and not portable:
+        from barc_bench.benchmark.scoring import machine
+
+        problems.append(
+            f"not a portable run: its training bits hold on the trainer's CPU type only (this machine: "
+            f"{machine()['cpu_model']}), so on another CPU a mismatch proves nothing"
+        )
     return problems
+
+
+def retrain_into(run_dir: str | Path, iterations: int, out: str | Path) -> None:
+    """Train the first ``iterations`` outer iterations of ``run_dir``'s config into the new folder ``out``."""
+    from barc_bench.experiment.runner import Run, RunConfig
+
+    run: dict[str, Any] = {**read_config(Path(run_dir))["run"], "max_iters": int(iterations)}
+    trainer = Run(out, RunConfig(**run))
+    try:
+        trainer.run(progress=False, verbose=False)
+    finally:
+        trainer.close()
+
+
+# run by a process started with the portable settings: argv = run_dir, iterations, out
+_PINNED_RETRAIN = (
+    "import sys; from barc_bench.benchmark.retrain import retrain_into; "
+    "retrain_into(sys.argv[1], int(sys.argv[2]), sys.argv[3])"
+)

@@ -42,7 +42,7 @@ from barc_bench.spec import goal_for_seed, is_solved, load_spec
 
 CURRICULUM_RNG_SALT = 2019  # a seed's curriculum RNG is default_rng([seed, salt]): apart from its torch seed
 TIMING_KEYS = ("wall_time", "time")  # log fields that legitimately differ between identical runs
-SHARED_KEYS = ("task", "curriculum", "ppo", "curriculum_config", "threads")  # equal within a population
+SHARED_KEYS = ("task", "curriculum", "ppo", "curriculum_config", "threads", "portable")  # equal within a population
 
 
 @dataclass
@@ -62,12 +62,17 @@ class RunConfig:
     """Torch and MuJoCo threads (None: all cores; on resume: the run's own)."""
     stop_when_solved: bool | None = None
     """End the run once solved (None: True; on resume: the run's own)."""
+    portable: bool | None = None
+    """Train with CPU-independent kernels on one thread (:mod:`barc_bench.experiment.portable`), so that the
+    run retrains bit for bit on any x86-64 CPU (None: False; on resume: the run's own)."""
 
     def resolved(self) -> RunConfig:
         spec = load_spec(self.task)
         entry(self.curriculum)  # an unknown name fails here
         for key in ("seed", "max_iters", "max_frames", "threads"):
             value = getattr(self, key)
+            if key == "threads" and self.portable and value not in (None, 1):
+                raise ValueError(f"a portable run trains on one thread, got threads={value!r}")
             if value is not None and (
                 not isinstance(value, int) or isinstance(value, bool) or value < 0 or (key != "seed" and value < 1)
             ):
@@ -84,8 +89,9 @@ class RunConfig:
             max_frames=self.max_frames if self.max_frames is not None else spec["protocol"]["max_frames"],
             ppo=dict(self.ppo or {}),
             curriculum_config=dict(self.curriculum_config or {}),
-            threads=self.threads,
+            threads=1 if self.portable else self.threads,
             stop_when_solved=True if self.stop_when_solved is None else bool(self.stop_when_solved),
+            portable=bool(self.portable),
         )
 
 
@@ -108,12 +114,14 @@ def _set_rng_state(g: np.random.Generator, state: dict) -> None:
 
 RUN_FILES = ("config.json", "log.jsonl", "checkpoint.pt", "policies", "train.out", LOCK_NAME := ".lock")
 CHANGEABLE = ("max_iters", "max_frames")  # settings a resume may change without --allow-config-change
-UNSPECIFIED_KEEPS = ("max_iters", "max_frames", "ppo", "curriculum_config", "threads", "stop_when_solved")
+UNSPECIFIED_KEEPS = ("max_iters", "max_frames", "ppo", "curriculum_config", "threads", "stop_when_solved", "portable")
 
 
 def config_hash(cfg: RunConfig) -> str:
     """Hash of what defines a run's trajectory (not its budget): checkpoints carry it."""
     ident = {k: v for k, v in asdict(cfg).items() if k not in (*CHANGEABLE, "threads", "stop_when_solved")}
+    if not ident["portable"]:
+        del ident["portable"]  # runs from before the option hash as they did
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -340,6 +348,15 @@ class Population:
         if len(set(seeds)) != len(seeds):
             raise ValueError(f"seeds of a population must differ, got {seeds}")
         self.spec = self.members[0].spec
+        if first.portable:
+            from barc_bench.experiment import portable
+
+            unpinned = portable.problems()
+            if unpinned:
+                raise ValueError(
+                    "a portable run needs a process started with the portable settings (barc-bench train "
+                    f"--portable re-executes itself with them): {'; '.join(unpinned)}"
+                )
         if first.threads:
             torch.set_num_threads(first.threads)
             set_thread_cap(first.threads)
