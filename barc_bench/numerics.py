@@ -14,7 +14,7 @@ others go through SVML kernels that round differently from the C library. Basic 
 
 The C library still selects its own variants by CPU (glibc uses FMA kernels where the CPU has FMA): the
 guarantee covers x86-64 CPUs with AVX2 and FMA (every Intel core since Haswell, every AMD Zen) on the same
-glibc; see the README's "Same numbers on every machine".
+glibc; see docs/leaderboard.md, "Same numbers on every machine".
 """
 
 from __future__ import annotations

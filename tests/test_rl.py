@@ -1,5 +1,9 @@
 """TrainPolicy attributes every episode to its start; Evaluate is deterministic; PPO learns."""
 
+import json
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 import torch
@@ -128,18 +132,8 @@ def test_training_actions_are_sampled_from_the_policy_gaussian():
 LEARNING_SEEDS = (1, 2)  # see the docstring: measured under every emulated CPU setting
 
 
-def test_ppo_learns_an_easy_start_set():
-    """From rest on the goal's line, a little more than the distance needed to reach v_g at 0.5 m/s^2 behind
-    the goal, the initial policy (mean ~0) stays put; PPO with the released hyperparameters must then reach
-    the goal from most of these starts within 10 iterations.
-
-    Which seeds learn this within 10 iterations depends on the CPU's float32 kernels (training is not
-    bit-identical across CPUs; README "Same numbers on every machine"). Measured success after 10 iterations,
-    natively (AVX2, AMD EPYC) for seeds 0-7: 0.65, 1.0, 1.0, 0.3, 0.0, 1.0, 0.4, 0.0; with
-    ATEN_CPU_CAPABILITY=default, seeds 0-2: 0.85, 1.0, 1.0; with ATen, MKL (COMPATIBLE) and NumPy all at their
-    lowest, seeds 0-3: 0.5, 1.0, 1.0, 0.75. Seed 0, this test's seed until then, crossed 0.8 under one setting
-    of three. Seeds 1 and 2 reached 1.0 under all three, so the test trains them as a population (each seed's
-    numbers are those it has alone) and asks the best to reach 0.8 and both to reach 0.5."""
+def _learn_easy_starts() -> tuple[list[float], list[float]]:
+    """(success before, after) 10 PPO iterations from the easy start set, for each of LEARNING_SEEDS."""
     tr = _trainer(seeds=LEARNING_SEEDS, num_envs=16, frames_per_iter=2048, epochs=10)
     starts_of = []
     for task in tr.tasks:
@@ -157,4 +151,27 @@ def test_ppo_learns_an_easy_start_set():
     tr.train_policy(list(range(len(LEARNING_SEEDS))), starts_of, 10)
     after = [success(j) for j in range(len(LEARNING_SEEDS))]
     tr.close()
+    return before, after
+
+
+def test_ppo_learns_an_easy_start_set():
+    """From rest on the goal's line, a little more than the distance needed to reach v_g at 0.5 m/s^2 behind
+    the goal, the initial policy (mean ~0) stays put; PPO with the released hyperparameters must then reach
+    the goal from most of these starts within 10 iterations.
+
+    With default kernels, which seeds learn this within 10 iterations depends on the CPU's float32 kernels.
+    Measured success after 10 iterations, natively (AVX2, AMD EPYC) for seeds 0-7: 0.65, 1.0, 1.0, 0.3, 0.0,
+    1.0, 0.4, 0.0; with ATEN_CPU_CAPABILITY=default, seeds 0-2: 0.85, 1.0, 1.0; with ATen, MKL (COMPATIBLE)
+    and NumPy all at their lowest, seeds 0-3: 0.5, 1.0, 1.0, 0.75. So the training runs in a process with the
+    portable settings (barc_bench.experiment.portable): the same numbers on every x86-64 CPU with AVX2 and
+    FMA. Seeds 1 and 2 reached 1.0 under all three settings; the test trains them as a population (each
+    seed's numbers are those it has alone) and asks the best to reach 0.8 and both to reach 0.5."""
+    from barc_bench.experiment import portable
+
+    code = "import json, runpy, sys; print(json.dumps(runpy.run_path(sys.argv[1])['_learn_easy_starts']()))"
+    res = subprocess.run(
+        [sys.executable, "-c", code, __file__], env=portable.pinned_env(), capture_output=True, text=True
+    )
+    assert res.returncode == 0, res.stderr[-3000:]
+    before, after = json.loads(res.stdout.strip().splitlines()[-1])
     assert before == [0.0, 0.0] and max(after) >= 0.8 and min(after) >= 0.5, (before, after)

@@ -13,7 +13,7 @@ on an AMD EPYC. A *portable* run pins each choice before the libraries load:
 
 What stays machine-dependent: the C library's ``libm`` (glibc picks FMA variants of ``sin``, ``exp``, ...), which
 MuJoCo and scalar kernels call. Portable runs are bit-identical on x86-64 CPUs with AVX2 and FMA, the same
-limit as the protocol evaluation (README, "Same numbers on every machine").
+limit as the protocol evaluation (docs/leaderboard.md, "Same numbers on every machine").
 
 These settings are read once, when torch, MKL and NumPy load, so a portable run is a process started with
 :func:`pinned_env`; ``barc-bench train --portable`` re-executes itself that way, and :func:`problems` lets the

@@ -38,7 +38,7 @@ class PPOConfig:
     normalized_actions: bool = False
     """True: Gaussian in units of the action box's half-widths (std 1 = one half-width per component). False
     (default, as the released code): in the action's physical units (car: std 1 m/s^2 and 1 1/(m s)). On the
-    car, True doubled the speed noise and left PPO stuck near the goal (README, Results)."""
+    car, True doubled the speed noise and left PPO stuck near the goal (docs/results.md)."""
     obs_clip: float = 5.0
     """Normalized observations are clipped to [-obs_clip, obs_clip]."""
     max_grad_norm: float | None = None
