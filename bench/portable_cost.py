@@ -19,10 +19,10 @@ from pathlib import Path
 PPO = {"num_envs": 16, "frames_per_iter": 2048}
 
 
-def _train(out: Path, task: str, portable: bool) -> float:
+def _train(out: Path, task: str, portable: bool, ppo_iters: int) -> float:
     cmd = [sys.executable, "-m", "barc_bench.cli", "train", "--task", task, "--curriculum", "none", "--seed", "0"]
     cmd += ["--out", str(out), "--max-iters", "1", "--threads", "1", "--no-stop-when-solved", "--ppo", json.dumps(PPO)]
-    cmd += ["--curriculum-config", json.dumps({"ppo_iters": 5})]
+    cmd += ["--curriculum-config", json.dumps({"ppo_iters": ppo_iters})]
     if portable:
         cmd.append("--portable")
     subprocess.run(cmd, check=True, capture_output=True)
@@ -33,17 +33,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--task", default="barc_bench/Car-v0")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--ppo-iters", type=int, default=5, help="PPO iterations of the one outer iteration")
     args = ap.parse_args()
     times: dict[bool, list[float]] = {False: [], True: []}
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.repeats):
             for portable in (False, True):
-                t = _train(Path(tmp) / f"{r}-{portable}", args.task, portable)
+                t = _train(Path(tmp) / f"{r}-{portable}", args.task, portable, args.ppo_iters)
                 times[portable].append(t)
                 print(f"repeat {r} {'portable' if portable else 'default '}: {t:.2f} s", flush=True)
     a, b = statistics.median(times[False]), statistics.median(times[True])
     print(
-        f"{args.task}, 5 PPO iterations of {PPO['frames_per_iter']} frames, one thread: default {a:.2f} s, "
+        f"{args.task}, {args.ppo_iters} PPO iterations of {PPO['frames_per_iter']} frames, one thread: "
+        f"default {a:.2f} s, "
         f"portable {b:.2f} s, ratio portable/default {b / a:.2f}x (medians of {args.repeats})"
     )
 

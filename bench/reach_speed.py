@@ -35,7 +35,7 @@ def starts_for(name: str) -> np.ndarray:
     return np.array([load_spec("PlanarQuad")["start"]["state"]], dtype=float)
 
 
-def main() -> None:
+def main(repeats: int = REPEATS) -> None:
     for name in models.names():
         model = models.get(name)
         starts = starts_for(name)
@@ -48,13 +48,17 @@ def main() -> None:
             dyn = sub.build({d: ranges[d] for d in sub.inputs})
             target = ellipsoid_union(sub.grid, starts[:, dims], model.radius[dims])
             args = (sub.grid, dyn, target, [model.horizon], model.scheme, model.mode, model.dtype)
-            t = median_time(lambda args=args: solve(*args))
+            t = median_time(lambda args=args: solve(*args), repeats)
             print(f"  {sub.name:8s} grid {str(sub.grid.shape):11s} {1e3 * t:7.1f} ms")
         for label, s in (("1 start", starts), ("300 starts", rs.sample(300, np.random.default_rng(0)))):
-            t = median_time(lambda s=s, model=model: expand_backwards(model, s))
+            t = median_time(lambda s=s, model=model: expand_backwards(model, s), repeats)
             verdict = "meets" if t < TARGET_S else "MISSES"
             print(f"  expand_backwards ({label}): {1e3 * t:7.1f} ms  ({verdict} the {TARGET_S} s target)")
 
 
 if __name__ == "__main__":
-    main()
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=REPEATS, help="timed repeats per measurement (the median counts)")
+    main(ap.parse_args().repeats)
