@@ -47,7 +47,8 @@ def test_bench_script_runs_tiny(script):
 def _study_commands(study: str) -> list[list[str]]:
     """The training command of every experiment of a study (its ``EXPERIMENTS`` and ``command``)."""
     module = runpy.run_path(str(REPO / "studies" / study))
-    out = [module["command"](name, Path("/tmp/barc-bench-study")) for name in module["EXPERIMENTS"]]
+    names = [*module["EXPERIMENTS"], *module.get("ABLATIONS", {})]
+    out = [module["command"](name, Path("/tmp/barc-bench-study")) for name in names]
     assert out, f"{study} lists no experiment"
     return out
 

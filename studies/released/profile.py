@@ -42,9 +42,42 @@ EXPERIMENTS: dict[str, str] = {
     "barc_released": "barc_bench/CarReleased-v0",
     "barc_released_goals": "barc_bench/CarReleasedGoals-v0",
 }
+# Ablations on the released single goal: one group of released items switched back to Car-v0's choice at a
+# time (the issue's groups 3-5; groups 1 and 2, env and BRS model, need task variants). The claim reads
+# outer iterations 1-30, so they stop at 30. name -> (what is switched back, --curriculum-config, --ppo).
+ABLATIONS: dict[str, tuple[str, dict, dict]] = {
+    "ablate_ppo": (
+        "PPO (group 5): 16 envs, no Adam reset, bootstrapped timeouts, orthogonal init",
+        BARC,
+        {"log_extremes": True},
+    ),
+    "ablate_loop": (
+        "loop (group 4): the Evaluate(rho) pass test with at most 10 rounds",
+        {"sampler": "contour_edges"},
+        PPO,
+    ),
+    "ablate_sampler": (
+        "sampling (group 3): rejection sampling of the BRS",
+        {"pass_criterion": "selected", "max_rounds": 0},
+        PPO,
+    ),
+}
+ABLATION_ITERS = 30
 
 
 def command(name: str, root: Path) -> list[str]:
+    if name in ABLATIONS:
+        _, barc, ppo = ABLATIONS[name]
+        return train_command(
+            EXPERIMENTS["barc_released"],
+            "barc",
+            SEEDS,
+            root / name,
+            threads=1,
+            ppo=ppo,
+            curriculum_config=barc,
+            max_iters=ABLATION_ITERS,
+        )
     return train_command(EXPERIMENTS[name], "barc", SEEDS, root / name, threads=1, ppo=PPO, curriculum_config=BARC)
 
 
@@ -59,10 +92,11 @@ def main() -> int:
     ap.add_argument("--only", nargs="*", help="experiment names (default: all, in order)")
     ap.add_argument("--root", type=Path, default=Path("/work/runs/released"))
     args = ap.parse_args()
+    known = [*EXPERIMENTS, *ABLATIONS]
     names = args.only or list(EXPERIMENTS)
-    unknown = [n for n in names if n not in EXPERIMENTS]
+    unknown = [n for n in names if n not in known]
     if unknown:
-        ap.error(f"unknown experiments {unknown}; choose from {list(EXPERIMENTS)}")
+        ap.error(f"unknown experiments {unknown}; choose from {known}")
     if args.action == "list":
         for n in names:
             print(n, " ".join(command(n, args.root)))
