@@ -143,6 +143,13 @@ def _train(p: argparse.ArgumentParser):
         help="on --resume, continue with PPO / curriculum settings other than the run's (recorded)",
     )
     p.add_argument(
+        "--portable",
+        action="store_true",
+        default=None,
+        help="train with CPU-independent kernels on one thread, so the run retrains bit for bit on any x86-64 "
+        "CPU (slower; the process re-executes itself with the settings; on --resume: the run's own)",
+    )
+    p.add_argument(
         "--tensorboard",
         metavar="DIR",
         help="also write each outer iteration's log scalars as TensorBoard events to DIR (DIR/seed<k> with "
@@ -154,15 +161,24 @@ def _train(p: argparse.ArgumentParser):
         from pathlib import Path
 
         seeds = args.seeds if args.seeds is not None else [0 if args.seed is None else args.seed]
-        tb = None
         if args.tensorboard:  # before any training: a missing package fails at once
+            from barc_bench.experiment.logexport import require_tensorboard
+
+            require_tensorboard()
+        from barc_bench.experiment.runner import Population, RunConfig, population_dirs
+
+        outs = population_dirs(args.out, seeds) if args.seeds is not None else [args.out]
+        if args.portable or (args.resume and _stored_portable(outs)):
+            from barc_bench.experiment import portable
+
+            if portable.problems():
+                return _run_pinned(portable.pinned_env())
+        tb = None
+        if args.tensorboard:
             from barc_bench.experiment.logexport import TensorBoardLog
 
             tb_root = Path(args.tensorboard)
             tb = TensorBoardLog([tb_root / f"seed{s}" for s in seeds] if args.seeds is not None else [tb_root])
-        from barc_bench.experiment.runner import Population, RunConfig, population_dirs
-
-        outs = population_dirs(args.out, seeds) if args.seeds is not None else [args.out]
         cfgs = [
             RunConfig(
                 task=args.task,
@@ -174,6 +190,7 @@ def _train(p: argparse.ArgumentParser):
                 curriculum_config=args.curriculum_config,
                 threads=args.threads,
                 stop_when_solved=args.stop_when_solved,
+                portable=args.portable,
             )
             for s in seeds
         ]
@@ -798,6 +815,37 @@ def _plot(p: argparse.ArgumentParser):
     return run
 
 
+def _stored_portable(outs: Sequence[str]) -> bool:
+    """Whether a run folder to resume was started as a portable run (its config.json says so)."""
+    import json
+    from pathlib import Path
+
+    for out in outs:
+        try:
+            if json.loads((Path(out) / "config.json").read_text())["run"].get("portable"):
+                return True
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):
+            continue  # no or malformed config: the runner names the problem
+    return False
+
+
+_ARGV: list[str] = []  # the command line main() parsed, to re-run it in a pinned process
+
+
+def _run_pinned(env: dict[str, str]) -> int:
+    """Run this command again in a process started with ``env`` (the portable settings): replace this process
+    when it is the ``barc-bench`` command itself, else wait for a child (main() called from Python)."""
+    import os
+    import subprocess
+
+    cmd = [sys.executable, "-m", "barc_bench.cli", *_ARGV]
+    sys.stdout.flush()
+    sys.stderr.flush()
+    if sys.argv[1:] == _ARGV:
+        os.execve(sys.executable, cmd, env)
+    return subprocess.call(cmd, env=env)
+
+
 @command("log-csv", "a run's log.jsonl as CSV: one line per outer iteration, nested numbers as time/total etc.")
 def _log_csv(p: argparse.ArgumentParser):
     p.add_argument("run_dir", metavar="RUN_DIR", help="run folder (its log.jsonl)")
@@ -838,6 +886,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    _ARGV[:] = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()

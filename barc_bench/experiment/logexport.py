@@ -63,14 +63,21 @@ def write_log_csv(run_dir: str | Path, out: str | Path) -> Path:
     return out
 
 
+def require_tensorboard() -> None:
+    """Raise one clear ValueError when the tensorboard package (``torch.utils.tensorboard``) is missing."""
+    try:
+        from torch.utils.tensorboard import SummaryWriter  # noqa: F401
+    except ImportError:
+        raise ValueError(TENSORBOARD_MISSING) from None
+
+
 class TensorBoardLog:
     """One TensorBoard event folder per run: :meth:`write` adds a log row's scalars at step ``iteration + 1``."""
 
     def __init__(self, folders: list[Path]):
-        try:
-            from torch.utils.tensorboard import SummaryWriter
-        except ImportError:
-            raise ValueError(TENSORBOARD_MISSING) from None
+        require_tensorboard()
+        from torch.utils.tensorboard import SummaryWriter
+
         self.writers = [SummaryWriter(log_dir=str(f)) for f in folders]
 
     def write(self, j: int, row: dict[str, Any]) -> None:
