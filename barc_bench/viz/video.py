@@ -32,8 +32,8 @@ TRAIL = 150  # past positions drawn, fading
 HOLD = 1.0  # s the video's last frame is held
 # The caption's second line, by task kind: what the colours of a frame mean.
 LEGENDS = {
-    "car": "green: goal (disc: position tolerance, arrow: heading)  orange: path",
-    "planar_quad": "green: goal box  red: obstacles  yellow: rangefinders  orange: path",
+    "car": "green: goal (disc: tolerance, arrow: heading)  orange dots: path  red: arena wall",
+    "planar_quad": "green: goal box  red: obstacles  yellow: rangefinders  orange dots: path",
 }
 RolloutDone = Callable[[int, int, int, str], object]  # (start index from 0, starts, steps, outcome)
 
