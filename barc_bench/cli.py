@@ -2,7 +2,7 @@
 
 Startup stays light: this module imports only the standard library and the task registry; torch, mujoco,
 torchrl, matplotlib and ray are imported inside the command that needs them (``--help`` and argument errors
-return at once; ``tests/test_packaging.py`` checks it). Long commands show a progress bar on stderr when it
+return at once; ``tests/test_cli.py`` checks it). Long commands show a progress bar on stderr when it
 is a terminal (:mod:`barc_bench.progress`) and print one line per step otherwise. Text for people counts
 outer iterations from 1; data (``log.jsonl`` rows, ``policies/iter_NNNN.pt``, records, ``--iteration``)
 counts from 0.
