@@ -488,7 +488,6 @@ def _evaluate(p: argparse.ArgumentParser):
     )
 
     def run(args: argparse.Namespace) -> int:
-        print(f"evaluate: {args.run_dir}: rolling out the policy from every test start ...", file=sys.stderr)
         from barc_bench.benchmark.results import results_path
         from barc_bench.benchmark.scoring import default_results_dir, evaluate_run
 
