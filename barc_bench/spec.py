@@ -3,6 +3,14 @@
 A spec file may start with ``extends = "other.toml"``: its tables are merged key by key over the parent's
 (the variant files only state what differs). Every number that defines a task lives in these files; the
 simulators, curricula, tests and docs read it from a :class:`TaskSpec`.
+
+The optional ``[paper]`` table is what the BaRC paper reports for the task (the leaderboard's paper column);
+it is the one table a variant does not inherit (a variant's setting is not the paper's experiment unless its
+own file says so). Its form is :data:`PAPER_KEYS`: ``reference`` (section and figure), ``metric`` (which of
+:data:`METRICS` the statements are about), ``methods`` (method name -> the paper's statement, short text as
+the paper gives it: most results are curves, so a statement may be a bound or a comparison, never a number
+read off a plot), and optional ``note``; or ``same_as = "<TaskName>"`` (plus optional ``note``) to show
+another task's statements (that task states its own).
 """
 
 from __future__ import annotations
@@ -222,8 +230,8 @@ def _dotted(d: dict, prefix: str = "") -> list[str]:
 def _check_known(where: str, data: dict, kind: str) -> None:
     known = {f"{t}.{k}" for t, keys in (*_COMMON.items(), *KINDS[kind].tables.items()) for k in keys}
     known |= {f"disturbance.{k}" for keys in _DISTURBANCES.values() for k in keys} | KINDS[kind].optional
-    tables = {k.split(".")[0] for k in known}
-    for key in _dotted(data):
+    tables = {k.split(".")[0] for k in known} | {"paper"}
+    for key in _dotted({k: v for k, v in data.items() if k != "paper"}):  # [paper]: _check_paper
         if key not in known:
             table = key.split(".")[0]
             what = f"table [{table}]" if table not in tables else f"key '{key}'"
@@ -403,7 +411,8 @@ def _read(path: Path, seen: tuple[Path, ...] = ()) -> dict[str, Any]:
         raise SpecError(f"{path.name}: key 'extends' must be a file name string")
     if Path(parent).name != parent or parent in ("", ".", ".."):
         raise SpecError(f"{path.name}: key 'extends' = {parent!r} must name a spec file in the same folder")
-    return _merge(_read(path.parent / parent, (*seen, path)), raw)
+    inherited = {k: v for k, v in _read(path.parent / parent, (*seen, path)).items() if k not in NOT_INHERITED}
+    return _merge(inherited, raw)
 
 
 def _check_table(where: str, table: str, data: dict, required: dict[str, Any]) -> None:
@@ -450,6 +459,7 @@ def validate(path: Path, data: dict[str, Any]) -> TaskSpec:
         raise SpecError(f"{where}: key 'protocol.goals' needs one (theta_g, v_g) per seed")
     _check_values(where, data, kind)
     _check_sane(where, data)
+    _check_paper(where, data)
     return TaskSpec(path=path, data=data)
 
 
@@ -508,6 +518,61 @@ def _check_sane(where: str, data: dict) -> None:
                 )
 
 
+# The ``[paper]`` table (module docstring): key -> type; a spec gives either the statements or ``same_as``.
+PAPER_KEYS: dict[str, type] = {"reference": str, "metric": str, "methods": dict, "note": str}
+PAPER_SAME_AS_KEYS: dict[str, type] = {"same_as": str, "note": str}
+NOT_INHERITED = ("paper",)  # tables a variant does not take from the file it extends
+_METHOD = re.compile(r"[a-z][a-z0-9_]*(@[A-Z][A-Za-z0-9]*)?")  # a curriculum, or curriculum@TrainTaskName
+MAX_PAPER_TEXT = 200  # characters of one statement: a table cell, not a paragraph
+
+
+def _check_paper(where: str, data: dict) -> None:
+    """The ``[paper]`` table: its keys and types, the metric, method names and short non-empty statements."""
+    paper = data.get("paper")
+    if paper is None:
+        return
+    if not isinstance(paper, dict):
+        raise SpecError(f"{where}: key 'paper' must be a table")
+    keys = PAPER_SAME_AS_KEYS if "same_as" in paper else PAPER_KEYS
+    for key in paper:
+        if key not in keys:
+            what = "with 'paper.same_as'" if keys is PAPER_SAME_AS_KEYS else f"(known: {sorted(PAPER_KEYS)})"
+            raise SpecError(f"{where}: unknown key 'paper.{key}' {what}")
+    for key, typ in keys.items():
+        if key != "note" and key not in paper:
+            raise SpecError(f"{where}: missing key 'paper.{key}'")
+        v = paper.get(key)
+        if v is not None and (not isinstance(v, typ) or (typ is str and not v.strip())):
+            raise SpecError(f"{where}: key 'paper.{key}' must be a non-empty {typ.__name__}, got {v!r}")
+    if "same_as" in paper:
+        if not _NAME.fullmatch(paper["same_as"]):
+            raise SpecError(f"{where}: key 'paper.same_as' must be a task name like 'Car', got {paper['same_as']!r}")
+        return
+    if paper["metric"] not in METRICS:
+        raise SpecError(f"{where}: key 'paper.metric' must be one of {list(METRICS)}, got {paper['metric']!r}")
+    if not paper["methods"]:
+        raise SpecError(f"{where}: table [paper.methods] needs at least one method")
+    for method, text in paper["methods"].items():
+        if not _METHOD.fullmatch(method):
+            raise SpecError(f"{where}: key 'paper.methods.{method}' is not a method name like 'barc' or 'none@Task'")
+        if not isinstance(text, str) or not text.strip() or len(text) > MAX_PAPER_TEXT or "|" in text:
+            raise SpecError(
+                f"{where}: key 'paper.methods.{method}' must be a statement of 1 to {MAX_PAPER_TEXT} characters "
+                f"without '|', got {text!r}"
+            )
+
+
+def paper_claims(spec: TaskSpec) -> dict[str, Any] | None:
+    """The ``[paper]`` statements shown for ``spec`` (``same_as`` resolved, its ``note`` kept), or None."""
+    paper = spec.get("paper")
+    if paper is None:
+        return None
+    if "same_as" not in paper:
+        return paper
+    own = all_specs()[paper["same_as"]]["paper"]
+    return {**own, "note": paper["note"]} if "note" in paper else dict(own)
+
+
 def load_spec_file(path: str | Path) -> TaskSpec:
     """Load, merge (``extends``) and validate one spec file."""
     path = Path(path).resolve()
@@ -531,6 +596,14 @@ def all_specs() -> dict[str, TaskSpec]:
                 f"{path.name}: suite task {spec.kind}/{suite} is also {clash.path.name}'s; suite names must be unique"
             )
         specs[spec.name] = spec
+    for spec in specs.values():
+        same = spec.get("paper", {}).get("same_as")
+        target = specs.get(same) if same is not None else None
+        if same is not None and (target is None or "methods" not in target.get("paper", {})):
+            raise SpecError(
+                f"{spec.path.name}: key 'paper.same_as' = {same!r} must name a task whose [paper] table states "
+                "its own methods"
+            )
     return specs
 
 

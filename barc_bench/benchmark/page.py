@@ -1,39 +1,95 @@
 """The leaderboard page (``leaderboard/README.md``), rebuilt from the result records by ``barc-bench leaderboard``.
 
-Per task and method: mean and IQM of the per-seed success rate (and, for tasks whose protocol metric is the
-return, of the mean return) with 95 % stratified percentile-bootstrap intervals (:mod:`barc_bench.benchmark.stats`, a
-fixed seed), how many seeds solved the task, and the median over seeds of frames and outer iterations to
-solve (a seed that never solved counts as infinity, so the median is "not reached" when half or more never
-did). Only the latest record per (task, method, seed) counts: the last line of the results file. The page
-is a pure function of the records (no timestamps, sorted rows), so rebuilding it is byte-identical.
+Conventions (the page states each of them too):
+
+- **Records.** Only the latest record per (task, method, seed) counts: the last line of the results file.
+- **Statistics.** Per task and method: mean and IQM over seeds of the test-start success rate (and, for tasks
+  whose protocol metric is the return, of the mean return) with 95 % percentile-bootstrap intervals
+  (:mod:`barc_bench.benchmark.stats`, a fixed seed).
+- **Ranking.** Rows are ranked by the mean of the task's primary metric (``protocol.metric``: the success
+  rate, or the return), best first. A method's rank is 1 + the number of methods whose 95 % interval of that
+  mean lies entirely above its own (their low end above its high end), so methods whose intervals overlap
+  can share a rank; a shared rank is a tie, shown as ``=N``. Rows of one rank are ordered by the mean, then by
+  the curricula registry's order.
+- **To solve.** Frames and outer iterations to solve are medians over the seeds whose training log reached
+  the solved threshold only, beside the *Solved* count (k of n); a table where no seed solved has no such
+  columns.
+- **Provenance.** Per row: the evaluating checkouts' commits (short ``git_commit``), the evaluation dates
+  (date part of ``timestamp``), the median of ``total_frames``, the CPU-hours (sum over seeds of the training
+  ``wall_time`` / 3600: a population's shared work is split between its seeds, threads are not multiplied in;
+  with the machines' ``cpu_model``), and relative links to the run folders
+  (``run_dir``, relative to the repository root; the links assume the page is ``leaderboard/README.md``).
+- **Paper.** The paper's statement for the method (``[paper]`` of the task's spec,
+  :func:`barc_bench.spec.paper_claims`) beside ours, with the section and figure once per task.
+- **All tasks.** Methods are compared on the same tasks only: the methods with records on two or more tasks,
+  over the tasks where every one of them has records (when fewer than two tasks remain, the method with the
+  fewest tasks leaves the comparison, repeatedly); the page lists the tasks and the methods left out.
+- **Outside agents.** Records with ``curriculum`` "external" (or an ``agent`` block) come from agents trained
+  elsewhere: their frames and CPU-hours are the ``agent.declared`` ones, marked "(declared)", their run
+  folder is the agent's ``source`` (a link when it is a URL), and their training fields may be absent.
+
+The page is a pure function of the records (no clock, sorted rows), so rebuilding it is byte-identical.
 """
 
 from __future__ import annotations
 
-from collections import defaultdict
+import posixpath
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from barc_bench.benchmark import stats
 from barc_bench.benchmark.results import latest, read_all
 from barc_bench.curricula import CURRICULA, NAMES
 from barc_bench.experiment.checkpoint import atomic_write_bytes
-from barc_bench.spec import TaskSpec, load_spec
+from barc_bench.spec import TaskSpec, load_spec, paper_claims
 
 CONFIDENCE = 0.95
+PAGE_DIR = "leaderboard"  # the page's folder, relative to the repository root (run folders are relative to it)
+EXTERNAL = "external"  # ``curriculum`` of a record from an outside agent
+DASH = "—"
+
+Interval = tuple[float, float, float]  # (point, low, high)
 
 
 def method_key(method: str) -> tuple:
+    """Sort key of a method name: registered curricula in registry order, variants after their base, then the
+    rest alphabetically."""
     base = method.split("@")[0]
     return (NAMES.index(base) if base in NAMES else len(NAMES), method)
 
 
-def describe_method(method: str) -> str:
+def is_external(record: dict[str, Any]) -> bool:
+    """Whether a record is an outside agent's (``curriculum`` "external" or an ``agent`` block)."""
+    return record.get("curriculum") == EXTERNAL or isinstance(record.get("agent"), dict)
+
+
+def _link(target: str, text: str | None = None) -> str:
+    """A markdown link for a URL, else the text in backticks."""
+    if target.startswith(("https://", "http://")):
+        return f"[{text or target}]({target})"
+    return f"`{text or target}`"
+
+
+def describe_method(method: str, agent: dict[str, Any] | None = None) -> str:
+    """One line about a method: the registry's description, the training variant of ``curriculum@Variant``
+    names, or an outside agent's format and source; any other name is described as itself."""
+    if agent is not None:
+        text = "outside agent"
+        if agent.get("format"):
+            text += f", policy format `{agent['format']}`"
+        if agent.get("source"):
+            text += f", source {_link(str(agent['source']))}"
+        return text
     base, _, variant = method.partition("@")
-    text = CURRICULA[base].description if base in CURRICULA else base
-    if variant:
-        spec = load_spec(variant)
+    text = CURRICULA[base].description if base in CURRICULA else f"`{method}` (not a built-in curriculum)"
+    if variant and base in CURRICULA:
+        try:
+            spec = load_spec(variant)
+        except KeyError:
+            return text + f", trained on {variant} (not a registered task)"
         text += (
             f", trained on {spec.name} ({spec['task']['description']}) and evaluated with the original "
             "reward of the task that variant extends"
@@ -41,27 +97,112 @@ def describe_method(method: str) -> str:
     return text
 
 
-def _ci(scores: Sequence[float], statistic: str, fmt: str) -> str:
-    point, lo, hi = stats.bootstrap_ci(scores, stats.STATISTICS[statistic], confidence=CONFIDENCE)
+def _interval(scores: Sequence[float], statistic: str) -> Interval:
+    return stats.bootstrap_ci(scores, stats.STATISTICS[statistic], confidence=CONFIDENCE)
+
+
+def _fmt(ci: Interval, fmt: str) -> str:
+    point, lo, hi = ci
     return f"{point:{fmt}} [{lo:{fmt}}, {hi:{fmt}}]"
 
 
-def _median(values: list, fmt: str) -> str:
-    med = stats.median_with_unsolved(values)
-    return "not reached" if med is None else f"{med:{fmt}}"
+def primary_scores(spec: TaskSpec, records: list[dict[str, Any]]) -> list[float]:
+    """Per-seed scores of the task's primary metric: the success rate, or the mean return (``protocol.metric``)."""
+    key = "mean_return" if spec["protocol"]["metric"] == "return" else "success_rate"
+    return [float(r[key]) for r in records]
+
+
+def ranks(intervals: dict[str, Interval]) -> dict[str, int]:
+    """Rank per method: 1 + the number of methods whose interval lies entirely above this one's (low end above
+    this high end). Overlapping intervals can share a rank (a tie); ranks need not be consecutive."""
+    return {m: 1 + sum(o[1] > ci[2] for o in intervals.values()) for m, ci in intervals.items()}
+
+
+def ranked(intervals: dict[str, Interval]) -> list[tuple[str, str]]:
+    """(method, rank cell) best first: by rank, then by the point estimate (descending), then method order. A
+    rank shared with another method reads ``=N``."""
+    rank = ranks(intervals)
+    order = sorted(intervals, key=lambda m: (rank[m], -intervals[m][0], method_key(m)))
+    shared = {r for r in rank.values() if list(rank.values()).count(r) > 1}
+    return [(m, f"={rank[m]}" if rank[m] in shared else str(rank[m])) for m in order]
+
+
+def _short_commit(commit: Any) -> str:
+    text = str(commit or "unknown")
+    base, dirty, _ = text.partition("-dirty")
+    return (base[:7] if len(base) >= 7 and all(c in "0123456789abcdef" for c in base) else base) + (
+        "-dirty" if dirty else ""
+    )
+
+
+def _to_solve(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [r for r in records if r.get("iterations_to_solve") is not None]
+
+
+def _declared(record: dict[str, Any]) -> dict[str, Any]:
+    return (record.get("agent") or {}).get("declared") or {}
+
+
+def _run_folders(records: list[dict[str, Any]], page_dir: str) -> str:
+    """Links to the run folders (one per distinct parent of two or more seeds' folders) or outside sources."""
+    cells: list[str] = []
+    sources = sorted({str((r.get("agent") or {}).get("source")) for r in records if is_external(r)} - {"None"})
+    cells += [_link(s, s if s.startswith("http") else s[:12]) for s in sources]
+    dirs = sorted({str(r["run_dir"]) for r in records if not is_external(r) and r.get("run_dir")})
+    parents = sorted({posixpath.dirname(d) or d for d in dirs}) if len(dirs) > 1 else dirs
+    for d in parents:
+        if posixpath.isabs(d):
+            cells.append(f"`{d}`")
+        else:
+            rel = posixpath.relpath(d, page_dir)
+            cells.append(f"[{rel}]({rel})")
+    return ", ".join(cells) or DASH
+
+
+def provenance(records: list[dict[str, Any]], page_dir: str = PAGE_DIR) -> dict[str, str]:
+    """The provenance cells of one row: Frames (median of ``total_frames``; an outside agent's declared frames),
+    CPU-hours (sum of ``wall_time`` / 3600 and the CPU models; declared ones for outside agents), Commit,
+    Date (first to last evaluation) and Runs (links)."""
+    frames = [r["total_frames"] if not is_external(r) else _declared(r).get("frames") for r in records]
+    declared = any(is_external(r) for r in records)
+    mark = " (declared)" if declared else ""
+    known = [f for f in frames if f is not None]
+    frames_cell = f"{float(np.median(known)):,.0f}{mark}" if len(known) == len(frames) and known else DASH
+    hours = [r.get("wall_time") / 3600 if not is_external(r) else _declared(r).get("cpu_hours") for r in records]
+    if any(h is None for h in hours):
+        hours_cell = DASH + mark
+    else:
+        hours_cell = f"{sum(hours):.2f}{mark}"
+        cpus = sorted({str((r.get("machine") or {}).get("cpu_model")) for r in records if not is_external(r)})
+        if cpus:
+            hours_cell += f" ({', '.join(cpus)})"
+    commits = sorted({_short_commit(r.get("git_commit")) for r in records})
+    dates = sorted({str(r["timestamp"])[:10] for r in records if r.get("timestamp")})
+    date_cell = DASH if not dates else dates[0] if len(dates) == 1 else f"{dates[0]} to {dates[-1]}"
+    return {
+        "Frames (median)": frames_cell,
+        "CPU-hours": hours_cell,
+        "Commit": ", ".join(f"`{c}`" for c in commits),
+        "Date": date_cell,
+        "Runs": _run_folders(records, page_dir),
+    }
 
 
 def summarize(
-    spec: TaskSpec, method: str, records: list[dict[str, Any]], verified: set[str] | None = None
+    spec: TaskSpec,
+    method: str,
+    records: list[dict[str, Any]],
+    verified: set[str] | None = None,
+    page_dir: str = PAGE_DIR,
 ) -> dict[str, str]:
-    """The table cells of one (task, method) from its latest records (one per seed); ``verified``: digests of
-    the records ``barc-bench verify`` re-derived (others mark the row unverified)."""
+    """The table cells of one (task, method) from its latest records (one per seed), without the rank;
+    ``verified``: digests of the records ``barc-bench verify`` re-derived (others mark the row unverified)."""
     from barc_bench.benchmark.verify import record_digest
 
     records = sorted(records, key=lambda r: r["seed"])
     seeds = [r["seed"] for r in records]
     proto = spec["protocol"]
-    success = [r["success_rate"] for r in records]
+    external = [r for r in records if is_external(r)]
     notes = []
     unverified = sum(record_digest(r) not in (verified or set()) for r in records)
     if unverified:
@@ -71,30 +212,53 @@ def summarize(
     extra = sorted(set(seeds) - set(proto["seeds"]))
     if extra:
         notes.append(f"seeds outside the protocol: {', '.join(map(str, extra))}")
-    short = sum(not r["budget"]["protocol"] for r in records)
+    short = sum(not (r.get("budget") or {}).get("protocol", True) for r in records if not is_external(r))
     if short:
         notes.append(f"{short} run(s) with a budget below the protocol's")
-    row = {
-        "Method": f"`{method}`",
-        "Seeds": str(len(seeds)),
-        "Success mean [95% CI]": _ci(success, "mean", ".3f"),
-        "Success IQM [95% CI]": _ci(success, "iqm", ".3f"),
+    over = sum((_declared(r).get("frames") or 0) > proto["max_frames"] for r in external)
+    if over:
+        notes.append(f"{over} outside agent(s) declare more frames than the protocol's {proto['max_frames']:,}")
+    row = {"Method": f"`{method}`", "Seeds": str(len(seeds))}
+    success = [r["success_rate"] for r in records]
+    metrics = {
+        "Success mean [95% CI]": _fmt(_interval(success, "mean"), ".3f"),
+        "Success IQM [95% CI]": _fmt(_interval(success, "iqm"), ".3f"),
     }
     if proto["metric"] == "return":
         returns = [r["mean_return"] for r in records]
-        row["Return mean [95% CI]"] = _ci(returns, "mean", ".1f")
-        row["Return IQM [95% CI]"] = _ci(returns, "iqm", ".1f")
-    row["Solved"] = f"{sum(r['iterations_to_solve'] is not None for r in records)}/{len(records)}"
-    row["Frames to solve (median)"] = _median([r["frames_to_solve"] for r in records], ",.0f")
-    row["Iterations to solve (median)"] = _median([r["iterations_to_solve"] for r in records], "g")
+        metrics = {
+            "Return mean [95% CI]": _fmt(_interval(returns, "mean"), ".1f"),
+            "Return IQM [95% CI]": _fmt(_interval(returns, "iqm"), ".1f"),
+            **metrics,
+        }
+    row.update(metrics)
+    paper = paper_claims(spec)
+    if paper is not None:
+        row[f"Paper ({paper['metric']})"] = paper["methods"].get(method, DASH)
+    solved = _to_solve(records)
+    row["Solved"] = f"{len(solved)} of {len(records)}" if not external else DASH
+    if solved:
+        frames, iters = (float(np.median([r[k] for r in solved])) for k in ("frames_to_solve", "iterations_to_solve"))
+        row["Frames to solve (median of solved)"] = f"{frames:,.0f}"
+        row["Iterations to solve (median of solved)"] = f"{iters:g}"
+    row.update(provenance(records, page_dir))
     row["Notes"] = "; ".join(notes)
     return row
 
 
 def _table(rows: list[dict[str, str]]) -> list[str]:
-    cols = list(rows[0])
+    """A markdown table; the columns are the union of the rows' keys in first-seen order (missing cells: a dash),
+    and a to-solve column no row has is absent."""
+    cols: list[str] = []
+    for r in rows:
+        cols += [c for c in r if c not in cols]
+    if any(c.endswith("(median of solved)") for c in cols):  # keep the to-solve columns next to Solved
+        solve = [c for c in cols if c.endswith("(median of solved)")]
+        cols = [c for c in cols if c not in solve]
+        at = cols.index("Solved") + 1 if "Solved" in cols else len(cols)
+        cols[at:at] = solve
     lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
-    lines += ["| " + " | ".join(r[c] for c in cols) + " |" for r in rows]
+    lines += ["| " + " | ".join(r.get(c, DASH) for c in cols) + " |" for r in rows]
     return lines
 
 
@@ -102,49 +266,154 @@ def _protocol_line(spec: TaskSpec, n_starts: int) -> str:
     p = spec["protocol"]
     seeds = ", ".join(map(str, p["seeds"]))
     goals = " (one goal per seed, from the spec)" if p.get("goals") else ""
+    metric = "success rate" if p["metric"] == "success" else "return"
     return (
         f"Protocol: deterministic policy from {n_starts} test start(s){goals}; solved at success rate >= "
         f"{p['solved_threshold']:g}; budget {p['max_outer_iters']} outer iterations or {p['max_frames']:,} "
-        f"frames; seeds {seeds}; primary metric: {p['metric']}."
+        f"frames; seeds {seeds}; primary metric: {p['metric']} (rows ranked by the mean {metric})."
     )
 
 
-def aggregate(by_task: dict[str, dict[str, list[dict[str, Any]]]]) -> list[dict[str, str]]:
-    """Across tasks, per method present on two or more tasks: success mean and IQM over all its runs, with
-    intervals from the bootstrap stratified by task (runs are resampled within each task)."""
-    per_method: dict[str, dict[str, list[float]]] = defaultdict(dict)
-    for task, methods in by_task.items():
-        for method, records in methods.items():
-            per_method[method][task] = [r["success_rate"] for r in records]
+def _paper_line(spec: TaskSpec) -> list[str]:
+    paper = paper_claims(spec)
+    if paper is None:
+        return []
+    note = f"; {paper['note']}" if paper.get("note") else ""
+    metric = "success rate" if paper["metric"] == "success" else "return"
+    return [
+        f"Paper: {paper['reference']}{note}. The *Paper* column quotes or summarises what the paper's text states",
+        f"about each method's {metric} (never a number read off a plot).",
+        "",
+    ]
+
+
+def task_table(
+    spec: TaskSpec,
+    methods: dict[str, list[dict[str, Any]]],
+    verified: set[str] | None = None,
+    page_dir: str = PAGE_DIR,
+) -> list[str]:
+    """The ranked table of one task (see the module docstring for the rank rule)."""
+    intervals = {m: _interval(primary_scores(spec, rs), "mean") for m, rs in methods.items()}
     rows = []
-    for method in sorted(per_method, key=method_key):
-        strata = [per_method[method][t] for t in sorted(per_method[method])]
-        if len(strata) < 2:
-            continue
-        cells = {"Method": f"`{method}`", "Tasks": str(len(strata)), "Runs": str(sum(map(len, strata)))}
-        for name in ("mean", "iqm"):
-            point, lo, hi = stats.stratified_bootstrap(strata, stats.STATISTICS[name], confidence=CONFIDENCE)
-            cells[f"Success {name.upper() if name == 'iqm' else name} [95% CI]"] = f"{point:.3f} [{lo:.3f}, {hi:.3f}]"
-        cells["Task list"] = ", ".join(sorted(per_method[method]))
-        rows.append(cells)
+    for method, rank in ranked(intervals):
+        row = summarize(spec, method, methods[method], verified, page_dir)
+        rows.append({"Rank": rank, **row})
+    return _table(rows)
+
+
+def compared_tasks(by_task: dict[str, dict[str, list[dict[str, Any]]]]) -> tuple[list[str], list[str]]:
+    """(methods, tasks) of the all-tasks comparison: the methods with records on two or more tasks and the tasks
+    where each of them has records; while fewer than two such tasks remain, the method with the fewest tasks
+    (the last in method order among equals) leaves."""
+    tasks_of: dict[str, set[str]] = {}
+    for task, methods in by_task.items():
+        for m in methods:
+            tasks_of.setdefault(m, set()).add(task)
+    methods = sorted((m for m, ts in tasks_of.items() if len(ts) >= 2), key=method_key)
+
+    def common(ms: list[str]) -> set[str]:
+        return set.intersection(*(tasks_of[m] for m in ms)) if ms else set()
+
+    while len(methods) > 1 and len(common(methods)) < 2:
+        drop = min(reversed(methods), key=lambda m: len(tasks_of[m]))
+        methods.remove(drop)
+    tasks = sorted(common(methods))
+    return (methods, tasks) if len(tasks) >= 2 else ([], [])
+
+
+def aggregate(by_task: dict[str, dict[str, list[dict[str, Any]]]]) -> list[dict[str, str]]:
+    """Across the tasks of :func:`compared_tasks`, per compared method: success mean and IQM over its runs, with
+    intervals from the bootstrap stratified by task (runs are resampled within each task), ranked by the mean
+    with the rule of the task tables."""
+    methods, tasks = compared_tasks(by_task)
+    strata = {m: [[r["success_rate"] for r in by_task[t][m]] for t in tasks] for m in methods}
+    cis = {
+        m: {
+            name: stats.stratified_bootstrap(s, stats.STATISTICS[name], confidence=CONFIDENCE)
+            for name in ("mean", "iqm")
+        }
+        for m, s in strata.items()
+    }
+    rows = []
+    for method, rank in ranked({m: c["mean"] for m, c in cis.items()}):
+        rows.append(
+            {
+                "Rank": rank,
+                "Method": f"`{method}`",
+                "Tasks": str(len(tasks)),
+                "Runs": str(sum(map(len, strata[method]))),
+                "Success mean [95% CI]": _fmt(cis[method]["mean"], ".3f"),
+                "Success IQM [95% CI]": _fmt(cis[method]["iqm"], ".3f"),
+            }
+        )
     return rows
 
 
-def build_page(records_by_file: dict[str, list[dict[str, Any]]], verified: set[str] | None = None) -> str:
-    """The Markdown page from the records of every results file (see the module docstring)."""
+def _aggregate_section(by_task: dict[str, dict[str, list[dict[str, Any]]]]) -> list[str]:
+    rows = aggregate(by_task)
+    if not rows:
+        return []
+    methods, tasks = compared_tasks(by_task)
+    left = sorted({m for ms in by_task.values() for m in ms} - set(methods), key=method_key)
+    lines = [
+        "## All tasks (like with like, bootstrap stratified by task)",
+        "",
+        f"Success rate over the runs of each method on the same {len(tasks)} tasks, those where every method below",
+        f"has records: {', '.join(tasks)}. Averaging each method over the tasks it happens to have would",
+        "mix easy and hard tasks differently per method (a method run only on the easier tasks would look",
+        "better), so methods are compared on a common task set instead. Methods with records on two or more",
+        "tasks take part; while fewer than two common tasks remain, the method with the fewest tasks leaves.",
+        "The bootstrap resamples runs within each task separately (stratified, as rliable); ranks and ties as",
+        "in the task tables. The success rate is the one metric every task has (returns differ in scale).",
+        "",
+    ]
+    if left:
+        counts = {m: sum(m in ms for ms in by_task.values()) for m in left}
+        lines += [
+            "Not in this table: "
+            + ", ".join(f"`{m}` ({counts[m]} task{'s' if counts[m] != 1 else ''})" for m in left)
+            + ".",
+            "",
+        ]
+    return [*lines, *_table(rows), ""]
+
+
+def build_page(
+    records_by_file: dict[str, list[dict[str, Any]]], verified: set[str] | None = None, page_dir: str = PAGE_DIR
+) -> str:
+    """The Markdown page from the records of every results file (see the module docstring); ``page_dir`` is the
+    page's folder relative to the repository root, the base of the run-folder links."""
     lines = [
         "# barc-bench leaderboard",
         "",
         "Generated by `barc-bench leaderboard` from `leaderboard/results/*.jsonl` (one line per evaluated run,",
         "written by `barc-bench evaluate RUN_DIR`); do not edit by hand.",
         "",
-        "Per task and method: mean and interquartile mean (IQM) over seeds of the test-start success rate",
-        f"(return tasks: also of the mean return) with {CONFIDENCE:.0%} percentile-bootstrap intervals over seeds",
-        f"({stats.DEFAULT_REPS} resamples, seed {stats.DEFAULT_SEED}); *Solved* counts the seeds whose training log",
-        "reached the solved threshold; frames / iterations to solve are medians over seeds, a seed that never solved",
-        "counting as infinity. Only the latest record (last line) per (task, method, seed) counts.",
-        "A row is **unverified** unless `barc-bench verify --update` re-derived each of its records from the run",
-        "folder and policy file (listed in `results/verified.json`).",
+        "How to read a table:",
+        "",
+        "- **Rank.** Rows are ranked by the mean over seeds of the task's primary metric (the protocol's: success",
+        "  rate, or return), best first. A method's rank is 1 + the number of methods whose 95% interval of that",
+        "  mean lies entirely above its own; methods whose intervals overlap can share a rank, shown as `=N` (a",
+        "  tie: the seeds do not separate them). Ties are ordered by the mean. Ranks count the methods clearly",
+        "  ahead, so they can skip (=1, =1, 3).",
+        "- **Statistics.** Mean and interquartile mean (IQM) over seeds of the test-start success rate (return",
+        f"  tasks: also of the mean return) with {CONFIDENCE:.0%} percentile-bootstrap intervals over seeds",
+        f"  ({stats.DEFAULT_REPS} resamples, seed {stats.DEFAULT_SEED}). Only the latest record (last line) per"
+        " (task, method, seed) counts.",
+        "- **Paper.** What the paper states for the method on that task (from the task's spec file), quoted or",
+        "  summarised from its text; the paper gives most results as curves only.",
+        "- **To solve.** *Solved* counts the seeds whose training log reached the solved threshold (k of n); frames",
+        "  and iterations to solve are medians over those seeds only (few solved seeds: a median of few runs). A",
+        "  table where no seed solved has no to-solve columns.",
+        "- **Provenance.** *Frames* is the median of the runs' total training frames; *CPU-hours* the training",
+        "  wall time summed over seeds, in hours (a population's shared work is split between its seeds; threads",
+        "  are not multiplied in), with the machines' CPU models; *Commit* the checkout(s) that evaluated the runs",
+        "  (`-dirty`: uncommitted changes); *Date* the evaluation date(s); *Runs* links the run folders (config,",
+        "  log, policies). Outside agents' frames and CPU-hours are their own declarations, marked (declared), and",
+        "  *Runs* links their source.",
+        "- A row is **unverified** unless `barc-bench verify --update` re-derived each of its records from the run",
+        "  folder and policy file (listed in `results/verified.json`).",
         "",
     ]
     by_task: dict[str, dict[str, list[dict[str, Any]]]] = {}
@@ -158,8 +427,14 @@ def build_page(records_by_file: dict[str, list[dict[str, Any]]], verified: set[s
             "",
         ]
         return "\n".join(lines)
+    agents: dict[str, dict[str, Any]] = {}
+    for methods in by_task.values():
+        for m, rs in methods.items():
+            for r in sorted(rs, key=lambda r: (r["task"], r["seed"])):
+                if is_external(r) and m not in agents:
+                    agents[m] = r.get("agent") or {}
     methods = sorted({m for ms in by_task.values() for m in ms}, key=method_key)
-    lines += ["Methods:", ""] + [f"- `{m}`: {describe_method(m)}" for m in methods] + [""]
+    lines += ["Methods:", ""] + [f"- `{m}`: {describe_method(m, agents.get(m))}" for m in methods] + [""]
     for name in sorted(by_task):
         spec = load_spec(name)
         methods = by_task[name]
@@ -171,20 +446,11 @@ def build_page(records_by_file: dict[str, list[dict[str, Any]]], verified: set[s
             "",
             _protocol_line(spec, max(n_starts)),
             "",
+            *_paper_line(spec),
         ]
-        lines += _table([summarize(spec, m, methods[m], verified) for m in sorted(methods, key=method_key)])
+        lines += task_table(spec, methods, verified, page_dir)
         lines.append("")
-    agg = aggregate(by_task)
-    if agg:
-        lines += [
-            "## All tasks (bootstrap stratified by task)",
-            "",
-            "Success rate over every run of a method on every task it has results for; the bootstrap",
-            "resamples runs within each task separately (stratified, as rliable).",
-            "",
-        ]
-        lines += _table(agg)
-        lines.append("")
+    lines += _aggregate_section(by_task)
     return "\n".join(lines)
 
 
