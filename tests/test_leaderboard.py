@@ -30,7 +30,7 @@ def _row(page: str, section: str, method: str) -> dict[str, str]:
     header = [c.strip() for c in lines[0].strip("|").split("|")]
     for line in lines[2:]:
         cells = [c.strip() for c in line.strip("|").split("|")]
-        if cells[0] == f"`{method}`":
+        if cells[header.index("Method")] == f"`{method}`":
             return dict(zip(header, cells, strict=True))
     raise AssertionError(f"no row {method} in {section}")
 
@@ -43,17 +43,17 @@ def test_mean_and_iqm_match_hand_computed_numbers(page):
     assert row["Seeds"] == "5"
     assert row["Success mean [95% CI]"].startswith("0.964 [")
     assert row["Success IQM [95% CI]"].startswith("0.973 [")
-    assert row["Solved"] == "4/5"
-    assert row["Frames to solve (median)"] == "200,000"  # [1e5, 1.5e5, 2e5, 3e5, never]
-    assert row["Iterations to solve (median)"] == "10"
+    assert row["Solved"] == "4 of 5"
+    assert row["Frames to solve (median of solved)"] == "175,000"  # [1e5, 1.5e5, 2e5, 3e5]; seed 3 never solved
+    assert row["Iterations to solve (median of solved)"] == "9"  # [5, 8, 10, 15]
     assert row["Notes"] == "**unverified** (5 of 5 records)"  # the fixtures have no run folders to verify
     rnd = _row(page, "Car", "random")
     assert rnd["Success mean [95% CI]"].startswith("0.300 [") and rnd["Success IQM [95% CI]"].startswith("0.300 [")
-    assert rnd["Frames to solve (median)"] == "not reached"
+    assert rnd["Frames to solve (median of solved)"] == "—" and rnd["Solved"] == "0 of 5"
     quad = _row(page, "PlanarQuad", "barc")
     assert quad["Return mean [95% CI]"].startswith("876.0 [")
     assert quad["Return IQM [95% CI]"].startswith("933.3 [")  # (900 + 940 + 960) / 3
-    assert quad["Frames to solve (median)"] == "150,000"
+    assert quad["Frames to solve (median of solved)"] == "150,000"
     dense = _row(page, "PlanarQuad", "none@PlanarQuadDense")
     assert dense["Return mean [95% CI]"].startswith("-610.0 [")
 
@@ -147,3 +147,254 @@ def test_committed_results_verify():
     assert all(
         record_digest(r) in listed for rs in read_all(repo / "leaderboard" / "results").values() for r in latest(rs)
     )
+
+
+# -- issue 26: ranking, provenance, paper column, to-solve, like-with-like, outside agents ------------------------
+TEMPLATE = read_all(FIXTURES)["Car"][1]  # a complete, valid record to vary (Car, barc, seed 0)
+
+
+def _rec(task: str, method: str, seed: int, success: float, **over) -> dict:
+    """A record built in memory from the fixture template (never validated: outside agents' records may not be)."""
+    from barc_bench.spec import goal_for_seed, load_spec
+
+    spec = load_spec(task)
+    r = {
+        **TEMPLATE,
+        "task": spec.id,
+        "train_task": spec.id,
+        "method": method,
+        "curriculum": method.split("@")[0],
+        "seed": seed,
+        "goal": list(g) if (g := goal_for_seed(spec, seed)) else None,
+        "success_rate": success,
+        "mean_return": success,
+        "solved": success >= spec["protocol"]["solved_threshold"],
+        "iterations_to_solve": None,
+        "frames_to_solve": None,
+        "run_dir": f"leaderboard/runs/{spec.name}/{method}/seed{seed}",
+    }
+    r.update(over)
+    return r
+
+
+def _board(*groups: list[dict]) -> dict[str, list[dict]]:
+    out: dict[str, list[dict]] = {}
+    for g in groups:
+        for r in g:
+            out.setdefault(r["task"], []).append(r)
+    return out
+
+
+def _rows(page: str, section: str) -> list[dict[str, str]]:
+    block = page.split(f"## {section} ")[1].split("\n## ")[0]
+    lines = [line for line in block.splitlines() if line.startswith("|")]
+    header = [c.strip() for c in lines[0].strip("|").split("|")]
+    return [dict(zip(header, [c.strip() for c in line.strip("|").split("|")], strict=True)) for line in lines[2:]]
+
+
+def _seeds(task: str, method: str, successes: list[float], **over) -> list[dict]:
+    return [_rec(task, method, s, v, **over) for s, v in enumerate(successes)]
+
+
+def test_rank_rule_counts_the_intervals_entirely_above():
+    from barc_bench.benchmark.page import ranked, ranks
+
+    # a is clearly ahead of c only; b overlaps both: ranks 1, 1, 2 (a tie at the top)
+    cis = {"a": (0.9, 0.8, 1.0), "b": (0.6, 0.3, 0.85), "c": (0.4, 0.2, 0.5)}
+    assert ranks(cis) == {"a": 1, "b": 1, "c": 2}
+    assert ranked(cis) == [("a", "=1"), ("b", "=1"), ("c", "2")]
+    # two methods clearly ahead of the third: the rank skips (=1, =1, 3)
+    cis = {"a": (0.9, 0.8, 1.0), "b": (0.85, 0.7, 0.95), "c": (0.1, 0.0, 0.2)}
+    assert ranked(cis) == [("a", "=1"), ("b", "=1"), ("c", "3")]
+    assert ranked({"x": (1.0, 1.0, 1.0), "y": (0.0, 0.0, 0.0)}) == [("x", "1"), ("y", "2")]
+
+
+def test_rows_are_ranked_by_the_primary_metric_best_first():
+    # the user's CarControlBias case: the method with the higher mean comes first, even when it is a built-in
+    # listed later in the registry
+    board = _board(
+        _seeds("Car", "barc", [0.0, 0.05, 0.1, 0.05, 0.1]),
+        _seeds("Car", "random", [0.2, 0.1, 0.15, 0.1, 0.2]),
+        _seeds("Car", "none", [0.9, 1.0, 0.95, 1.0, 0.97]),
+    )
+    rows = _rows(build_page(board), "Car")
+    assert [r["Method"] for r in rows] == ["`none`", "`random`", "`barc`"]
+    assert [r["Rank"] for r in rows] == ["1", "2", "3"]  # seeds separate all three
+    # the quad ranks by the return (its protocol metric), not by the success rate
+    quad = _board(
+        _seeds("PlanarQuad", "barc", [1.0] * 10, mean_return=-100.0),
+        _seeds("PlanarQuad", "none", [0.0] * 10, mean_return=-50.0),
+    )
+    rows = _rows(build_page(quad), "PlanarQuad")
+    assert [r["Method"] for r in rows] == ["`none`", "`barc`"]
+    assert list(rows[0])[3] == "Return mean [95% CI]"  # the ranking metric is the first number of a row
+
+
+def test_overlapping_intervals_are_ties():
+    board = _board(
+        _seeds("Car", "barc", [0.0, 1.0, 0.0, 1.0, 0.5]),  # wide interval
+        _seeds("Car", "random", [0.4, 0.5, 0.45, 0.5, 0.4]),
+        _seeds("Car", "none", [0.0, 0.0, 0.0, 0.0, 0.0]),
+    )
+    rows = _rows(build_page(board), "Car")
+    assert [(r["Method"], r["Rank"]) for r in rows] == [("`barc`", "=1"), ("`random`", "=1"), ("`none`", "3")]  # both clear of none
+
+
+def test_committed_page_rows_are_in_rank_order():
+    root = Path(__file__).resolve().parent.parent / "leaderboard"
+    page = (root / "README.md").read_text()
+    for section in [s.split(" ")[0] for s in page.split("\n## ")[1:]]:
+        ranks_ = [int(r["Rank"].lstrip("=")) for r in _rows(page, section)]
+        assert ranks_ == sorted(ranks_), section
+    ccb = [r["Method"] for r in _rows(page, "CarControlBias")]
+    assert ccb.index("`none`") < ccb.index("`barc`")  # none's 0.180 above barc's 0.060 (issue 26)
+
+
+def test_provenance_columns():
+    recs = [
+        _rec(
+            "Car",
+            "barc",
+            s,
+            0.5,
+            total_frames=f,
+            wall_time=1800.0,
+            git_commit="0123456789abcdef0123456789abcdef01234567" + ("-dirty" if s == 0 else ""),
+            timestamp=f"2026-01-0{1 + s % 2}T12:00:00+00:00",
+            machine={"cpu_count": 2, "cpu_model": "Test CPU", "platform": "test"},
+        )
+        for s, f in enumerate([100, 300, 200, 400])
+    ]
+    row = _rows(build_page(_board(recs)), "Car")[0]
+    assert row["Frames (median)"] == "250"
+    assert row["CPU-hours"] == "2.00 (Test CPU)"  # 4 x 1800 s
+    assert row["Commit"] == "`0123456`, `0123456-dirty`"
+    assert row["Date"] == "2026-01-01 to 2026-01-02"
+    assert row["Runs"] == "[runs/Car/barc](runs/Car/barc)"  # relative to the page, leaderboard/README.md
+    one = _rows(build_page(_board(recs[:1])), "Car")[0]
+    assert one["Runs"] == "[runs/Car/barc/seed0](runs/Car/barc/seed0)" and one["Date"] == "2026-01-01"
+
+
+def test_committed_page_links_resolve_to_run_folders():
+    import re
+
+    root = Path(__file__).resolve().parent.parent / "leaderboard"
+    links = re.findall(r"\]\(((?!https?://)[^)]+)\)", (root / "README.md").read_text())
+    assert links and all((root / link).is_dir() for link in links), [x for x in links if not (root / x).is_dir()]
+
+
+def test_paper_column_comes_from_the_task_files():
+    from barc_bench.spec import load_spec, paper_claims
+
+    board = _board(_seeds("Car", "barc", [1.0] * 5), _seeds("Car", "random", [0.3] * 5))
+    board |= _board(_seeds("CarReleased", "barc", [1.0] * 5), _seeds("CarWideControl", "barc", [1.0] * 5))
+    page = build_page(board)
+    car = load_spec("Car")["paper"]
+    for method in ("barc", "random"):
+        assert _row(page, "Car", method)[f"Paper ({car['metric']})"] == car["methods"][method]
+    assert car["reference"] in page.split("## Car ")[1].split("\n## ")[0]
+    # CarReleased shows Car's statements (same_as) with its own note; CarWideControl has none
+    released = paper_claims(load_spec("CarReleased"))
+    assert released["methods"] == car["methods"] and released["note"] == load_spec("CarReleased")["paper"]["note"]
+    assert _row(page, "CarReleased", "barc")["Paper (success)"] == car["methods"]["barc"]
+    assert not any(c.startswith("Paper") for c in _row(page, "CarWideControl", "barc"))
+    quad = load_spec("PlanarQuad")["paper"]["methods"]
+    assert "none@PlanarQuadDense" in quad  # the smoothed-reward baseline is a row of the PlanarQuad table
+
+
+def test_to_solve_medians_count_solved_seeds_only():
+    solved = {"iterations_to_solve": 10, "frames_to_solve": 1000}
+    recs = [_rec("Car", "barc", s, 0.5) for s in range(5)]
+    recs[1] |= solved
+    recs[3] |= {"iterations_to_solve": 20, "frames_to_solve": 3000}
+    page = build_page(_board(recs, _seeds("Car", "none", [0.0] * 5)))
+    row = _row(page, "Car", "barc")
+    assert row["Solved"] == "2 of 5"
+    assert row["Iterations to solve (median of solved)"] == "15"
+    assert row["Frames to solve (median of solved)"] == "2,000"
+    assert _row(page, "Car", "none")["Iterations to solve (median of solved)"] == "—"
+    # nothing solved in a table: no to-solve columns at all
+    row = _row(build_page(_board(_seeds("Car", "none", [0.0] * 5))), "Car", "none")
+    assert row["Solved"] == "0 of 5" and not any("to solve" in c for c in row)
+    assert stats.median_of_solved([None, 3, None, 1]) == (2.0, 2) and stats.median_of_solved([None]) == (None, 0)
+
+
+def test_all_tasks_table_compares_like_with_like():
+    from barc_bench.benchmark.page import compared_tasks
+
+    board = _board(
+        _seeds("Car", "barc", [1.0] * 5),
+        _seeds("CarOversteer", "barc", [1.0] * 5),
+        _seeds("CarReleased", "barc", [1.0] * 5),  # barc only: not in the comparison
+        _seeds("Car", "none", [0.0] * 5),
+        _seeds("CarOversteer", "none", [0.0] * 5),
+        _seeds("CarWideControl", "random", [0.5] * 5),  # one task: left out
+    )
+    by_task = {}
+    for recs in board.values():
+        for r in recs:
+            by_task.setdefault(r["task"].split("/")[1].split("-")[0], {}).setdefault(r["method"], []).append(r)
+    assert compared_tasks(by_task) == (["barc", "none"], ["Car", "CarOversteer"])
+    page = build_page(board)
+    row = _row(page, "All tasks", "barc")
+    assert row["Tasks"] == "2" and row["Runs"] == "10" and row["Success mean [95% CI]"].startswith("1.000 [")
+    assert "Car, CarOversteer." in page and "Not in this table: `random` (1 task)." in page
+    # methods with disjoint tasks: the one with fewest tasks (the later one among equals) leaves
+    disjoint = {"Car": {"barc": []}, "CarOversteer": {"barc": []}, "PlanarQuad": {"none": []}, "CarReleased": {}}
+    disjoint["CarReleased"]["none"] = []
+    assert compared_tasks(disjoint) == (["barc"], ["Car", "CarOversteer"])
+    assert compared_tasks({"Car": {"barc": []}}) == ([], [])
+
+
+def _external(task: str, method: str, seed: int, success: float, source: str, cpu_hours: float | None) -> dict:
+    r = _rec(task, method, seed, success, curriculum="external")
+    for key in ("iterations_to_solve", "frames_to_solve", "total_iterations", "wall_time", "budget", "run_dir"):
+        r.pop(key)
+    r["agent"] = {
+        "format": "onnx",
+        "policy_file": f"agents/{method}/seed{seed}.onnx",
+        "source": source,
+        "declared": {"frames": 1_000_000 * (seed + 1), "cpu_hours": cpu_hours},
+    }
+    return r
+
+
+def test_outside_agents_render_with_declared_compute():
+    from barc_bench.benchmark.page import describe_method
+
+    url = "https://example.org/my-agent"
+    ext = [_external("Car", "my-agent", s, 0.9, url, 1.25) for s in range(5)]
+    commit = [_external("Car", "their_ppo", s, 0.1, "abcdef0123456789abcdef0123456789abcdef01", None) for s in range(5)]
+    page = build_page(_board(ext, commit, _seeds("Car", "barc", [0.5] * 5)))
+    row = _row(page, "Car", "my-agent")
+    assert row["Rank"] == "1" and row["Solved"] == "—"
+    assert row["Frames (median)"] == "3,000,000 (declared)"  # median of 1e6 .. 5e6
+    assert row["CPU-hours"] == "6.25 (declared)" and row["Runs"] == f"[{url}]({url})"
+    assert row["Paper (success)"] == "—"  # the paper has no statement for an outside agent
+    other = _row(page, "Car", "their_ppo")
+    assert other["CPU-hours"] == "— (declared)" and other["Runs"] == "`abcdef012345`"
+    assert f"- `my-agent`: outside agent, policy format `onnx`, source [{url}]({url})" in page
+    # unknown names never crash the descriptions
+    assert "not a built-in curriculum" in describe_method("someone-else")
+    assert "not a registered task" in describe_method("none@NoSuchTask")
+    # a declared budget above the protocol's is noted
+    big = [_external("Car", "big", s, 1.0, url, 1.0) | {"agent": {**ext[0]["agent"]}} for s in range(5)]
+    for r in big:
+        r["agent"]["declared"] = {"frames": 10**9, "cpu_hours": 1.0}
+    assert "declare more frames than the protocol's" in _row(build_page(_board(big)), "Car", "big")["Notes"]
+
+
+def test_rebuild_is_byte_identical_and_order_free():
+    url = "https://example.org/my-agent"
+    recs = [
+        *_seeds("Car", "barc", [0.2, 0.4, 0.6, 0.8, 1.0]),
+        *_seeds("Car", "none", [0.0, 0.1, 0.0, 0.1, 0.0]),
+        *[_external("Car", "my-agent", s, 0.5, url, 2.0) for s in range(5)],
+        *_seeds("PlanarQuad", "barc", [1.0] * 10, mean_return=900.0),
+        *_seeds("PlanarQuad", "none", [0.0] * 10, mean_return=-400.0),
+    ]
+    a = build_page(_board(recs)).encode()
+    shuffled = recs[:]
+    random.Random(1).shuffle(shuffled)
+    b = build_page(dict(reversed(_board(shuffled).items()))).encode()
+    assert a == b == build_page(_board(recs)).encode()

@@ -135,10 +135,6 @@ def _short_commit(commit: Any) -> str:
     )
 
 
-def _to_solve(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    return [r for r in records if r.get("iterations_to_solve") is not None]
-
-
 def _declared(record: dict[str, Any]) -> dict[str, Any]:
     return (record.get("agent") or {}).get("declared") or {}
 
@@ -235,11 +231,11 @@ def summarize(
     paper = paper_claims(spec)
     if paper is not None:
         row[f"Paper ({paper['metric']})"] = paper["methods"].get(method, DASH)
-    solved = _to_solve(records)
-    row["Solved"] = f"{len(solved)} of {len(records)}" if not external else DASH
-    if solved:
-        frames, iters = (float(np.median([r[k] for r in solved])) for k in ("frames_to_solve", "iterations_to_solve"))
-        row["Frames to solve (median of solved)"] = f"{frames:,.0f}"
+    iters, k = stats.median_of_solved([r.get("iterations_to_solve") for r in records])
+    row["Solved"] = f"{k} of {len(records)}" if not external else DASH
+    if iters is not None:
+        frames, _ = stats.median_of_solved([r.get("frames_to_solve") for r in records])
+        row["Frames to solve (median of solved)"] = DASH if frames is None else f"{frames:,.0f}"
         row["Iterations to solve (median of solved)"] = f"{iters:g}"
     row.update(provenance(records, page_dir))
     row["Notes"] = "; ".join(notes)

@@ -86,9 +86,9 @@ def bootstrap_curve(
     return m, np.minimum(lo, m), np.maximum(hi, m)
 
 
-def median_with_unsolved(values: Sequence[float | None]) -> float | None:
-    """Median where ``None`` (never solved) counts as +infinity; None if the median itself is unsolved."""
-    if not values:
-        return None
-    med = float(np.median([np.inf if v is None else float(v) for v in values]))
-    return None if not np.isfinite(med) else med
+def median_of_solved(values: Sequence[float | None]) -> tuple[float | None, int]:
+    """(median over the solved seeds, how many solved): ``None`` marks a seed that never solved and is left out
+    (a median over all seeds with unsolved ones as infinity is undefined as soon as half never solved); the
+    median is None when no seed solved."""
+    solved = [float(v) for v in values if v is not None]
+    return (float(np.median(solved)) if solved else None), len(solved)
