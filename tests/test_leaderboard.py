@@ -237,7 +237,8 @@ def test_overlapping_intervals_are_ties():
         _seeds("Car", "none", [0.0, 0.0, 0.0, 0.0, 0.0]),
     )
     rows = _rows(build_page(board), "Car")
-    assert [(r["Method"], r["Rank"]) for r in rows] == [("`barc`", "=1"), ("`random`", "=1"), ("`none`", "3")]  # both clear of none
+    # barc and random overlap (a tie, ordered by the mean); both intervals lie above none's
+    assert [(r["Method"], r["Rank"]) for r in rows] == [("`barc`", "=1"), ("`random`", "=1"), ("`none`", "3")]
 
 
 def test_committed_page_rows_are_in_rank_order():
