@@ -121,3 +121,49 @@ def test_suite_task_names_are_unique(tmp_path, monkeypatch):
     _write(tmp_path, "shadow.toml", 'extends = "car.toml"\n[task]\nname = "Shadow"\n')  # inherits suite_task
     with pytest.raises(SpecError, match="suite task car/nominal is also car.toml's"):
         _specs_in(monkeypatch, tmp_path)
+
+
+def test_paper_table_is_not_inherited():
+    """[paper] is what the paper reports for the file's own task: a variant states its own or has none."""
+    assert load_spec("Car")["paper"]["metric"] == "success"
+    assert load_spec("CarControlNoise").get("paper") is None  # extends car.toml, not in the paper
+    assert load_spec("PlanarQuadDense").get("paper") is None
+    assert load_spec("CarOversteer")["paper"]["same_as"] == "CarControlBias"
+
+
+_PAPER = '[paper]\nreference = "Sec. V-A"\nmetric = "success"\n[paper.methods]\nbarc = "> 0.95"\n'
+
+
+@pytest.mark.parametrize(
+    "table, message",
+    [
+        (_PAPER.replace('metric = "success"', 'metric = "speed"'), "paper.metric' must be one of"),
+        (_PAPER.replace('reference = "Sec. V-A"\n', ""), "missing key 'paper.reference'"),
+        (_PAPER.replace("metric", 'figure = "Fig. 1"\nmetric'), "unknown key 'paper.figure'"),
+        (_PAPER.replace("barc =", '"Bad Name" ='), "paper.methods.Bad Name' is not a method name"),
+        (_PAPER.replace('"> 0.95"', '""'), "paper.methods.barc' must be a statement"),
+        (_PAPER.replace('"> 0.95"', '"a | b"'), "without '|'"),
+        (_PAPER.replace('"> 0.95"', "0.95"), "paper.methods.barc' must be a statement"),
+        ('[paper]\nsame_as = "Car"\nmetric = "success"\n', "unknown key 'paper.metric' with 'paper.same_as'"),
+        ('[paper]\nsame_as = "car"\n', "paper.same_as' must be a task name"),
+        ('[paper]\nreference = "x"\nmetric = "success"\nmethods = {}\n', r"\[paper.methods\] needs at least one"),
+    ],
+)
+def test_bad_paper_tables_fail_in_the_loader(tmp_path, table, message):
+    _write(tmp_path, "car.toml", (data_dir("tasks") / "car.toml").read_text())
+    bad = _write(tmp_path, "bad.toml", 'extends = "car.toml"\n[task]\nname = "Bad"\n' + table)
+    with pytest.raises(SpecError, match="bad.toml: .*" + message):
+        load_spec_file(bad)
+
+
+def test_paper_same_as_must_name_a_task_with_its_own_statements(tmp_path, monkeypatch):
+    from barc_bench.spec import paper_claims
+
+    tasks = data_dir("tasks")
+    _write(tmp_path, "car.toml", (tasks / "car.toml").read_text())
+    _write(tmp_path, "v.toml", 'extends = "car.toml"\n[task]\nname = "V"\nsuite_task = "v"\n[paper]\nsame_as = "Car"\n')
+    specs = _specs_in(monkeypatch, tmp_path)
+    assert paper_claims(specs["V"])["methods"] == specs["Car"]["paper"]["methods"]
+    _write(tmp_path, "w.toml", 'extends = "car.toml"\n[task]\nname = "W"\nsuite_task = "w"\n[paper]\nsame_as = "V"\n')
+    with pytest.raises(SpecError, match=r"w\.toml: key 'paper.same_as' = 'V' must name a task whose \[paper\]"):
+        _specs_in(monkeypatch, tmp_path)
