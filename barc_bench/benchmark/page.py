@@ -10,7 +10,9 @@ Conventions (the page states each of them too):
   rate, or the return), best first. A method's rank is 1 + the number of methods whose 95 % interval of that
   mean lies entirely above its own (their low end above its high end), so methods whose intervals overlap
   can share a rank; a shared rank is a tie, shown as ``=N``. Rows of one rank are ordered by the mean, then by
-  the curricula registry's order.
+  the curricula registry's order. Ranks count the methods clearly ahead, so they can skip (=1, =1, 3), and a
+  method with a wide interval can share the leaders' rank above a method with a higher mean but a narrow
+  interval below theirs.
 - **To solve.** Frames and outer iterations to solve are medians over the seeds whose training log reached
   the solved threshold only, beside the *Solved* count (k of n); a table where no seed solved has no such
   columns.
@@ -139,14 +141,27 @@ def _declared(record: dict[str, Any]) -> dict[str, Any]:
     return (record.get("agent") or {}).get("declared") or {}
 
 
+def _frames(record: dict[str, Any]) -> float | None:
+    """Training frames: the run log's, or an outside agent's declaration."""
+    return _declared(record).get("frames") if is_external(record) else record.get("total_frames")
+
+
+def _hours(record: dict[str, Any]) -> float | None:
+    """Training hours: the run log's wall time / 3600, or an outside agent's declared CPU-hours."""
+    if is_external(record):
+        return _declared(record).get("cpu_hours")
+    wall = record.get("wall_time")
+    return None if wall is None else wall / 3600
+
+
 def _run_folders(records: list[dict[str, Any]], page_dir: str) -> str:
-    """Links to the run folders (one per distinct parent of two or more seeds' folders) or outside sources."""
+    """Links to the run folders (the parent folder when several seeds' folders share it; absolute paths only
+    named) and to outside agents' sources (a link for a URL, else the first 12 characters, a commit)."""
     cells: list[str] = []
-    sources = sorted({str((r.get("agent") or {}).get("source")) for r in records if is_external(r)} - {"None"})
-    cells += [_link(s, s if s.startswith("http") else s[:12]) for s in sources]
+    sources = sorted({str(r["agent"]["source"]) for r in records if (r.get("agent") or {}).get("source")})
+    cells += [_link(s, None if s.startswith("http") else s[:12]) for s in sources]
     dirs = sorted({str(r["run_dir"]) for r in records if not is_external(r) and r.get("run_dir")})
-    parents = sorted({posixpath.dirname(d) or d for d in dirs}) if len(dirs) > 1 else dirs
-    for d in parents:
+    for d in sorted({posixpath.dirname(d) or d for d in dirs}) if len(dirs) > 1 else dirs:
         if posixpath.isabs(d):
             cells.append(f"`{d}`")
         else:
@@ -156,28 +171,23 @@ def _run_folders(records: list[dict[str, Any]], page_dir: str) -> str:
 
 
 def provenance(records: list[dict[str, Any]], page_dir: str = PAGE_DIR) -> dict[str, str]:
-    """The provenance cells of one row: Frames (median of ``total_frames``; an outside agent's declared frames),
-    CPU-hours (sum of ``wall_time`` / 3600 and the CPU models; declared ones for outside agents), Commit,
-    Date (first to last evaluation) and Runs (links)."""
-    frames = [r["total_frames"] if not is_external(r) else _declared(r).get("frames") for r in records]
-    declared = any(is_external(r) for r in records)
-    mark = " (declared)" if declared else ""
-    known = [f for f in frames if f is not None]
-    frames_cell = f"{float(np.median(known)):,.0f}{mark}" if len(known) == len(frames) and known else DASH
-    hours = [r.get("wall_time") / 3600 if not is_external(r) else _declared(r).get("cpu_hours") for r in records]
-    if any(h is None for h in hours):
-        hours_cell = DASH + mark
-    else:
-        hours_cell = f"{sum(hours):.2f}{mark}"
-        cpus = sorted({str((r.get("machine") or {}).get("cpu_model")) for r in records if not is_external(r)})
-        if cpus:
-            hours_cell += f" ({', '.join(cpus)})"
+    """The provenance cells of one row: Frames (median over seeds), CPU-hours (sum over seeds, with the CPU
+    models), Commit, Date (first to last evaluation) and Runs (links). Outside agents' frames and hours are
+    their declarations, marked "(declared)"; a value some record lacks is a dash."""
+    mark = " (declared)" if any(is_external(r) for r in records) else ""
+    frames = [_frames(r) for r in records]
+    frames_cell = DASH if None in frames else f"{float(np.median(frames)):,.0f}"
+    hours = [_hours(r) for r in records]
+    hours_cell = DASH if None in hours else f"{sum(hours):.2f}"
+    cpus = sorted({str(r["machine"]["cpu_model"]) for r in records if not is_external(r) and r.get("machine")})
+    if cpus and None not in hours:
+        hours_cell += f" ({', '.join(cpus)})"
     commits = sorted({_short_commit(r.get("git_commit")) for r in records})
     dates = sorted({str(r["timestamp"])[:10] for r in records if r.get("timestamp")})
     date_cell = DASH if not dates else dates[0] if len(dates) == 1 else f"{dates[0]} to {dates[-1]}"
     return {
-        "Frames (median)": frames_cell,
-        "CPU-hours": hours_cell,
+        "Frames (median)": frames_cell + mark,
+        "CPU-hours": hours_cell + mark,
         "Commit": ", ".join(f"`{c}`" for c in commits),
         "Date": date_cell,
         "Runs": _run_folders(records, page_dir),
@@ -243,8 +253,8 @@ def summarize(
 
 
 def _table(rows: list[dict[str, str]]) -> list[str]:
-    """A markdown table; the columns are the union of the rows' keys in first-seen order (missing cells: a dash),
-    and a to-solve column no row has is absent."""
+    """A markdown table; the columns are the union of the rows' keys in first-seen order (missing cells: a dash,
+    a column no row has is absent, the to-solve columns follow *Solved*); a ``|`` in a cell is escaped."""
     cols: list[str] = []
     for r in rows:
         cols += [c for c in r if c not in cols]
@@ -254,7 +264,7 @@ def _table(rows: list[dict[str, str]]) -> list[str]:
         at = cols.index("Solved") + 1 if "Solved" in cols else len(cols)
         cols[at:at] = solve
     lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
-    lines += ["| " + " | ".join(r.get(c, DASH) for c in cols) + " |" for r in rows]
+    lines += ["| " + " | ".join(r.get(c, DASH).replace("|", "\\|") for c in cols) + " |" for r in rows]
     return lines
 
 
