@@ -2,9 +2,14 @@
 
 ``import barc_bench`` registers every task of ``tasks/*.toml`` with gymnasium as ``barc_bench/<Name>-v0``.
 Headless rendering uses EGL unless ``MUJOCO_GL`` is already set (it must be set before mujoco is imported).
+
+Names that need torch or mujoco (:func:`evaluate_agent`, ...) are imported on first use (module ``__getattr__``),
+so ``import barc_bench`` stays fast. ``from barc_bench import suite`` is the dm_control suite.
 """
 
+import importlib
 import os
+from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -17,6 +22,27 @@ from barc_bench.spec import (  # noqa: E402
 )
 
 __version__ = "0.1.0"
-__all__ = ["get_spec", "load_spec", "make", "register_all", "task_ids"]
+
+# Lazily exported names: name -> "module:attribute", imported on first access.
+_LAZY = {
+    "evaluate_agent": "barc_bench.benchmark.agents:evaluate_agent",
+    "load_mlp": "barc_bench.rl.mlp_file:load_mlp",
+}
+
+__all__ = ["get_spec", "load_spec", "make", "register_all", "task_ids", *_LAZY]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _LAZY:
+        raise AttributeError(f"module 'barc_bench' has no attribute {name!r}")
+    module, attr = _LAZY[name].split(":")
+    value = getattr(importlib.import_module(module), attr)
+    globals()[name] = value  # later accesses skip __getattr__
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 register_all()

@@ -333,19 +333,20 @@ def _publish(p: argparse.ArgumentParser):
     return run
 
 
-@command("evaluate", "evaluate a run's policy on its task's protocol and append a leaderboard record")
+@command("evaluate", "evaluate a run's policy on its task's protocol and append a result record (./results)")
 def _evaluate(p: argparse.ArgumentParser):
     p.add_argument("run_dir", metavar="RUN_DIR", help="run folder (config.json, log.jsonl, policies/)")
     p.add_argument("--iteration", type=int, help="outer iteration whose policy to evaluate (default: the last)")
     p.add_argument(
-        "--results-dir", help="folder of <task name>.jsonl files (default: ./leaderboard/results of the project here)"
+        "--results-dir",
+        help="folder of <task name>.jsonl files (default: ./results; the leaderboard: barc-bench submit)",
     )
 
     def run(args: argparse.Namespace) -> int:
         from barc_bench.benchmark.results import results_path
-        from barc_bench.benchmark.scoring import default_results_dir, evaluate_run
+        from barc_bench.benchmark.scoring import evaluate_run, user_results_dir
 
-        results_dir = args.results_dir or default_results_dir()
+        results_dir = args.results_dir or user_results_dir()
         rec = evaluate_run(args.run_dir, iteration=args.iteration, results_dir=results_dir)
         path = results_path(results_dir, rec["task"])
         print(
@@ -354,6 +355,49 @@ def _evaluate(p: argparse.ArgumentParser):
             f"-> {path}"
         )
         return 0
+
+    return run
+
+
+@command("evaluate-agent", "score an outside agent's barc-bench-mlp-v1 policy file and append its record (./results)")
+def _evaluate_agent(p: argparse.ArgumentParser):
+    p.add_argument("policy_file", metavar="POLICY", help="a barc-bench-mlp-v1 file (.npz; docs/agents.md)")
+    p.add_argument("--task", required=True, help="task id or name, e.g. barc_bench/Car-v0")
+    p.add_argument("--seed", type=int, required=True, help="protocol seed (the seed's goal and test starts)")
+    p.add_argument("--method", required=True, help="the agent's name on the board (not barc, random or none)")
+    p.add_argument("--source", required=True, help="commit or URL of the method's code")
+    p.add_argument("--frames", type=int, required=True, help="environment frames trained (declared)")
+    p.add_argument("--cpu-hours", type=float, help="CPU-hours of training (declared)")
+    p.add_argument("--results-dir", help="folder of <task name>.jsonl files (default: ./results)")
+
+    def run(args: argparse.Namespace) -> int:
+        from barc_bench.benchmark.agents import evaluate_agent_file
+
+        a = args
+        rec, path = evaluate_agent_file(
+            a.policy_file, a.task, a.seed, a.method, a.source, a.frames, a.cpu_hours, a.results_dir
+        )
+        print(
+            f"{rec['task']} {rec['method']} seed {rec['seed']}: success {rec['success_rate']:.3f}, return "
+            f"{rec['mean_return']:.2f} over {rec['n_test_starts']} test starts -> {path}"
+        )
+        return 0
+
+    return run
+
+
+@command("submit", "append verified records within the protocol's budget to the leaderboard (all or nothing)")
+def _submit(p: argparse.ArgumentParser):
+    p.add_argument("results", nargs="+", metavar="RESULTS", help="results files or folders, e.g. results/Car.jsonl")
+    p.add_argument("--board", default="leaderboard", help="leaderboard folder (results/, runs/, submissions/)")
+    p.add_argument("--root", help="folder that relative run_dir / policy_file fields start from (default: here)")
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from barc_bench.benchmark.agents import submit
+
+        return 1 if submit(args.results, args.board, Path(args.root) if args.root else None) else 0
 
     return run
 

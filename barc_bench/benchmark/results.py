@@ -33,6 +33,15 @@ Record fields (schema ``barc-bench-result-v1``)::
     git_commit           commit of the source checkout ("-dirty" suffix: uncommitted changes; "unknown")
     machine              {platform, cpu_count, cpu_model}
     timestamp            UTC time of the evaluation, ISO 8601
+
+Records of outside agents (``docs/agents.md``) have ``curriculum`` "external" and their own strict fields
+(:data:`EXTERNAL_FIELDS`): the training fields the suite cannot know (train_task, evaluated_iteration,
+iterations_to_solve, frames_to_solve, total_iterations, total_frames, wall_time, budget, run_dir) are absent,
+``method`` is the agent's name (not a built-in curriculum), and an ``agent`` block says what was evaluated::
+
+    agent                {format: "barc-bench-mlp-v1", policy_file: path (relative: from the repository root),
+                          source: commit or URL of the method, declared: {frames: int, cpu_hours: number or null}}
+                         (frames and CPU-hours are the submitter's declaration: the suite cannot re-derive them)
 """
 
 from __future__ import annotations
@@ -40,6 +49,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
@@ -137,19 +147,87 @@ FIELDS: dict[str, tuple[Callable[[Any], bool], str]] = {
 }
 
 
-def validate_record(record: Any, where: str = "record") -> dict[str, Any]:
-    """Return ``record`` if it follows the schema; else :class:`ResultsError` naming ``where`` and the field."""
-    if not isinstance(record, dict):
-        raise ResultsError(f"{where}: a result record must be a JSON object, got {type(record).__name__}")
-    missing = [k for k in FIELDS if k not in record]
+EXTERNAL = "external"  # ``curriculum`` of an outside agent's record
+_METHOD_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}")
+
+
+def _external_method(v: Any) -> bool:
+    return isinstance(v, str) and bool(_METHOD_NAME.fullmatch(v)) and v not in (*CURRICULA, EXTERNAL)
+
+
+def _benchmark_task_id(v: Any) -> bool:
+    from barc_bench.benchmark.protocol import benchmark_task
+    from barc_bench.spec import load_spec
+
+    return _task_id(v) and benchmark_task(load_spec(v)).id == v
+
+
+def _agent_block(v: Any) -> bool:
+    from barc_bench.rl.mlp_file import FORMAT
+
+    declared = _keys({"frames": _nonneg_int, "cpu_hours": _opt(lambda h: _num(h) and h >= 0)})
+    return _keys({"format": lambda f: f == FORMAT, "policy_file": _str, "source": _str, "declared": declared})(v)
+
+
+_EXTERNAL_KEYS = (
+    "schema",
+    "task",
+    "seed",
+    "goal",
+    "success_rate",
+    "mean_return",
+    "n_test_starts",
+    "solved",
+    "policy_sha256",
+    "versions",
+    "git_commit",
+    "machine",
+    "timestamp",
+)
+# an outside agent's record: the evaluation and provenance fields of FIELDS, its name and the agent block
+EXTERNAL_FIELDS: dict[str, tuple[Callable[[Any], bool], str]] = {
+    **{k: FIELDS[k] for k in _EXTERNAL_KEYS},
+    "task": (_benchmark_task_id, "a registered task id that records are ranked on (not a baseline variant)"),
+    "seed": (_nonneg_int, "a non-negative integer"),
+    "method": (
+        _external_method,
+        f"the agent's name: letters, digits, '_.+-', at most 64, not a built-in curriculum ({', '.join(CURRICULA)})",
+    ),
+    "curriculum": (lambda v: v == EXTERNAL, repr(EXTERNAL)),
+    "agent": (
+        _agent_block,
+        "an object {format: 'barc-bench-mlp-v1', policy_file, source, declared: {frames, cpu_hours}} "
+        "(frames a non-negative integer, cpu_hours null or a non-negative number)",
+    ),
+}
+
+
+def _check_fields(record: dict[str, Any], fields: dict[str, tuple[Callable[[Any], bool], str]], where: str) -> None:
+    missing = [k for k in fields if k not in record]
     if missing:
         raise ResultsError(f"{where}: missing field {missing[0]!r}")
-    unknown = sorted(set(record) - set(FIELDS))
+    unknown = sorted(set(record) - set(fields))
     if unknown:
-        raise ResultsError(f"{where}: unknown field {unknown[0]!r} (schema {SCHEMA})")
-    for key, (check, expected) in FIELDS.items():
+        kind = "outside-agent records" if fields is EXTERNAL_FIELDS else f"schema {SCHEMA}"
+        raise ResultsError(f"{where}: unknown field {unknown[0]!r} ({kind})")
+    for key, (check, expected) in fields.items():
         if not check(record[key]):
             raise ResultsError(f"{where}: field {key!r} must be {expected}, got {record[key]!r}")
+
+
+def validate_record(record: Any, where: str = "record") -> dict[str, Any]:
+    """Return ``record`` if it follows the schema; else :class:`ResultsError` naming ``where`` and the field.
+    Records with ``curriculum`` "external" are checked against :data:`EXTERNAL_FIELDS` instead of FIELDS."""
+    if not isinstance(record, dict):
+        raise ResultsError(f"{where}: a result record must be a JSON object, got {type(record).__name__}")
+    if record.get("curriculum") == EXTERNAL:
+        from barc_bench.spec import load_spec
+
+        _check_fields(record, EXTERNAL_FIELDS, where)
+        task = load_spec(record["task"])
+        _check_evaluation(record, task, task, where)
+        return record
+    _check_fields(record, FIELDS, where)
     if record["curriculum"] != record["method"].split("@")[0]:
         raise ResultsError(
             f"{where}: field 'method' {record['method']!r} does not start with the curriculum {record['curriculum']!r}"
@@ -160,8 +238,8 @@ def validate_record(record: Any, where: str = "record") -> dict[str, Any]:
 
 def _check_consistent(r: dict[str, Any], where: str) -> None:
     """What one field says must agree with the others and with the task's protocol."""
-    from barc_bench.benchmark.protocol import benchmark_task, method_name, protocol_count
-    from barc_bench.spec import goal_for_seed, load_spec
+    from barc_bench.benchmark.protocol import benchmark_task, method_name
+    from barc_bench.spec import load_spec
 
     def bad(field: str, why: str) -> ResultsError:
         return ResultsError(f"{where}: field {field!r} {why}")
@@ -177,6 +255,18 @@ def _check_consistent(r: dict[str, Any], where: str) -> None:
             f"is {r['method']!r}; a {r['curriculum']} run on {train.name} is "
             f"{method_name(r['curriculum'], train, task)!r}",
         )
+    _check_evaluation(r, task, train, where)
+    _check_training(r, task, where)
+
+
+def _check_evaluation(r: dict[str, Any], task: Any, train: Any, where: str) -> None:
+    """The goal of the seed (``train``'s protocol), the test-start count, the success fraction and solved."""
+    from barc_bench.benchmark.protocol import protocol_count
+    from barc_bench.spec import goal_for_seed
+
+    def bad(field: str, why: str) -> ResultsError:
+        return ResultsError(f"{where}: field {field!r} {why}")
+
     want_goal = goal_for_seed(train, r["seed"])
     if (want_goal is None) != (r["goal"] is None) or (
         want_goal is not None and [round(float(g), 12) for g in want_goal] != [round(g, 12) for g in r["goal"]]
@@ -196,6 +286,15 @@ def _check_consistent(r: dict[str, Any], where: str) -> None:
         raise bad(
             "solved", f"is {r['solved']} with success_rate {r['success_rate']} (threshold {proto['solved_threshold']})"
         )
+
+
+def _check_training(r: dict[str, Any], task: Any, where: str) -> None:
+    """The training fields of a built-in run's record: solve point, iterations, frames and budget."""
+
+    def bad(field: str, why: str) -> ResultsError:
+        return ResultsError(f"{where}: field {field!r} {why}")
+
+    proto = task["protocol"]
     if (r["iterations_to_solve"] is None) != (r["frames_to_solve"] is None):
         raise bad("frames_to_solve", "and 'iterations_to_solve' must both be null or both be set")
     if r["iterations_to_solve"] is not None and r["iterations_to_solve"] > r["total_iterations"]:

@@ -40,6 +40,12 @@ def default_results_dir() -> Path:
     return here / "results"
 
 
+def user_results_dir() -> Path:
+    """``./results``: where ``barc-bench evaluate`` appends by default. The leaderboard's own
+    ``leaderboard/results`` takes records only through ``barc-bench submit`` (budget and verify checked)."""
+    return Path.cwd() / "results"
+
+
 # -- provenance --------------------------------------------------------------------------------------------
 def versions() -> dict[str, str]:
     import gymnasium
@@ -201,7 +207,7 @@ def _check_frames(run_dir: Path, rows: list[dict[str, Any]], policy) -> None:
 
 def evaluate_run(run_dir: str | Path, iteration: int | None = None, results_dir: str | Path | None = None) -> dict:
     """Evaluate ``run_dir`` on the protocol and append the record to ``results_dir/<task name>.jsonl``
-    (default: the repository's ``leaderboard/results``); returns the record."""
+    (default: ``./results``, never the leaderboard: see :func:`user_results_dir`); returns the record."""
     record = build_record(run_dir, iteration)
-    append_record(default_results_dir() if results_dir is None else results_dir, record)
+    append_record(user_results_dir() if results_dir is None else results_dir, record)
     return record

@@ -9,7 +9,8 @@ protocol's evaluation gives the same bits on every x86-64 CPU, :mod:`barc_bench.
 solved, iterations and frames to solve, the run's iterations, frames and budget. Provenance fields
 (versions, commit, machine, timestamp, run_dir) and the log's wall time are not re-derived. A record followed
 by a later one of the same (task, method, seed) is skipped: the page shows only the latest, and an earlier
-record of a run that trained on has a log that grew since.
+record of a run that trained on has a log that grew since. An outside agent's record (``curriculum``
+"external") is re-derived from its ``agent.policy_file`` instead (:func:`barc_bench.benchmark.agents.rederive_agent`).
 
 ``--update`` writes ``verified.json`` beside each results file: the SHA-256 of every record line that
 verified. The leaderboard page marks a (task, method) row *unverified* unless all its records are listed
@@ -24,7 +25,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from barc_bench.benchmark.results import ResultsError, encode, read_results
+from barc_bench.benchmark.results import EXTERNAL, ResultsError, encode, read_results
 
 DERIVED = (
     "task",
@@ -82,6 +83,10 @@ def rederive(record: dict[str, Any], root: Path) -> tuple[dict[str, Any] | None,
     from barc_bench.benchmark.scoring import build_record
     from barc_bench.experiment.rundir import EvaluationError
 
+    if record["curriculum"] == EXTERNAL:  # an outside agent: its policy file, no run folder
+        from barc_bench.benchmark.agents import rederive_agent
+
+        return rederive_agent(record, root)
     run_dir = _run_dir(record, root)
     policy = run_dir / "policies" / f"iter_{record['evaluated_iteration']:04d}.pt"
     if not policy.is_file():
@@ -140,7 +145,7 @@ def verify(
                 out(f"skip {name}: superseded by a later record of the same task, method and seed")
                 continue
             fresh, problems, keys = rederive(record, root)
-            if not problems and retrain:
+            if not problems and retrain and record["curriculum"] != EXTERNAL:
                 from barc_bench.benchmark.retrain import retrain_problems
 
                 problems = [f"retrain: {p}" for p in retrain_problems(_run_dir(record, root), retrain)]

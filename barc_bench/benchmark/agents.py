@@ -1,0 +1,286 @@
+"""Score any agent on the protocol (:func:`evaluate_agent`), record outside agents, and submit records to the
+leaderboard (``barc-bench evaluate-agent``, ``barc-bench submit``); see ``docs/agents.md``.
+
+:func:`evaluate_agent` runs exactly what ``barc-bench evaluate`` runs for our own runs: the task's test starts for
+the seed's protocol goal (:func:`barc_bench.spec.goal_for_seed`), one deterministic rollout per start seeded
+``seed + i`` (:func:`barc_bench.rl.rollouts.evaluate`), success = reached the goal before the episode ended,
+return = the undiscounted sum of the task's reward, the mean exactly rounded (:func:`barc_bench.numerics.mean`).
+
+An outside agent's record (:func:`build_agent_record`; schema in :mod:`barc_bench.benchmark.results`) needs a
+``barc-bench-mlp-v1`` policy file (:mod:`barc_bench.rl.mlp_file`), so that ``barc-bench verify`` re-derives its
+success and return bit for bit on any x86-64 CPU.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from barc_bench.benchmark.results import EXTERNAL, ResultsError, latest, read_results, validate_record
+
+Policy = Callable[[np.ndarray], np.ndarray]
+SUBMISSIONS = "submissions"  # board/submissions/<Task name>/<method>/seed<k>.npz: outside agents' policy files
+# the fields of a record that evaluate_agent derives (the rest are provenance or the submitter's declaration)
+EVALUATION_FIELDS = ("task", "seed", "goal", "success_rate", "mean_return", "n_test_starts", "solved")
+
+
+def _agent_task(task_id: str) -> Any:
+    from barc_bench.benchmark.protocol import benchmark_task
+    from barc_bench.spec import load_spec
+
+    spec = load_spec(task_id)
+    bench = benchmark_task(spec)
+    if bench.id != spec.id:
+        raise ValueError(f"{spec.id} is a training variant; agents are scored on the task it extends, {bench.id}")
+    return spec
+
+
+def evaluate_agent(policy: Policy | str | Path, task_id: str, seed: int) -> dict[str, Any]:
+    """Score ``policy`` on the protocol of ``task_id`` for protocol seed ``seed``.
+
+    ``policy`` maps a batch of observations (N, obs_dim) to actions (N, act_dim), numpy, deterministically; or it
+    is the path of a ``barc-bench-mlp-v1`` file. Returns the record's evaluation fields (:data:`EVALUATION_FIELDS`):
+    ``task``, ``seed``, ``goal`` (the seed's protocol goal; None for the quad), ``success_rate``,
+    ``mean_return``, ``n_test_starts`` and ``solved``. Numbers are CPU-independent when the policy is (as
+    :class:`~barc_bench.rl.mlp_file.MlpPolicy` is)."""
+    from barc_bench import numerics
+    from barc_bench.benchmark.protocol import protocol_starts
+    from barc_bench.envs.core import task_class
+    from barc_bench.rl.mlp_file import MlpPolicy, load_mlp
+    from barc_bench.rl.rollouts import evaluate
+    from barc_bench.spec import goal_for_seed, is_solved
+
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer (a protocol seed), got {seed!r}")
+    spec = _agent_task(task_id)
+    policy = load_mlp(policy) if isinstance(policy, str | Path) else policy
+    if not callable(policy):
+        raise TypeError(f"policy must be a callable obs -> action or a policy file path, got {type(policy).__name__}")
+    goal = goal_for_seed(spec, seed)
+    starts, obs_dim = protocol_starts(spec, goal)
+    act_dim = int(task_class(spec)(spec, goal=goal).action_space.shape[0])
+    if isinstance(policy, MlpPolicy) and (policy.obs_dim, policy.act_dim) != (obs_dim, act_dim):
+        raise ValueError(
+            f"policy maps {policy.obs_dim} observations to {policy.act_dim} actions, {spec.id} has "
+            f"{obs_dim} observations and {act_dim} actions"
+        )
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        out = np.asarray(policy(obs), dtype=np.float64)
+        if out.shape != (len(obs), act_dim):
+            raise ValueError(
+                f"policy returned actions of shape {out.shape} for {len(obs)} observations; it must map "
+                f"(N, {obs_dim}) observations to (N, {act_dim}) actions"
+            )
+        if not np.isfinite(out).all():
+            raise ValueError("policy returned NaN or infinite actions")
+        return out
+
+    ev = evaluate(act, spec, starts, goal=goal, seed=seed)
+    return {
+        "task": spec.id,
+        "seed": seed,
+        "goal": None if goal is None else [float(g) for g in goal],
+        "success_rate": ev.success_rate,
+        "mean_return": numerics.mean(ev.returns),
+        "n_test_starts": int(len(starts)),
+        "solved": bool(is_solved(spec, ev.success_rate)),
+    }
+
+
+def build_agent_record(
+    policy_file: str | Path,
+    task_id: str,
+    seed: int,
+    method: str,
+    source: str,
+    frames: int,
+    cpu_hours: float | None = None,
+) -> dict[str, Any]:
+    """Evaluate a ``barc-bench-mlp-v1`` file and return its validated outside-agent record (nothing written).
+
+    ``frames`` (environment frames of training) and ``cpu_hours`` are the submitter's declaration, recorded as
+    such under ``agent.declared``; ``source`` is a commit or URL of the method."""
+    from barc_bench.benchmark.scoring import git_commit, machine, versions
+    from barc_bench.rl.mlp_file import FORMAT, file_sha256, load_mlp
+
+    policy = load_mlp(policy_file)
+    record = {
+        "schema": "barc-bench-result-v1",
+        "curriculum": EXTERNAL,
+        "method": method,
+        **evaluate_agent(policy, task_id, seed),
+        "policy_sha256": file_sha256(policy_file),
+        "agent": {
+            "format": FORMAT,
+            "policy_file": str(policy_file),
+            "source": source,
+            "declared": {"frames": frames, "cpu_hours": None if cpu_hours is None else float(cpu_hours)},
+        },
+        "versions": versions(),
+        "git_commit": git_commit(),
+        "machine": machine(),
+        "timestamp": _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
+    }
+    return validate_record(record, f"record of {policy_file}")
+
+
+def evaluate_agent_file(
+    policy_file: str | Path,
+    task_id: str,
+    seed: int,
+    method: str,
+    source: str,
+    frames: int,
+    cpu_hours: float | None = None,
+    results_dir: str | Path | None = None,
+) -> tuple[dict[str, Any], Path]:
+    """:func:`build_agent_record` appended to ``results_dir`` (default ``./results``); (record, results file)."""
+    from barc_bench.benchmark.results import append_record
+    from barc_bench.benchmark.scoring import user_results_dir
+
+    record = build_agent_record(policy_file, task_id, seed, method, source, frames, cpu_hours)
+    return record, append_record(user_results_dir() if results_dir is None else results_dir, record)
+
+
+def policy_file_path(record: dict[str, Any], root: Path) -> Path:
+    """The record's policy file; a relative ``agent.policy_file`` starts from ``root``."""
+    path = Path(record["agent"]["policy_file"])
+    return path if path.is_absolute() else root / path
+
+
+def rederive_agent(record: dict[str, Any], root: Path) -> tuple[dict[str, Any] | None, list[str], list[str]]:
+    """(fresh record or None, problems, keys that differ) of an outside agent's record, as
+    :func:`barc_bench.benchmark.verify.rederive` for ours: the file's hash, then a fresh evaluation compared
+    field by field (success and return exactly)."""
+    from barc_bench.rl.mlp_file import file_sha256
+
+    path = policy_file_path(record, root)
+    if not path.is_file():
+        return None, [f"policy file {path} is missing"], []
+    digest = file_sha256(path)
+    if digest != record["policy_sha256"]:
+        why = f"policy file {path} has SHA-256 {digest[:12]}..., the record says {record['policy_sha256'][:12]}..."
+        return None, [why], []
+    agent = record["agent"]
+    try:
+        fresh = build_agent_record(
+            path, record["task"], record["seed"], record["method"], agent["source"], **agent["declared"]
+        )
+    except (ResultsError, ValueError) as exc:
+        return None, [f"re-evaluation failed: {exc}"], []
+    fresh["agent"] = dict(agent)
+    keys = [k for k in ("method", "curriculum", *EVALUATION_FIELDS, "policy_sha256") if record[k] != fresh[k]]
+    return fresh, [f"{key}: recorded {record[key]!r}, re-derived {fresh[key]!r}" for key in keys], keys
+
+
+# -- submit: the explicit step onto the leaderboard ----------------------------------------------------------
+def _inside(path: Path, folder: Path) -> bool:
+    return path.resolve().is_relative_to(folder.resolve())
+
+
+def submission_problems(record: dict[str, Any], board: Path, root: Path) -> list[str]:
+    """Why ``record`` may not go onto ``board`` (empty: it may): the protocol's budget (our runs: trained under at
+    least the protocol's budget; outside agents: declared frames within its ``max_frames``), a run folder
+    published inside the board (``barc-bench publish``), and a record that verifies."""
+    from barc_bench.benchmark.verify import rederive
+    from barc_bench.spec import load_spec
+
+    proto = load_spec(record["task"])["protocol"]
+    problems = []
+    if record["curriculum"] == EXTERNAL:
+        from barc_bench.rl.mlp_file import file_sha256
+
+        frames = record["agent"]["declared"]["frames"]
+        if frames > proto["max_frames"]:
+            problems.append(f"declares {frames:,} frames, more than the protocol's {proto['max_frames']:,}")
+        dst = submission_path(record, board)
+        if dst.exists() and file_sha256(dst) != record["policy_sha256"]:
+            problems.append(f"{dst} already holds another policy; submissions never overwrite (rename the method)")
+    else:
+        if not record["budget"]["protocol"]:
+            problems.append(
+                f"trained under a budget below the protocol's ({proto['max_outer_iters']} outer iterations, "
+                f"{proto['max_frames']:,} frames) or stopped before spending it"
+            )
+        run_dir = Path(record["run_dir"])
+        run_dir = run_dir if run_dir.is_absolute() else root / run_dir
+        if not _inside(run_dir, board):
+            problems.append(
+                f"run folder {record['run_dir']} is outside {board}: `barc-bench publish` it into {board / 'runs'} "
+                "and evaluate the published folder"
+            )
+    if not problems:
+        problems += [f"does not verify: {p}" for p in rederive(record, root)[1]]
+    return problems
+
+
+def submit(
+    results: list[str | Path], board: str | Path = "leaderboard", root: Path | None = None, out: Callable = print
+) -> int:
+    """Append the latest record per (task, method, seed) of ``results`` (files or folders) to
+    ``board/results``, each checked by :func:`submission_problems` first; an outside agent's policy file is
+    copied to ``board/submissions/<Task>/<method>/seed<k>.npz`` and its record points there. All or nothing:
+    one refused record appends none. The appended records are listed in ``verified.json``. Returns the number
+    refused."""
+    from barc_bench.benchmark.results import append_record, encode, results_path
+    from barc_bench.benchmark.verify import VERIFIED_NAME, read_verified, record_digest, results_files
+    from barc_bench.experiment.checkpoint import atomic_write_json
+    from barc_bench.spec import load_spec
+
+    board, root = Path(board), Path.cwd() if root is None else Path(root)
+    if not (board / "results").is_dir():
+        raise FileNotFoundError(f"{board / 'results'}: no such leaderboard results folder (pass --board)")
+    records = [r for path in results_files(list(results)) for r in latest(read_results(path))]
+    if not records:
+        raise ValueError(f"no records in {', '.join(map(str, results))}")
+    refused, todo = 0, []
+    for r in records:
+        name = f"{load_spec(r['task']).name} {r['method']} seed {r['seed']}"
+        problems = submission_problems(r, board, root)
+        if problems:
+            refused += 1
+            out(f"refused {name}: " + "; ".join(problems))
+        else:
+            todo.append((name, r))
+    if refused:
+        out(f"submit: nothing appended ({refused} record(s) refused)")
+        return refused
+    for name, r in todo:
+        if r["curriculum"] == EXTERNAL:
+            r = _copy_policy(r, board, root)
+        path = results_path(board / "results", r["task"])
+        if path.is_file() and encode(r) in path.read_bytes().splitlines(keepends=True):
+            out(f"same    {name}: already on the board")
+            continue
+        append_record(board / "results", r)
+        known = read_verified(board / "results")
+        known[path.name] = sorted({*known.get(path.name, []), record_digest(r)})
+        atomic_write_json(board / "results" / VERIFIED_NAME, {"records": known})
+        out(f"added   {name}: success {r['success_rate']:.3f} -> {path}")
+    return 0
+
+
+def submission_path(record: dict[str, Any], board: Path) -> Path:
+    """Where an outside agent's policy file goes on the board: ``submissions/<Task>/<method>/seed<k>.npz``."""
+    from barc_bench.spec import load_spec
+
+    return board / SUBMISSIONS / load_spec(record["task"]).name / record["method"] / f"seed{record['seed']}.npz"
+
+
+def _copy_policy(record: dict[str, Any], board: Path, root: Path) -> dict[str, Any]:
+    from barc_bench.rl.mlp_file import file_sha256
+
+    src, dst = policy_file_path(record, root), submission_path(record, board)
+    if not dst.exists():
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(src, dst)
+    if file_sha256(dst) != record["policy_sha256"]:
+        raise ValueError(f"{dst}: the copy's SHA-256 differs from the record's")
+    field = dst.resolve().relative_to(root.resolve()) if _inside(dst, root) else dst.resolve()
+    return validate_record({**record, "agent": {**record["agent"], "policy_file": str(field)}}, f"record of {dst}")
