@@ -176,7 +176,8 @@ def test_a_raised_budget_in_config_does_not_earn_the_protocol_mark(tmp_path, qua
 def test_defaults_write_only_into_the_project_here(tmp_path, quad_run, monkeypatch):
     monkeypatch.chdir(tmp_path)
     before = (REPO / "leaderboard" / "results" / "PlanarQuad.jsonl").read_bytes()
-    assert main(["evaluate", str(quad_run)]) == 2  # no leaderboard/ here: refused, nothing written
+    assert main(["evaluate", str(quad_run)]) == 0  # ./results here, never a leaderboard
+    assert len(read_results(tmp_path / "results" / "PlanarQuad.jsonl")) == 1
     assert main(["leaderboard", "--results-dir", str(tmp_path)]) == 2  # a page from other results needs --out
     assert (REPO / "leaderboard" / "results" / "PlanarQuad.jsonl").read_bytes() == before
     assert not (tmp_path / "leaderboard").exists()

@@ -1,0 +1,279 @@
+"""Issue 26, a benchmark for everyone's agent: ``barc_bench.evaluate_agent``, the ``barc-bench-mlp-v1`` policy file
+(exporters, strict loading), outside-agent records that ``verify`` re-runs, and ``submit`` as the only way onto
+the leaderboard (``evaluate`` writes ``./results``)."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+import barc_bench
+from barc_bench.benchmark import page
+from barc_bench.benchmark.agents import build_agent_record, submit
+from barc_bench.benchmark.results import ResultsError, encode, read_results, validate_record
+from barc_bench.benchmark.verify import read_verified, verify
+from barc_bench.cli import main
+from barc_bench.rl.mlp_file import (
+    MlpPolicy,
+    PolicyFileError,
+    export_run_policy,
+    export_sb3,
+    export_sequential,
+    file_sha256,
+    load_mlp,
+)
+
+REPO = Path(__file__).resolve().parent.parent
+QUAD = "barc_bench/PlanarQuad-v0"
+SOURCE = "https://example.org/my-ppo"
+
+
+def _valid_arrays(obs_dim: int = 11) -> dict:
+    rng = np.random.default_rng(0)
+    return {
+        "format": np.array("barc-bench-mlp-v1"),
+        "activations": np.array(["tanh", "identity"]),
+        "weight_0": rng.normal(size=(8, obs_dim)),
+        "bias_0": np.zeros(8),
+        "weight_1": rng.normal(size=(2, 8)),
+        "bias_1": np.zeros(2),
+    }
+
+
+def _save(path: Path, arrays: dict) -> Path:
+    with open(path, "wb") as f:
+        np.savez(f, **arrays)  # object arrays go in as pickles: the loader must refuse them
+    return path
+
+
+# -- the SB3 round trip, end to end ------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def sb3_policy(tmp_path_factory):
+    """A tiny SB3 PPO (256 steps) on the quad, exported (what docs/agents.md shows)."""
+    from stable_baselines3 import PPO
+
+    env = barc_bench.make(QUAD)
+    model = PPO(
+        "MlpPolicy",
+        env,
+        n_steps=128,
+        batch_size=64,
+        n_epochs=1,
+        policy_kwargs={"net_arch": [16, 16]},
+        seed=0,
+        device="cpu",
+    )
+    model.learn(total_timesteps=256)
+    path = export_sb3(model, tmp_path_factory.mktemp("agent") / "policy.npz")
+    obs = np.stack([env.observation_space.sample() for _ in range(64)])
+    return model, path, obs
+
+
+def test_sb3_export_is_sb3s_deterministic_action(sb3_policy):
+    model, path, obs = sb3_policy
+    policy = load_mlp(path)
+    want, _ = model.predict(obs, deterministic=True)  # float32 in SB3, float64 here
+    np.testing.assert_allclose(policy(obs), want, rtol=0, atol=1e-5)
+    assert policy.activations == ["tanh", "tanh", "identity"] and policy.act_low is not None  # SB3's clip
+
+
+def test_sb3_agent_scores_verifies_and_submits(sb3_policy, tmp_path, monkeypatch):
+    _, path, _ = sb3_policy
+    monkeypatch.chdir(tmp_path)
+    shutil.copyfile(path, tmp_path / "policy.npz")
+    fields = barc_bench.evaluate_agent(tmp_path / "policy.npz", QUAD, 0)
+    assert fields == barc_bench.evaluate_agent(load_mlp(path), QUAD, 0)  # a path or a callable, same numbers
+    argv = ["evaluate-agent", "policy.npz", "--task", QUAD, "--seed", "0", "--method", "my-ppo"]
+    assert main([*argv, "--source", SOURCE, "--frames", "256", "--cpu-hours", "0.01"]) == 0
+    results = tmp_path / "results" / "PlanarQuad.jsonl"
+    (rec,) = read_results(results)
+    assert {k: rec[k] for k in fields} == fields
+    assert rec["curriculum"] == "external" and rec["method"] == "my-ppo"
+    assert rec["agent"] == {
+        "format": "barc-bench-mlp-v1",
+        "policy_file": "policy.npz",
+        "source": SOURCE,
+        "declared": {"frames": 256, "cpu_hours": 0.01},
+    }
+    assert rec["policy_sha256"] == file_sha256(path) and "budget" not in rec and "run_dir" not in rec
+    assert verify([results], tmp_path, out=lambda s: None) == 0
+
+    # a tampered score, hash or policy file fails verify
+    for field, value in (("mean_return", rec["mean_return"] + 1e-9), ("policy_sha256", "0" * 64)):
+        bad = tmp_path / "bad" / "PlanarQuad.jsonl"
+        bad.parent.mkdir(exist_ok=True)
+        bad.write_bytes(encode({**rec, field: value}))
+        lines = []
+        assert verify([bad], tmp_path, out=lines.append) == 1, field
+        assert field.split("_")[0] in lines[0] or "SHA-256" in lines[0]
+    policy = load_mlp(tmp_path / "policy.npz").arrays()
+    policy["bias_0"] = policy["bias_0"] + 1e-3
+    _save(tmp_path / "policy.npz", policy)
+    lines = []
+    assert verify([results], tmp_path, out=lines.append) == 1 and "SHA-256" in lines[0]
+    shutil.copyfile(path, tmp_path / "policy.npz")
+
+    # submit: a board gets the record and a copy of the policy file, verified; the page lists the method
+    board = tmp_path / "leaderboard"
+    (board / "results").mkdir(parents=True)
+    assert submit([results], board, tmp_path, out=lambda s: None) == 0
+    (on_board,) = read_results(board / "results" / "PlanarQuad.jsonl")
+    assert on_board["agent"]["policy_file"] == "leaderboard/submissions/PlanarQuad/my-ppo/seed0.npz"
+    assert file_sha256(board / "submissions" / "PlanarQuad" / "my-ppo" / "seed0.npz") == rec["policy_sha256"]
+    assert verify([board / "results"], tmp_path, out=lambda s: None) == 0
+    assert len(read_verified(board / "results")["PlanarQuad.jsonl"]) == 1
+    assert submit([results], board, tmp_path, out=lambda s: None) == 0  # again: already there, nothing added
+    assert len(read_results(board / "results" / "PlanarQuad.jsonl")) == 1
+    if not hasattr(page, "is_external"):
+        pytest.skip("this checkout's leaderboard page predates outside-agent rows (issue 26, the page half)")
+    text = page.write_leaderboard(board / "results", tmp_path / "README.md").read_text()
+    assert "`my-ppo`" in text and SOURCE in text
+
+
+def test_submit_refuses_declared_frames_over_the_budget(sb3_policy, tmp_path):
+    _, path, _ = sb3_policy
+    max_frames = barc_bench.get_spec(QUAD)["protocol"]["max_frames"]
+    rec = build_agent_record(path, QUAD, 0, "greedy", SOURCE, frames=max_frames + 1)
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "PlanarQuad.jsonl").write_bytes(encode(rec))
+    (tmp_path / "board" / "results").mkdir(parents=True)
+    lines = []
+    assert submit([tmp_path / "mine"], tmp_path / "board", tmp_path, out=lines.append) == 1
+    assert "more than the protocol's" in lines[0]
+    assert not (tmp_path / "board" / "results" / "PlanarQuad.jsonl").exists()
+    assert not (tmp_path / "board" / "submissions").exists()
+
+
+# -- our own published policies, through the same door -------------------------------------------------------------
+def test_a_published_policy_exported_scores_its_committed_record(tmp_path):
+    run = "leaderboard/runs/reproduce/Car/barc/seed1"
+    records = [json.loads(line) for line in (REPO / "leaderboard" / "results" / "Car.jsonl").read_text().splitlines()]
+    rec = [r for r in records if r["run_dir"] == run][-1]
+    path = export_run_policy(REPO / run, tmp_path / "seed1.npz", rec["evaluated_iteration"])
+    got = barc_bench.evaluate_agent(path, rec["task"], rec["seed"])
+    assert got["goal"] == rec["goal"]  # seed 1's own goal, not gym.make's (seed 0's)
+    assert (got["success_rate"], got["mean_return"]) == (rec["success_rate"], rec["mean_return"])  # bit for bit
+
+
+# -- nothing lands on the published board by accident ----------------------------------------------------------------
+def test_evaluate_writes_results_here_and_submit_checks_budget_and_folder(tmp_path, monkeypatch):
+    board = tmp_path / "leaderboard"
+    (board / "results").mkdir(parents=True)
+    shutil.copyfile(REPO / "leaderboard" / "results" / "PlanarQuad.jsonl", board / "results" / "PlanarQuad.jsonl")
+    files = [*board.rglob("*.*"), *(REPO / "leaderboard" / "results").glob("*")]
+    before = {p: p.read_bytes() for p in files}
+    monkeypatch.chdir(tmp_path)
+    run = REPO / "leaderboard" / "runs" / "PlanarQuad" / "none" / "seed0"  # a budget below the protocol's
+    assert main(["evaluate", str(run)]) == 0
+    assert len(read_results(tmp_path / "results" / "PlanarQuad.jsonl")) == 1
+    assert {p: p.read_bytes() for p in files} == before and sorted(board.rglob("*.*")) == sorted(files[:1])
+    lines = []
+    assert submit([tmp_path / "results"], board, tmp_path, out=lines.append) == 1
+    assert "budget below the protocol's" in lines[0] and "barc-bench publish" in lines[0]
+    assert (board / "results" / "PlanarQuad.jsonl").read_bytes() == before[board / "results" / "PlanarQuad.jsonl"]
+
+
+# -- the policy file: strict, no code, clear errors -----------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda a: a.pop("weight_1"), "missing array 'weight_1'"),
+        (lambda a: a.pop("format"), "missing array 'format'"),
+        (lambda a: a.update(format=np.array("onnx")), "format is 'onnx'"),
+        (lambda a: a.update(bias_0=np.zeros(7)), "bias_0 has shape (7,)"),
+        (lambda a: a.update(weight_1=np.zeros((2, 9))), "weight_1 takes 9 inputs, layer 0 gives 8"),
+        (lambda a: a.update(activations=np.array(["gelu", "identity"])), "unknown activation 'gelu'"),
+        (lambda a: a["weight_0"].__setitem__((0, 0), np.nan), "'weight_0' holds NaN"),
+        (lambda a: a.update(weight_2=np.zeros((2, 2))), "unknown array 'weight_2'"),
+        (lambda a: a.update(obs_mean=np.zeros(11)), "'obs_mean' and 'obs_std' come together"),
+        (lambda a: a.update(obs_mean=np.zeros(11), obs_std=np.zeros(11)), "'obs_std' must be positive"),
+        (lambda a: a.update(act_low=np.ones(2), act_high=np.zeros(2)), "must not exceed"),
+        (lambda a: a.update(squash=np.array("sigmoid")), "unknown squash 'sigmoid'"),
+        (lambda a: a.update(weight_0=np.zeros((8, 11), dtype=np.int64)), "must be 2-D floats"),
+    ],
+)
+def test_malformed_policy_files_fail_with_one_line(tmp_path, change, message):
+    arrays = _valid_arrays()
+    change(arrays)
+    with pytest.raises(PolicyFileError) as err:
+        load_mlp(_save(tmp_path / "p.npz", arrays))
+    assert message in str(err.value) and str(tmp_path / "p.npz") in str(err.value) and "\n" not in str(err.value)
+
+
+def test_pickles_and_non_archives_are_refused(tmp_path):
+    arrays = {**_valid_arrays(), "activations": np.array(["tanh", "identity"], dtype=object)}
+    with pytest.raises(PolicyFileError, match="not a barc-bench-mlp-v1 file"):
+        load_mlp(_save(tmp_path / "pickle.npz", arrays))
+    (tmp_path / "text.npz").write_text("not an archive")
+    with pytest.raises(PolicyFileError, match="not a barc-bench-mlp-v1 file"):
+        load_mlp(tmp_path / "text.npz")
+    with pytest.raises(PolicyFileError, match="no such policy file"):
+        load_mlp(tmp_path / "absent.npz")
+
+
+def test_a_policy_must_fit_the_task(tmp_path):
+    obs_dim = barc_bench.make(QUAD).observation_space.shape[0]
+    quad_policy = load_mlp(_save(tmp_path / "p.npz", _valid_arrays(obs_dim)))  # the quad's observations -> 2 actions
+    car_dims = barc_bench.make("barc_bench/Car-v0").observation_space.shape[0]
+    with pytest.raises(ValueError, match=f"barc_bench/Car-v0 has {car_dims} observations"):
+        barc_bench.evaluate_agent(quad_policy, "barc_bench/Car-v0", 0)
+    with pytest.raises(ValueError, match=f"barc_bench/PlanarQuad-v0 has {obs_dim} observations"):
+        barc_bench.evaluate_agent(load_mlp(_save(tmp_path / "q.npz", _valid_arrays(obs_dim + 1))), QUAD, 0)
+    with pytest.raises(ValueError, match="returned actions of shape"):
+        barc_bench.evaluate_agent(lambda obs: np.zeros(2), QUAD, 0)
+    with pytest.raises(ValueError, match="training variant"):
+        barc_bench.evaluate_agent(lambda obs: np.zeros((len(obs), 2)), "barc_bench/PlanarQuadDense-v0", 0)
+
+
+def test_sequential_export_matches_torch_in_float64(tmp_path):
+    torch.manual_seed(0)
+    net = nn.Sequential(nn.Linear(5, 7), nn.ReLU(), nn.Linear(7, 7), nn.Tanh(), nn.Linear(7, 3))
+    path = export_sequential(net, tmp_path / "s.npz", act_low=-np.ones(3), act_high=np.ones(3))
+    x = np.random.default_rng(1).normal(size=(20, 5))
+    want = net.double()(torch.from_numpy(x)).detach().clamp(-1, 1).numpy()
+    np.testing.assert_allclose(load_mlp(path)(x), want, rtol=0, atol=1e-12)
+    assert load_mlp(path).activations == ["relu", "tanh", "identity"]
+    with pytest.raises(PolicyFileError, match="Sigmoid is not Linear"):
+        export_sequential(nn.Sequential(nn.Linear(5, 3), nn.Sigmoid()), tmp_path / "x.npz")
+    policy = MlpPolicy([(np.eye(2), np.zeros(2))], ["identity"], squash="tanh", act_scale=np.full(2, 2.0))
+    np.testing.assert_array_equal(policy(np.zeros((1, 2))), [[0.0, 0.0]])
+
+
+# -- outside-agent records: their own strict checks -----------------------------------------------------------------
+def test_outside_agent_records_are_checked_strictly(sb3_policy):
+    _, path, _ = sb3_policy
+    rec = build_agent_record(path, QUAD, 0, "my-ppo", SOURCE, frames=256)
+    assert validate_record(rec) is rec
+    declared = {**rec["agent"], "declared": {"frames": -1, "cpu_hours": None}}
+    for change, message in [
+        ({"method": "barc"}, "not a built-in curriculum"),
+        ({"method": "none@PlanarQuadDense"}, "field 'method'"),
+        ({"budget": None}, "unknown field 'budget'"),
+        ({"agent": {**rec["agent"], "format": "onnx"}}, "field 'agent'"),
+        ({"agent": declared}, "field 'agent'"),
+        ({"task": "barc_bench/PlanarQuadDense-v0"}, "not a baseline variant"),
+        ({"seed": 1, "goal": [0.0, 0.0]}, "field 'goal'"),
+        ({"solved": not rec["solved"]}, "field 'solved'"),
+    ]:
+        with pytest.raises(ResultsError, match=message):
+            validate_record({**rec, **change})
+    missing = dict(rec)
+    del missing["agent"]
+    with pytest.raises(ResultsError, match="missing field 'agent'"):
+        validate_record(missing)
+
+
+def test_import_stays_cheap_and_suite_alias():
+    code = "import sys, barc_bench; print('torch' in sys.modules, 'mujoco' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "False"]
+    from barc_bench import suite
+    from barc_bench.envs import suite as envs_suite
+
+    assert suite.load is envs_suite.load and suite.BENCHMARKING == envs_suite.BENCHMARKING
