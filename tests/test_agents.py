@@ -111,7 +111,7 @@ def test_sb3_agent_scores_verifies_and_submits(sb3_policy, tmp_path, monkeypatch
         bad.write_bytes(encode({**rec, field: value}))
         lines = []
         assert verify([bad], tmp_path, out=lines.append) == 1, field
-        assert field.split("_")[0] in lines[0] or "SHA-256" in lines[0]
+        assert ("mean_return: recorded" if field == "mean_return" else "SHA-256") in lines[0]
     policy = load_mlp(tmp_path / "policy.npz").arrays()
     policy["bias_0"] = policy["bias_0"] + 1e-3
     _save(tmp_path / "policy.npz", policy)
@@ -177,6 +177,19 @@ def test_evaluate_writes_results_here_and_submit_checks_budget_and_folder(tmp_pa
     assert submit([tmp_path / "results"], board, tmp_path, out=lines.append) == 1
     assert "budget below the protocol's" in lines[0] and "barc-bench publish" in lines[0]
     assert (board / "results" / "PlanarQuad.jsonl").read_bytes() == before[board / "results" / "PlanarQuad.jsonl"]
+
+
+def test_a_published_protocol_run_goes_on_the_board_through_submit(tmp_path, monkeypatch):
+    run = Path("leaderboard/runs/PlanarQuad/barc/seed0")  # trained under the protocol's budget, solved
+    shutil.copytree(REPO / run, tmp_path / run)
+    (tmp_path / "leaderboard" / "results").mkdir()
+    monkeypatch.chdir(tmp_path)
+    assert main(["evaluate", str(run)]) == 0
+    assert not (tmp_path / "leaderboard" / "results" / "PlanarQuad.jsonl").exists()
+    assert main(["submit", "results/PlanarQuad.jsonl"]) == 0
+    (rec,) = read_results(tmp_path / "leaderboard" / "results" / "PlanarQuad.jsonl")
+    assert rec == read_results(tmp_path / "results" / "PlanarQuad.jsonl")[0] and rec["run_dir"] == str(run)
+    assert main(["verify"]) == 0
 
 
 # -- the policy file: strict, no code, clear errors -----------------------------------------------------------------
