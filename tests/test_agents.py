@@ -228,6 +228,12 @@ def test_pickles_and_non_archives_are_refused(tmp_path):
         load_mlp(tmp_path / "text.npz")
     with pytest.raises(PolicyFileError, match="no such policy file"):
         load_mlp(tmp_path / "absent.npz")
+    np.save(tmp_path / "single.npy", np.zeros(3))
+    with pytest.raises(PolicyFileError, match="a single array"):
+        load_mlp(tmp_path / "single.npy")
+    policy = load_mlp(_save(tmp_path / "ok.npz", _valid_arrays()))
+    obs = np.random.default_rng(0).normal(size=(3, 11))
+    np.testing.assert_array_equal(policy(obs[0]), policy(obs)[0])  # one observation or a batch
 
 
 def test_a_policy_must_fit_the_task(tmp_path):

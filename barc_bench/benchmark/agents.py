@@ -109,6 +109,10 @@ def build_agent_record(
     from barc_bench.benchmark.scoring import git_commit, machine, versions
     from barc_bench.rl.mlp_file import FORMAT, file_sha256, load_mlp
 
+    if not isinstance(frames, int) or isinstance(frames, bool) or frames < 0:
+        raise ValueError(f"declared frames must be a non-negative integer, got {frames!r}")
+    if cpu_hours is not None and not (np.isfinite(cpu_hours) and cpu_hours >= 0):
+        raise ValueError(f"declared CPU-hours must be a non-negative number, got {cpu_hours!r}")
     policy = load_mlp(policy_file)
     record = {
         "schema": "barc-bench-result-v1",

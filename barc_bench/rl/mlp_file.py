@@ -186,7 +186,10 @@ class MlpPolicy:
         return out
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Actions (B, act_dim) of observations (B, obs_dim); one observation (obs_dim,) gives (act_dim,)."""
         h = np.asarray(obs, dtype=np.float64)
+        if h.ndim == 1 and h.shape == (self.obs_dim,):
+            return self(h[None])[0]
         if h.ndim != 2 or h.shape[1] != self.obs_dim:
             raise ValueError(f"policy takes observations of shape (B, {self.obs_dim}), got {h.shape}")
         if self.obs_mean is not None:
@@ -221,15 +224,15 @@ def load_mlp(path: str | Path) -> MlpPolicy:
     path = Path(path)
     if not path.is_file():
         raise PolicyFileError(f"{path}: no such policy file")
-    data = path.read_bytes()
     try:
-        with np.load(io.BytesIO(data), allow_pickle=False) as npz:
-            if not isinstance(npz, np.lib.npyio.NpzFile):
-                raise PolicyFileError(f"{path}: a single array, not a {FORMAT} archive (.npz)")
+        npz = np.load(io.BytesIO(path.read_bytes()), allow_pickle=False)
+        if not isinstance(npz, np.lib.npyio.NpzFile):
+            raise PolicyFileError(f"{path}: a single array, not a {FORMAT} file (a NumPy .npz archive)")
+        with npz:
             arrays = {k: npz[k] for k in npz.files}
-    except PolicyFileError:
-        raise
-    except ValueError as exc:  # object arrays (pickles) are refused by allow_pickle=False
+    except ValueError as exc:  # pickles (object arrays, pickled files) are refused by allow_pickle=False
+        if isinstance(exc, PolicyFileError):
+            raise
         raise PolicyFileError(f"{path}: not a {FORMAT} file ({exc})") from None
     except (OSError, EOFError, zipfile.BadZipFile) as exc:
         raise PolicyFileError(f"{path}: not a {FORMAT} file (not a NumPy .npz archive: {exc})") from None
@@ -293,6 +296,11 @@ def export_sb3(model: Any, path: str | Path, vec_normalize: Any = None) -> Path:
 
     policy = model.policy
     where = type(policy).__name__
+    if not hasattr(policy, "mlp_extractor") or not hasattr(policy, "action_net"):
+        raise PolicyFileError(
+            f"{where}: export_sb3 reads actor-critic policies (PPO, A2C); write other actors' layers with "
+            "export_sequential"
+        )
     extractor = getattr(policy, "pi_features_extractor", policy.features_extractor)
     if not isinstance(extractor, FlattenExtractor):
         raise PolicyFileError(f"{where}: features extractor {type(extractor).__name__} (only MlpPolicy's flatten)")
