@@ -21,7 +21,15 @@ from typing import Any
 
 import numpy as np
 
-from barc_bench.benchmark.results import EXTERNAL, ResultsError, latest, read_results, validate_record
+from barc_bench.benchmark.results import (
+    EXTERNAL,
+    EXTERNAL_FIELDS,
+    ResultsError,
+    is_agent_method,
+    latest,
+    read_results,
+    validate_record,
+)
 
 Policy = Callable[[np.ndarray], np.ndarray]
 SUBMISSIONS = "submissions"  # board/submissions/<Task name>/<method>/seed<k>.npz: outside agents' policy files
@@ -109,6 +117,8 @@ def build_agent_record(
     from barc_bench.benchmark.scoring import git_commit, machine, versions
     from barc_bench.rl.mlp_file import FORMAT, file_sha256, load_mlp
 
+    if not is_agent_method(method):
+        raise ValueError(f"method {method!r}: {EXTERNAL_FIELDS['method'][1]}")
     if not isinstance(frames, int) or isinstance(frames, bool) or frames < 0:
         raise ValueError(f"declared frames must be a non-negative integer, got {frames!r}")
     if cpu_hours is not None and not (np.isfinite(cpu_hours) and cpu_hours >= 0):

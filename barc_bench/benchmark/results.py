@@ -151,7 +151,8 @@ EXTERNAL = "external"  # ``curriculum`` of an outside agent's record
 _METHOD_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}")
 
 
-def _external_method(v: Any) -> bool:
+def is_agent_method(v: Any) -> bool:
+    """Whether ``v`` may name an outside agent: a short plain name, not a built-in curriculum."""
     return isinstance(v, str) and bool(_METHOD_NAME.fullmatch(v)) and v not in (*CURRICULA, EXTERNAL)
 
 
@@ -190,7 +191,7 @@ EXTERNAL_FIELDS: dict[str, tuple[Callable[[Any], bool], str]] = {
     "task": (_benchmark_task_id, "a registered task id that records are ranked on (not a baseline variant)"),
     "seed": (_nonneg_int, "a non-negative integer"),
     "method": (
-        _external_method,
+        is_agent_method,
         f"the agent's name: letters, digits, '_.+-', at most 64, not a built-in curriculum ({', '.join(CURRICULA)})",
     ),
     "curriculum": (lambda v: v == EXTERNAL, repr(EXTERNAL)),

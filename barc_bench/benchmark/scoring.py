@@ -1,4 +1,5 @@
-"""Evaluate a run on its task's protocol and append one leaderboard record (``barc-bench evaluate``).
+"""Evaluate a run on its task's protocol and append one result record (``barc-bench evaluate``; ``./results`` by
+default: records reach ``leaderboard/results`` through ``barc-bench submit``, :mod:`barc_bench.benchmark.agents`).
 
 Protocol (the task spec's ``[protocol]`` table): the deterministic (mean-action) policy of the chosen outer
 iteration (default: the last) is rolled out once from every test start of the task, with the run's goal
