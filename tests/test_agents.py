@@ -184,11 +184,12 @@ def test_a_published_protocol_run_goes_on_the_board_through_submit(tmp_path, mon
     shutil.copytree(REPO / run, tmp_path / run)
     (tmp_path / "leaderboard" / "results").mkdir()
     monkeypatch.chdir(tmp_path)
-    assert main(["evaluate", str(run)]) == 0
+    assert main(["evaluate", str(tmp_path / run)]) == 0
     assert not (tmp_path / "leaderboard" / "results" / "PlanarQuad.jsonl").exists()
     assert main(["submit", "results/PlanarQuad.jsonl"]) == 0
     (rec,) = read_results(tmp_path / "leaderboard" / "results" / "PlanarQuad.jsonl")
-    assert rec == read_results(tmp_path / "results" / "PlanarQuad.jsonl")[0] and rec["run_dir"] == str(run)
+    assert rec["run_dir"] == str(run)  # relative on the board: any checkout verifies it
+    assert rec == {**read_results(tmp_path / "results" / "PlanarQuad.jsonl")[0], "run_dir": str(run)}
     assert main(["verify"]) == 0
 
 

@@ -240,8 +240,9 @@ def submit(
     """Append the latest record per (task, method, seed) of ``results`` (files or folders) to
     ``board/results``, each checked by :func:`submission_problems` first; an outside agent's policy file is
     copied to ``board/submissions/<Task>/<method>/seed<k>.npz`` and its record points there. All or nothing:
-    one refused record appends none. The appended records are listed in ``verified.json``. Returns the number
-    refused."""
+    one refused record appends none. A run folder or policy file inside ``root`` is recorded relative to it,
+    so that any checkout verifies the record. The appended records are listed in ``verified.json``. Returns the
+    number refused."""
     from barc_bench.benchmark.results import append_record, encode, results_path
     from barc_bench.benchmark.verify import VERIFIED_NAME, read_verified, record_digest, results_files
     from barc_bench.experiment.checkpoint import atomic_write_json
@@ -268,6 +269,8 @@ def submit(
     for name, r in todo:
         if r["curriculum"] == EXTERNAL:
             r = _copy_policy(r, board, root)
+        elif Path(r["run_dir"]).is_absolute() and _inside(Path(r["run_dir"]), root):
+            r = {**r, "run_dir": str(Path(r["run_dir"]).resolve().relative_to(root.resolve()))}  # others can verify
         path = results_path(board / "results", r["task"])
         if path.is_file() and encode(r) in path.read_bytes().splitlines(keepends=True):
             out(f"same    {name}: already on the board")
