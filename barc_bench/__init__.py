@@ -3,8 +3,9 @@
 ``import barc_bench`` registers every task of ``tasks/*.toml`` with gymnasium as ``barc_bench/<Name>-v0``.
 Headless rendering uses EGL unless ``MUJOCO_GL`` is already set (it must be set before mujoco is imported).
 
-Names that need torch or mujoco (:func:`load_policy`, ...) are imported on first use (module ``__getattr__``),
-so ``import barc_bench`` and ``barc-bench --help`` stay fast.
+Names that need torch or mujoco (:func:`load_policy`, :func:`evaluate_agent`, ...) are imported on first use
+(module ``__getattr__``), so ``import barc_bench`` and ``barc-bench --help`` stay fast.
+``from barc_bench import suite`` is the dm_control suite.
 """
 
 import importlib
@@ -27,6 +28,8 @@ __version__ = "0.1.0"
 _LAZY = {
     "load_policy": "barc_bench.pretrained:load_policy",
     "published_policy": "barc_bench.pretrained:published_policy",
+    "evaluate_agent": "barc_bench.benchmark.agents:evaluate_agent",
+    "load_mlp": "barc_bench.rl.mlp_file:load_mlp",
 }
 
 __all__ = ["get_spec", "load_spec", "make", "register_all", "task_ids", *_LAZY]

@@ -1,4 +1,5 @@
-"""Evaluate a run on its task's protocol and append one leaderboard record (``barc-bench evaluate``).
+"""Evaluate a run on its task's protocol and append one result record (``barc-bench evaluate``; ``./results`` by
+default: records reach ``leaderboard/results`` through ``barc-bench submit``, :mod:`barc_bench.benchmark.agents`).
 
 Protocol (the task spec's ``[protocol]`` table): the deterministic (mean-action) policy of the chosen outer
 iteration (default: the last) is rolled out once from every test start of the task, with the run's goal
@@ -38,6 +39,12 @@ def default_results_dir() -> Path:
     if not here.is_dir():
         raise EvaluationError(f"no leaderboard/ folder in {Path.cwd()}: pass --results-dir (where to append)")
     return here / "results"
+
+
+def user_results_dir() -> Path:
+    """``./results``: where ``barc-bench evaluate`` appends by default. The leaderboard's own
+    ``leaderboard/results`` takes records only through ``barc-bench submit`` (budget and verify checked)."""
+    return Path.cwd() / "results"
 
 
 # -- provenance --------------------------------------------------------------------------------------------
@@ -201,7 +208,7 @@ def _check_frames(run_dir: Path, rows: list[dict[str, Any]], policy) -> None:
 
 def evaluate_run(run_dir: str | Path, iteration: int | None = None, results_dir: str | Path | None = None) -> dict:
     """Evaluate ``run_dir`` on the protocol and append the record to ``results_dir/<task name>.jsonl``
-    (default: the repository's ``leaderboard/results``); returns the record."""
+    (default: ``./results``, never the leaderboard: see :func:`user_results_dir`); returns the record."""
     record = build_record(run_dir, iteration)
-    append_record(default_results_dir() if results_dir is None else results_dir, record)
+    append_record(user_results_dir() if results_dir is None else results_dir, record)
     return record
