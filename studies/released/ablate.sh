@@ -14,6 +14,9 @@ NAMES="ablate_ppo ablate_loop ablate_sampler"
 PROGRESS="$REPO/studies/released/progress"
 if [ "${1:-}" = "--save" ]; then
     for name in $NAMES; do
+        [ -f "$ROOT/$name/train.out" ] || continue
+        mkdir -p "$PROGRESS/$name"
+        cp "$ROOT/$name/train.out" "$PROGRESS/$name/train.out"   # the rounds of stages without a checkpoint
         for run in "$ROOT"/$name/seed*; do
             [ -f "$run/checkpoint.pt" ] || continue
             dst="$PROGRESS/$name/$(basename "$run")"
