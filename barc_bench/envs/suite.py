@@ -44,7 +44,6 @@ from barc_bench.sim.core import STATE_SPEC
 from barc_bench.spec import TaskSpec, all_specs
 
 
-# observation layout per domain: (name, width), in the order of the Gymnasium observation
 def _specs() -> dict[tuple[str, str], TaskSpec]:
     out = {}
     for spec in all_specs().values():
