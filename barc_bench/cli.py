@@ -338,6 +338,13 @@ def _demo(p: argparse.ArgumentParser):
         help="skip the video of the published, verified BaRC policy",
     )
     p.add_argument("--fresh", action="store_true", help="delete an earlier demo in --out first (only a demo folder)")
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch and MuJoCo threads (threads that wait for a core another process keeps busy slow training "
+        "several-fold: with one training process beside it, the demo took 19.5 min on 2 threads, 2.0 on 1)",
+    )
 
     def run(args: argparse.Namespace) -> int:
         import os
@@ -381,6 +388,7 @@ def _demo(p: argparse.ArgumentParser):
                     seed=s,
                     max_iters=args.max_iters,
                     curriculum_config={"ppo_iters": args.ppo_iters, "max_rounds": args.max_rounds},
+                    threads=args.threads,
                 )
                 for s in args.seeds
             ]
