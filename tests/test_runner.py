@@ -238,16 +238,14 @@ def test_sweep_runs_every_combination_and_resumes(tmp_path):
     assert all([r["iteration"] for r in _rows(d)] == [0, 1] for d in dirs)
 
 
+ONE_ITERATION = RunConfig(
+    task="barc_bench/Car-v0", curriculum="none", seed=0, max_iters=1, ppo=TINY_PPO, curriculum_config={"ppo_iters": 1}
+)  # one outer iteration of PPO alone, for the kill-and-resume tests
+
+
 def test_resume_after_a_kill_between_checkpoint_and_log_row(tmp_path):
     out = tmp_path / "r"
-    cfg = RunConfig(
-        task="barc_bench/Car-v0",
-        curriculum="none",
-        seed=0,
-        max_iters=1,
-        ppo=TINY_PPO,
-        curriculum_config={"ppo_iters": 1},
-    )
+    cfg = ONE_ITERATION
     expected = [strip_timing(r) for r in _run(out, cfg)]
     (out / "log.jsonl").write_text("")  # as if killed after the checkpoint was written, before the log row
     rows = _run(out, cfg, resume=True)
@@ -259,14 +257,7 @@ def test_resume_after_a_kill_between_checkpoint_and_policy(tmp_path):
     """The checkpoint is written first: a kill before the iteration's policy and log row leaves a folder
     holding config and checkpoint only, and the resume writes back the same policy and row."""
     out = tmp_path / "r"
-    cfg = RunConfig(
-        task="barc_bench/Car-v0",
-        curriculum="none",
-        seed=0,
-        max_iters=1,
-        ppo=TINY_PPO,
-        curriculum_config={"ppo_iters": 1},
-    )
+    cfg = ONE_ITERATION
     expected = [strip_timing(r) for r in _run(out, cfg)]
     policy = out / "policies" / "iter_0000.pt"
     written = torch.load(policy, weights_only=True)
