@@ -272,3 +272,59 @@ def test_resume_after_a_kill_between_checkpoint_and_policy(tmp_path):
             assert all(torch.equal(value[k], again[key][k]) for k in value), key
         else:
             assert again[key] == value, key
+
+
+BETWEEN_ROUNDS = RunConfig(
+    task="barc_bench/Car-v0",
+    curriculum="barc",
+    seed=0,
+    max_iters=2,
+    ppo=TINY_PPO,
+    curriculum_config={"ppo_iters": 1, "max_rounds": 3, "c_pass": 1.0, "n_new": 20, "n_old": 10},
+    stop_when_solved=False,
+)  # BaRC whose stages run to the 3-round cap
+
+
+def test_resume_between_rounds_of_an_outer_iteration(tmp_path):
+    """BaRC checkpoints after every round of a stage that goes on: a run stopped in the middle of a stage (no
+    log row yet) resumes with the stage's next round, not its first, and writes the uninterrupted run's rows."""
+    cfg = BETWEEN_ROUNDS
+    expected = [strip_timing(r) for r in _run(tmp_path / "full", cfg)]
+    assert [r["rounds"] for r in expected] == [3, 3]
+    out = tmp_path / "stopped"
+    run = Run(out, cfg)
+    try:
+        run.population.round()
+        run.population.round()  # two of the first stage's three rounds, then the process is gone
+    finally:
+        run.close()
+    state = torch.load(out / "checkpoint.pt", weights_only=True)
+    assert state["kind"] == "run-open" and state["iteration"] == 0
+    assert [r["round"] for r in state["open"]["sums"]["rounds"]] == [1, 2]
+    assert state["open"]["curriculum"]["rounds"] == 2
+    assert read_log(out, missing_ok=True) == []
+    resumed = Run(out, cfg, resume=True)
+    try:
+        assert len(resumed.member.open["rounds"]) == 2  # the stage goes on where it stopped
+        rows = resumed.run(progress=False, verbose=False)
+    finally:
+        resumed.close()
+    assert [strip_timing(r) for r in rows] == expected
+    assert [strip_timing(r) for r in read_log(out)] == expected
+    assert torch.load(out / "checkpoint.pt", weights_only=True)["kind"] == "run"  # the run ended on an iteration
+
+
+def test_an_open_iteration_checkpoint_is_refused_by_name_where_it_does_not_fit(tmp_path):
+    """A between-rounds checkpoint of one run does not resume another (its config hash is checked as ever)."""
+    cfg = BETWEEN_ROUNDS
+    out = tmp_path / "stopped"
+    run = Run(out, cfg)
+    try:
+        run.population.round()
+    finally:
+        run.close()
+    state = torch.load(out / "checkpoint.pt", weights_only=True)
+    state["identity"]["config_hash"] = "0" * 16
+    torch.save(state, out / "checkpoint.pt")
+    with pytest.raises(CheckpointError, match="config hash differs"):
+        Run(out, cfg, resume=True)

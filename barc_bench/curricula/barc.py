@@ -28,7 +28,16 @@ from typing import Any
 
 import numpy as np
 
-from barc_bench.curricula.base import GrowingCurriculum, Round, RoundEnd, Train, select, valid_starts
+from barc_bench.curricula.base import (
+    GrowingCurriculum,
+    Round,
+    RoundEnd,
+    Train,
+    from_tensor,
+    select,
+    to_tensor,
+    valid_starts,
+)
 from barc_bench.models import from_spec
 from barc_bench.reach import ReachableSet, expand_backwards
 from barc_bench.reach.certify import reaches_target
@@ -107,15 +116,21 @@ class BaRC(GrowingCurriculum):
         if config.max_rounds < 0:
             raise ValueError(f"BaRC max_rounds must be >= 0 (0: no cap), got {config.max_rounds}")
         self.brs = None  # the current outer iteration's starts_set
+        self._open: dict[str, Any] | None = None  # the running iteration: the BRS's starts, rounds done
 
-    def outer_iteration(self) -> Round:
-        """One outer iteration of Algorithm 1 (see the module docstring), stepped by the runner."""
+    def outer_iteration(self, resume: dict[str, Any] | None = None) -> Round:
+        """One outer iteration of Algorithm 1 (see the module docstring), stepped by the runner; ``resume``
+        (:meth:`open_state` of an interrupted one) recomputes its starts_set from the starts it was expanded
+        from and goes on with the next round."""
         cfg = self.config
+        brs_from = self.starts if resume is None else from_tensor(resume["brs_from"])
+        done = 0 if resume is None else int(resume["rounds"])
         # starts_set <- ExpandBackwards(starts, T)
-        self.brs = expand_backwards(self.model, self.starts, cfg.horizon)
+        self.brs = expand_backwards(self.model, brs_from, cfg.horizon)
         lo, hi = self.brs.bounds
-        stage = {"brs_bounds": [lo.tolist(), hi.tolist()], "brs_from": len(self.starts)}
-        for rounds in itertools.count(1):
+        stage = {"brs_bounds": [lo.tolist(), hi.tolist()], "brs_from": len(brs_from)}
+        self._open = {"brs_from": brs_from, "rounds": done}
+        for rounds in itertools.count(done + 1):
             # rho <- Sample(starts_set, N_new) u Sample(old_starts, N_old)
             new, info = self.sample_starts_set(cfg.n_new)
             rho = self.with_replay(new)
@@ -142,7 +157,13 @@ class BaRC(GrowingCurriculum):
                 "n_old_starts": len(self.old_starts),
                 **info,
             }
+            self._open["rounds"] = rounds
             yield RoundEnd(log, done=passed or (cfg.max_rounds > 0 and rounds >= cfg.max_rounds), stage=stage)
+
+    def open_state(self) -> dict[str, Any] | None:
+        if self._open is None:
+            return None
+        return {"brs_from": to_tensor(self._open["brs_from"]), "rounds": self._open["rounds"]}
 
     def sample_starts_set(self, n: int) -> tuple[np.ndarray, dict]:
         """``n`` new starts from the current BRS (by the configured sampler; only valid starts), and the log

@@ -50,15 +50,27 @@ class Curriculum:
     it yields :class:`Train` (the runner trains and answers with :class:`Trained`), then :class:`RoundEnd`;
     it loops until a RoundEnd says ``done``. The runner steps every seed's generator in lock-step (one round
     at a time) and may close one early (budget spent). State that outlives an iteration (``state_dict``) is
-    saved as tensors/lists at iteration ends."""
+    saved as tensors/lists at iteration ends.
+
+    A curriculum whose outer iteration can last several rounds (BaRC's repeat loop) also lets the runner
+    checkpoint between rounds: :meth:`open_state` returns what its running generator holds beyond
+    ``state_dict`` (tensors and plain data), and ``outer_iteration(resume=that)`` continues the iteration
+    with the round after it, as the interrupted generator would have. Curricula of one round per iteration
+    need neither (their iterations end at every round)."""
 
     name = "base"
 
     def __init__(self, spec: TaskSpec, task: Any, config: Any, rng: np.random.Generator):
         self.spec, self.task, self.config, self.rng = spec, task, config, rng
 
-    def outer_iteration(self) -> Round:
+    def outer_iteration(self, resume: dict[str, Any] | None = None) -> Round:
+        """One outer iteration; ``resume`` (from :meth:`open_state`) continues one interrupted between rounds."""
         raise NotImplementedError
+
+    def open_state(self) -> dict[str, Any] | None:
+        """The running outer iteration's own state after its last RoundEnd, for ``outer_iteration(resume=)``;
+        None: this curriculum cannot resume an iteration between rounds."""
+        return None
 
     def state_dict(self) -> dict[str, Any]:
         return {}

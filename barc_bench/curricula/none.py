@@ -16,7 +16,8 @@ class NoneConfig:
 class NoCurriculum(Curriculum):
     name = "none"
 
-    def outer_iteration(self) -> Round:
-        """One round per outer iteration: TrainPolicy from the task's own starts."""
+    def outer_iteration(self, resume: dict | None = None) -> Round:
+        """One round per outer iteration: TrainPolicy from the task's own starts (``resume`` is never given:
+        every round ends the iteration)."""
         trained = yield Train(self.task.default_starts())
         yield RoundEnd({"n_starts": len(trained.success_map.starts), "n_old_starts": 0}, done=True)

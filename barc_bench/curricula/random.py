@@ -59,9 +59,10 @@ class RandomCurriculum(GrowingCurriculum):
         states = np.concatenate(visited)
         return states[valid_starts(self.task, states)]
 
-    def outer_iteration(self) -> Round:
+    def outer_iteration(self, resume: dict | None = None) -> Round:
         """One round per outer iteration: rho <- Sample(nearby states of the good starts, N_new) u
-        Sample(old_starts, N_old); TrainPolicy(rho); good starts <- Select(success_map, R_min, R_max)."""
+        Sample(old_starts, N_old); TrainPolicy(rho); good starts <- Select(success_map, R_min, R_max).
+        (``resume`` is never given: every round ends the iteration.)"""
         cfg = self.config
         rho = self.with_replay(sample_rows(self.sample_nearby(), cfg.n_new, self.rng))
         trained = yield Train(rho)

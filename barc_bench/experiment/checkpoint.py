@@ -52,8 +52,9 @@ def save(path: Path, payload: dict[str, Any], kind: str) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
-def load(path: Path, kind: str, required: tuple[str, ...] = ()) -> dict[str, Any]:
-    """Load a file written by :func:`save`; CheckpointError names the file and what is wrong."""
+def load(path: Path, kind: str | tuple[str, ...], required: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Load a file written by :func:`save` of ``kind`` (or one of several); CheckpointError names the file and
+    what is wrong."""
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"{path}: no such checkpoint file")
@@ -65,8 +66,10 @@ def load(path: Path, kind: str, required: tuple[str, ...] = ()) -> dict[str, Any
         raise CheckpointError(f"{path}: corrupt or foreign checkpoint ({type(exc).__name__}: {exc})") from None
     if not isinstance(obj, dict) or obj.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a barc-bench checkpoint (format tag missing)")
-    if obj.get("kind") != kind:
-        raise CheckpointError(f"{path}: holds a {obj.get('kind')!r} checkpoint, expected {kind!r}")
+    kinds = (kind,) if isinstance(kind, str) else kind
+    if obj.get("kind") not in kinds:
+        expected = " or ".join(repr(k) for k in kinds)
+        raise CheckpointError(f"{path}: holds a {obj.get('kind')!r} checkpoint, expected {expected}")
     missing = [k for k in required if k not in obj]
     if missing:
         raise CheckpointError(f"{path}: checkpoint lacks {missing}")

@@ -13,6 +13,12 @@ round while another retrains). Seeds whose outer iteration ended in the same rou
 test starts together. A seed that is solved or out of budget stops costing anything. Nothing a seed computes
 depends on the others, so its log rows (timings aside) are those it writes alone.
 
+Checkpoints: at the end of every outer iteration, and after every round of an outer iteration that goes on
+(BaRC's repeat loop, which may last hundreds of rounds before its stage passes): such a checkpoint (kind
+``"run-open"``) also holds the open iteration (its round logs and sums, and the curriculum's
+``open_state``), and a resume goes on with the next round. Earlier barc-bench versions refuse it by its
+kind instead of restarting the iteration from a changed curriculum state.
+
 Timings: in a population, work shared by several seeds (a round of TrainPolicy, a batched evaluation) is
 split evenly between them in each seed's ``time`` split and ``wall_time``.
 """
@@ -220,6 +226,7 @@ class Member:
         self.curriculum = None  # set by Population (needs the trainer's task)
         self.rng = np.random.default_rng([self.config.seed, CURRICULUM_RNG_SALT])
         self.open: dict[str, Any] | None = None  # the outer iteration in progress
+        self.last_row: dict[str, Any] | None = None  # the last finished iteration's row, kept in checkpoints
         if not (self.out / "checkpoint.pt").is_file():
             try:
                 self.refuse_without_checkpoint()
@@ -408,7 +415,7 @@ class Population:
     def _restore(self, j: int) -> None:
         m = self.members[j]
         path = m.out / "checkpoint.pt"
-        state = checkpoint.load(path, "run", required=("iteration", "trainer", "curriculum", "rng"))
+        state = checkpoint.load(path, ("run", "run-open"), required=("iteration", "trainer", "curriculum", "rng"))
         try:
             ident = state.get("identity")
             if not isinstance(ident, dict):
@@ -423,14 +430,18 @@ class Population:
             self.trainer.load_member_state(j, state["trainer"])
             m.curriculum.load_state_dict(state["curriculum"])
             _set_rng_state(m.rng, state["rng"]["curriculum"])
+            if state["kind"] == "run-open":  # killed between two rounds of an outer iteration
+                held = dict(state["open"])
+                m.open = {**held["sums"], "outer": m.curriculum.outer_iteration(resume=held["curriculum"])}
         except (KeyError, ValueError, RuntimeError, TypeError) as exc:
             raise checkpoint.CheckpointError(f"{path}: checkpoint does not fit this run ({exc})") from None
         m.iteration = int(state["iteration"])
         m.wall_time = float(state["wall_time"])
         m.solved_at = state["solved_at"]
         last_row = state.get("last_row")
+        m.last_row = last_row if isinstance(last_row, dict) else None
         m.truncate_log(m.iteration, last_row)
-        if isinstance(last_row, dict) and last_row.get("iteration") == m.iteration - 1:
+        if state["kind"] == "run" and isinstance(last_row, dict) and last_row.get("iteration") == m.iteration - 1:
             if not self._policy_path(j, m.iteration - 1).is_file():  # killed after the checkpoint
                 self._save_policy(j, last_row)  # the restored weights are that iteration's
 
@@ -585,7 +596,21 @@ class Population:
         for j, ev in zip(ended, tests, strict=True):
             self.members[j].open["evaluation"] += t_test / len(ended)
             rows.append((j, self._end_iteration(j, ev)))
+        for j in active:
+            if j not in ended:
+                self._save_open(j)
         return rows
+
+    def _save_open(self, j: int) -> None:
+        """Checkpoint seed ``j`` between two rounds of its outer iteration (when its curriculum can resume
+        one), so that a kill loses at most the round in progress."""
+        m = self.members[j]
+        held = m.curriculum.open_state()
+        if held is None:
+            return
+        sums = {k: v for k, v in m.open.items() if k != "outer"}
+        payload = {**self._state(j), "last_row": m.last_row, "open": {"sums": sums, "curriculum": held}}
+        checkpoint.save(m.out / "checkpoint.pt", payload, kind="run-open")
 
     def _end_iteration(self, j: int, ev) -> dict[str, Any]:
         m = self.members[j]
@@ -625,6 +650,7 @@ class Population:
         # after the checkpoint is repaired from it on resume (policy and row), so a folder without a
         # checkpoint never holds a policy or row from a kill of this run.
         checkpoint.save(m.out / "checkpoint.pt", {**self._state(j), "last_row": row}, kind="run")
+        m.last_row = row
         self._save_policy(j, row)
         m.append_row(row)
         return row

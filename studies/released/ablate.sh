@@ -10,7 +10,7 @@ REPO=$(cd "$(dirname "$0")/../.." && pwd)
 CODE=${CODE:-/work/ablation-code}
 COMMIT=f8e4b0a
 ROOT=${ROOT:-/work/runs/released}
-NAMES="ablate_ppo ablate_loop ablate_sampler"
+NAMES=${NAMES:-"ablate_ppo ablate_loop ablate_sampler"}
 PROGRESS="$REPO/studies/released/progress"
 if [ "${1:-}" = "--save" ]; then
     for name in $NAMES; do
