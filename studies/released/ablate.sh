@@ -2,13 +2,15 @@
 # Issue 24: the ablations of the released profile (studies/released/profile.py ABLATIONS), resumable.
 #   studies/released/ablate.sh          start, or resume after a kill or on a fresh machine
 #   studies/released/ablate.sh --save   copy progress into studies/released/progress/ before a session ends
-# They run from a detached worktree of commit f8e4b0a with its own venv, one core. Before training, the
+# They run from a detached worktree of commit a33e8ee with its own venv, one core. Before training, the
 # worktree's code must reproduce the first outer iteration of a published barc_released seed bit for bit
 # (barc-bench verify --retrain 1, on the CPU type that trained it), since barc_released ran from 68cead3.
+# (ablate_ppo's first rounds ran from f8e4b0a; a33e8ee adds checkpoints between the rounds of a stage, so a
+# stage that never passes no longer loses its rounds when a session ends.)
 set -eu
 REPO=$(cd "$(dirname "$0")/../.." && pwd)
 CODE=${CODE:-/work/ablation-code}
-COMMIT=f8e4b0a
+COMMIT=a33e8ee
 ROOT=${ROOT:-/work/runs/released}
 NAMES=${NAMES:-"ablate_ppo ablate_loop ablate_sampler"}
 PROGRESS="$REPO/studies/released/progress"
@@ -21,9 +23,11 @@ if [ "${1:-}" = "--save" ]; then
             [ -f "$run/checkpoint.pt" ] || continue
             dst="$PROGRESS/$name/$(basename "$run")"
             mkdir -p "$dst/policies"
-            cp "$run/config.json" "$run/log.jsonl" "$run/checkpoint.pt" "$dst/"
+            cp "$run/config.json" "$run/checkpoint.pt" "$dst/"   # a stage in progress has a run-open checkpoint
+            [ -f "$run/log.jsonl" ] && cp "$run/log.jsonl" "$dst/"
             rm -f "$dst"/policies/iter_*.pt
-            cp $(ls "$run"/policies/iter_*.pt | sed -n '1p;$p' | sort -u) "$dst/policies/"
+            kept=$(ls "$run"/policies/iter_*.pt 2>/dev/null | sed -n '1p;$p' | sort -u)
+            [ -z "$kept" ] || cp $kept "$dst/policies/"
         done
     done
     echo "saved into $PROGRESS"; exit 0
