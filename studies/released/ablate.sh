@@ -12,7 +12,7 @@ REPO=$(cd "$(dirname "$0")/../.." && pwd)
 CODE=${CODE:-/work/ablation-code}
 COMMIT=a33e8ee
 ROOT=${ROOT:-/work/runs/released}
-NAMES=${NAMES:-"ablate_ppo ablate_loop ablate_sampler"}
+NAMES=${NAMES:-"ablate_ppo_init ablate_loop ablate_sampler ablate_ppo ablate_ppo_adam ablate_ppo_timeouts ablate_ppo_envs"}
 PROGRESS="$REPO/studies/released/progress"
 if [ "${1:-}" = "--save" ]; then
     for name in $NAMES; do

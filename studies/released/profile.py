@@ -62,6 +62,21 @@ ABLATIONS: dict[str, tuple[str, dict, dict]] = {
         PPO,
     ),
 }
+
+
+def _without(*keys: str) -> dict:
+    return {k: v for k, v in PPO.items() if k not in keys}
+
+
+# The PPO group item by item: one released PPO item switched back at a time (ablate_ppo switched all four).
+ABLATIONS.update(
+    {
+        "ablate_ppo_init": ("PPO item: orthogonal init (sqrt(2) hidden, 0.01 mean layer)", BARC, _without("init")),
+        "ablate_ppo_adam": ("PPO item: no Adam reset", BARC, _without("reset_adam")),
+        "ablate_ppo_timeouts": ("PPO item: bootstrapped timeouts", BARC, _without("timeout_terminal")),
+        "ablate_ppo_envs": ("PPO item: 16 envs of Car-v0's batch", BARC, _without("num_envs", "frames_per_iter")),
+    }
+)
 ABLATION_ITERS = 30
 
 
