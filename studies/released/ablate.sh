@@ -2,7 +2,7 @@
 # Issue 24: the ablations of the released profile (studies/released/profile.py ABLATIONS), resumable.
 #   studies/released/ablate.sh          start, or resume after a kill or on a fresh machine
 #   studies/released/ablate.sh --save   copy progress into studies/released/progress/ before a session ends
-# They run from a detached worktree of commit a33e8ee with its own venv, one core. Before training, the
+# They run from a detached worktree of commit 095f9f3 with its own venv, one core. Before training, the
 # worktree's code must reproduce the first outer iteration of a published barc_released seed bit for bit
 # (barc-bench verify --retrain 1, on the CPU type that trained it), since barc_released ran from 68cead3.
 # (ablate_ppo's first rounds ran from f8e4b0a; a33e8ee adds checkpoints between the rounds of a stage, so a
@@ -10,7 +10,7 @@
 set -eu
 REPO=$(cd "$(dirname "$0")/../.." && pwd)
 CODE=${CODE:-/work/ablation-code}
-COMMIT=a33e8ee
+COMMIT=095f9f3
 ROOT=${ROOT:-/work/runs/released}
 NAMES=${NAMES:-"ablate_ppo_init ablate_loop ablate_sampler ablate_ppo ablate_ppo_adam ablate_ppo_timeouts ablate_ppo_envs"}
 PROGRESS="$REPO/studies/released/progress"
