@@ -347,7 +347,6 @@ def _demo(p: argparse.ArgumentParser):
     )
 
     def run(args: argparse.Namespace) -> int:
-        import os
         import shutil
         from pathlib import Path
 
@@ -367,14 +366,13 @@ def _demo(p: argparse.ArgumentParser):
             flush=True,
         )
         from barc_bench.benchmark.scoring import evaluate_run
-        from barc_bench.experiment.rundir import hold_folder_lock
+        from barc_bench.experiment.rundir import FolderLock
         from barc_bench.experiment.runner import Population, RunConfig, population_dirs
         from barc_bench.viz.curves import plot_runs
 
         out.mkdir(parents=True, exist_ok=True)
         # Held until this process exits: a second demo (with --fresh or not) stops here, before deleting anything.
-        lock = hold_folder_lock(out / DEMO_LOCK, f"{out}: another barc-bench demo is running in this folder")
-        try:
+        with FolderLock(out / DEMO_LOCK, f"{out}: another barc-bench demo is running in this folder"):
             if args.fresh:
                 for entry in out.iterdir():
                     if entry.name != DEMO_LOCK:
@@ -453,8 +451,6 @@ def _demo(p: argparse.ArgumentParser):
                     f"{rec['success_rate']:.3f} on all {rec['n_test_starts']} test starts"
                 )
             return 0
-        finally:
-            os.close(lock)
 
     return run
 

@@ -305,7 +305,7 @@ def test_resume_between_rounds_of_an_outer_iteration(tmp_path):
     assert read_log(out, missing_ok=True) == []
     resumed = Run(out, cfg, resume=True)
     try:
-        assert len(resumed.member.open["rounds"]) == 2  # the stage goes on where it stopped
+        assert len(resumed.member.open.rounds) == 2  # the stage goes on where it stopped
         rows = resumed.run(progress=False, verbose=False)
     finally:
         resumed.close()

@@ -10,7 +10,10 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -151,20 +154,51 @@ def publish_run(src: Path, dst: Path, rows: list[dict[str, Any]] | None = None) 
     return copied
 
 
-def hold_folder_lock(path: Path, busy: str, error: type[ValueError] = ValueError) -> int:
-    """Take an exclusive ``flock`` on ``path`` (created if missing) and return its descriptor; the lock lasts
-    until the descriptor is closed or the process exits. Raises ``error(busy)`` when another process holds
-    it."""
-    import fcntl
-    import os
+class FolderLock:
+    """An exclusive ``flock`` on ``path`` (created if missing), held from :meth:`acquire` until
+    :meth:`release`, the end of a ``with`` block, or the process's exit. Acquiring raises ``error(busy)`` when
+    another process holds it."""
 
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        os.close(fd)
-        raise error(busy) from None
-    return fd
+    def __init__(self, path: Path, busy: str, error: type[ValueError] = ValueError):
+        self.path, self.busy, self.error = Path(path), busy, error
+        self._fd: int | None = None
+
+    @property
+    def held(self) -> bool:
+        return self._fd is not None
+
+    def acquire(self) -> FolderLock:
+        import fcntl
+
+        if self._fd is None:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                raise self.error(self.busy) from None
+            self._fd = fd
+        return self
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)  # closing the descriptor drops the flock
+            self._fd = None
+
+    def __enter__(self) -> FolderLock:
+        return self.acquire()
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+    @contextmanager
+    def released_on_error(self) -> Iterator[None]:
+        """Keep the lock after the block, unless the block raises: then release it and re-raise."""
+        try:
+            yield
+        except BaseException:
+            self.release()
+            raise
 
 
 @dataclass
