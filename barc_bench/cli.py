@@ -124,8 +124,7 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
     )
 
 
-@command("train", f"train one run: a curriculum ({', '.join(CURRICULA)}) around PPO on a task")
-def _train(p: argparse.ArgumentParser):
+def _add_train_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--task", required=True, help="task id or name, e.g. barc_bench/Car-v0")
     p.add_argument("--curriculum", required=True, choices=list(CURRICULA))
     seeds = p.add_mutually_exclusive_group()
@@ -157,6 +156,11 @@ def _train(p: argparse.ArgumentParser):
     )
     _add_run_args(p)
 
+
+@command("train", f"train one run: a curriculum ({', '.join(CURRICULA)}) around PPO on a task")
+def _train(p: argparse.ArgumentParser):
+    _add_train_args(p)
+
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
 
@@ -165,7 +169,8 @@ def _train(p: argparse.ArgumentParser):
             from barc_bench.experiment.logexport import require_tensorboard
 
             require_tensorboard()
-        from barc_bench.experiment.runner import Population, RunConfig, population_dirs
+        from barc_bench.experiment.runner import RunConfig, population_dirs
+        from barc_bench.experiment.training import train
 
         outs = population_dirs(args.out, seeds) if args.seeds is not None else [args.out]
         if args.portable or (args.resume and _stored_portable(outs)):
@@ -173,46 +178,29 @@ def _train(p: argparse.ArgumentParser):
 
             if portable.problems():
                 return _run_pinned(portable.pinned_env())
-        tb = None
-        if args.tensorboard:
-            from barc_bench.experiment.logexport import TensorBoardLog
-
-            tb_root = Path(args.tensorboard)
-            tb = TensorBoardLog([tb_root / f"seed{s}" for s in seeds] if args.seeds is not None else [tb_root])
+        tb = Path(args.tensorboard) if args.tensorboard else None
+        settings = {k: getattr(args, k) for k in ("max_iters", "max_frames", "ppo", "curriculum_config", "threads")}
         cfgs = [
             RunConfig(
                 task=args.task,
                 curriculum=args.curriculum,
                 seed=s,
-                max_iters=args.max_iters,
-                max_frames=args.max_frames,
-                ppo=args.ppo,
-                curriculum_config=args.curriculum_config,
-                threads=args.threads,
                 stop_when_solved=args.stop_when_solved,
                 portable=args.portable,
+                **settings,
             )
             for s in seeds
         ]
-        population = Population(outs, cfgs, resume=args.resume, allow_changes=args.allow_config_change)
-        try:
-            if tb is not None:  # a resumed run's earlier rows first, so the event folder holds the whole run
-                for j, member in enumerate(population.members):
-                    for row in member.rows():
-                        tb.write(j, row)
-            logs = population.run(on_row=tb.write if tb is not None else None)
-        finally:
-            population.close()
-            if tb is not None:
-                tb.close()
+        dirs = None if tb is None else ([tb / f"seed{s}" for s in seeds] if args.seeds is not None else [tb])
+        results = train(outs, cfgs, args.resume, args.allow_config_change, dirs)
         if tb is not None:
             print(f"tensorboard: {args.tensorboard} (tensorboard --logdir {args.tensorboard})")
-        for out, member, rows in zip(outs, population.members, logs, strict=True):
+        for out, (rows, solved_at) in zip(outs, results, strict=True):
             if rows:
                 last = rows[-1]
                 print(
                     f"{out}: {len(rows)} iterations, {last['frames']} frames, test success "
-                    f"{last['test_success']:.3f}, solved: {member.solved_at}"
+                    f"{last['test_success']:.3f}, solved: {solved_at}"
                 )
         return 0
 
@@ -292,31 +280,6 @@ def _reproduce(p: argparse.ArgumentParser):
     return run
 
 
-DEMO_MARKER = ".barc-bench-demo"  # written into a demo folder; --fresh deletes only folders that hold it
-DEMO_LOCK = ".demo.lock"  # flock of the demo writing the folder; --fresh takes it before deleting anything
-
-
-PUBLISHED_METHOD = "barc"  # the demo's second video: a published, verified policy of this method that solved
-
-
-def _demo_published(task: str) -> tuple[str, object] | None:
-    """(task id, Published) of the best verified solved BaRC record of ``task``, else of another task of the same
-    kind with committed records (e.g. the released profile's car), else None."""
-    from barc_bench.benchmark.published import solved_verified
-    from barc_bench.spec import all_specs, load_spec
-
-    kind = load_spec(task)["task"]["kind"]
-    others = [s.id for s in all_specs().values() if s["task"]["kind"] == kind and s.id != load_spec(task).id]
-    for candidate in [load_spec(task).id, *others]:
-        try:
-            pub = solved_verified(candidate, PUBLISHED_METHOD)
-        except FileNotFoundError:  # no committed records of that task
-            continue
-        if pub is not None:
-            return candidate, pub
-    return None
-
-
 @command(
     "demo",
     "the main job: a short BaRC run on the car (learning curve, leaderboard rows, video), then a video of a "
@@ -347,116 +310,20 @@ def _demo(p: argparse.ArgumentParser):
     )
 
     def run(args: argparse.Namespace) -> int:
-        import shutil
-        from pathlib import Path
+        from barc_bench.experiment.demo import Demo, run_demo
 
-        out = Path(args.out)
-        if out.is_symlink():
-            raise ValueError(f"{out} is a symbolic link; pass the folder it points to ({out.resolve()})")
-        if out.exists() and not out.is_dir():
-            raise ValueError(f"{out}: not a folder")
-        if out.is_dir() and any(out.iterdir()) and not (out / DEMO_MARKER).is_file():
-            raise ValueError(f"{out} holds files that are not a barc-bench demo; choose another --out")
-        for name in ("run_video_starts", "video_starts"):
-            if getattr(args, name) < 1:
-                raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
-        print(
-            f"demo: BaRC on {args.task}, seeds {args.seeds} trained together, {args.max_iters} outer iterations of "
-            f"at most {args.max_rounds} x {args.ppo_iters} PPO iterations (a smoke-sized budget, not the paper's)",
-            flush=True,
+        names = ("task", "seeds", "max_iters", "ppo_iters", "max_rounds", "run_video_starts", "video_starts")
+        return run_demo(
+            Demo(
+                out=args.out,
+                published=args.published,
+                fresh=args.fresh,
+                threads=args.threads,
+                **{k: getattr(args, k) for k in names},
+            )
         )
-        from barc_bench.benchmark.scoring import evaluate_run
-        from barc_bench.experiment.rundir import FolderLock
-        from barc_bench.experiment.runner import Population, RunConfig, population_dirs
-        from barc_bench.viz.curves import plot_runs
-
-        out.mkdir(parents=True, exist_ok=True)
-        # Held until this process exits: a second demo (with --fresh or not) stops here, before deleting anything.
-        with FolderLock(out / DEMO_LOCK, f"{out}: another barc-bench demo is running in this folder"):
-            if args.fresh:
-                for entry in out.iterdir():
-                    if entry.name != DEMO_LOCK:
-                        shutil.rmtree(entry) if entry.is_dir() and not entry.is_symlink() else entry.unlink()
-            (out / DEMO_MARKER).write_text("written by barc-bench demo; --fresh may delete this folder\n")
-            runs = population_dirs(out / "run", args.seeds)
-            cfgs = [
-                RunConfig(
-                    task=args.task,
-                    curriculum="barc",
-                    seed=s,
-                    max_iters=args.max_iters,
-                    curriculum_config={"ppo_iters": args.ppo_iters, "max_rounds": args.max_rounds},
-                    threads=args.threads,
-                )
-                for s in args.seeds
-            ]
-            population = Population(runs, cfgs, resume=True)
-            try:
-                logs = population.run()
-            finally:
-                population.close()
-            print("demo: 1/4 drawing the learning curve ...", flush=True)
-            (curve,) = plot_runs([out / "run"], out)
-            shutil.move(curve, out / "curve.png")
-            print("demo: 2/4 evaluating each seed on the protocol's test starts (leaderboard rows) ...", flush=True)
-            records = [evaluate_run(r, results_dir=out / "results") for r in runs]
-            n_run = args.run_video_starts
-            print(f"demo: 3/4 rendering seed {args.seeds[0]}'s rollouts from {n_run} test start{'s' * (n_run > 1)} ...")
-            video, short_outcomes = _write_video(
-                str(runs[0]), str(out / "rollouts.mp4"), starts=n_run, say_prefix="demo: video"
-            )
-            published = None
-            if args.published:
-                found = _demo_published(args.task)
-                if found is None:
-                    print(f"demo: 4/4 skipped: no verified, solved {PUBLISHED_METHOD} record of the car is committed")
-                else:
-                    task_id, published = found
-                    rec = published.record
-                    print(
-                        f"demo: 4/4 rendering the published {rec['method']} policy ({task_id}, seed {rec['seed']}, "
-                        f"{published.run_dir}) from its first {args.video_starts} test starts ...",
-                        flush=True,
-                    )
-                    pub_video, pub_outcomes = _write_video(
-                        str(published.run_dir),
-                        str(out / "published.mp4"),
-                        iteration=published.iteration,
-                        starts=args.video_starts,
-                        say_prefix="demo: video",
-                    )
-            print("demo: done.")
-            print(f"demo: learning curve {out / 'curve.png'}")
-            for rec in records:
-                print(
-                    f"demo: leaderboard row ({rec['method']}, seed {rec['seed']}, success {rec['success_rate']:.3f}) "
-                    f"in {out / 'results'}"
-                )
-            for s, rows in zip(args.seeds, logs, strict=True):
-                print(
-                    f"demo: the short run, seed {s}: {len(rows)} outer iteration{'s' * (len(rows) != 1)}, "
-                    f"{rows[-1]['frames']} frames, test "
-                    f"success {rows[-1]['test_success']:.3f} (a smoke-sized budget: not expected to solve)"
-                )
-            print(
-                f"demo: video {video}: seed {args.seeds[0]} of the short run, "
-                f"{_tally(short_outcomes)} of {len(short_outcomes)} test starts reached the goal"
-            )
-            if published is not None:
-                rec = published.record
-                print(
-                    f"demo: video {pub_video}: the published {rec['method']} policy ({rec['task']}, "
-                    f"seed {rec['seed']}, after {published.iteration + 1} outer iterations), {_tally(pub_outcomes)} of "
-                    f"{len(pub_outcomes)} test starts reached the goal; its verified record: success "
-                    f"{rec['success_rate']:.3f} on all {rec['n_test_starts']} test starts"
-                )
-            return 0
 
     return run
-
-
-def _tally(outcomes: list[str]) -> int:
-    return sum(o == "success" for o in outcomes)
 
 
 @command("publish", "copy a finished run folder for the leaderboard: config, log, first, solving and final policies")
@@ -649,48 +516,6 @@ def _published_arg(values: list[str]) -> tuple[str, str, int]:
         raise ValueError(f"--published TASK METHOD SEED: SEED must be an integer, got {seed!r}") from None
 
 
-def _write_video(
-    run_dir: str,
-    out: str,
-    iteration: int | None = None,
-    starts: int = 3,
-    width: int = 480,
-    height: int = 480,
-    max_steps: int | None = None,
-    camera: str | None = None,
-    layout: str = "sequence",
-    say_prefix: str = "video",
-) -> tuple[str, list[str]]:
-    """Render ``run_dir``'s rollouts to ``out`` with progress (a bar on a terminal, a line per rollout
-    otherwise); returns the path and each rollout's outcome."""
-    from barc_bench.progress import Progress
-    from barc_bench.viz.video import render_video
-
-    outcomes: list[str] = []
-    with Progress(starts, say_prefix, unit="rollout") as bar:
-        if not bar.bar:
-            print(f"{say_prefix}: rendering {run_dir} to {out} ...", flush=True)
-
-        def done(i: int, n: int, steps: int, outcome: str) -> None:
-            outcomes.append(outcome)
-            bar.set_total(n)
-            bar.step(f"start {i + 1}/{n}: {outcome} after {steps} steps", outcome=outcome)
-
-        path = render_video(
-            run_dir,
-            out,
-            starts=starts,
-            iteration=iteration,
-            width=width,
-            height=height,
-            max_steps=max_steps,
-            camera=camera,
-            layout=layout,
-            on_rollout=done,
-        )
-    return str(path), outcomes
-
-
 @command("video", "render deterministic rollouts of a run's policy (or a published run's) to an mp4 (offscreen MuJoCo)")
 def _video(p: argparse.ArgumentParser):
     p.add_argument("run_dir", nargs="?", metavar="RUN_DIR", help="run folder (or give --published)")
@@ -734,7 +559,9 @@ def _video(p: argparse.ArgumentParser):
                 f" on {rec['n_test_starts']} test starts ({'verified' if pub.verified else 'not verified'}), "
                 f"policies/iter_{iteration:04d}.pt of {rec['run_dir']}"
             )
-        out, _ = _write_video(
+        from barc_bench.viz.watch import write_video
+
+        out, _ = write_video(
             run_dir,
             args.out,
             iteration,
@@ -766,62 +593,9 @@ def _view(p: argparse.ArgumentParser):
     )
 
     def run(args: argparse.Namespace) -> int:
-        import os
-        import time
+        from barc_bench.viz.watch import view
 
-        import numpy as np
-
-        if (args.run_dir is None) == (args.task is None):
-            raise ValueError("give a run folder or --task ID (one of them)")
-        if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
-            if args.run_dir is None:
-                print(
-                    "barc-bench view: no display on this machine (DISPLAY and WAYLAND_DISPLAY are unset); "
-                    "`barc-bench video RUN_DIR --out FILE.mp4` renders a run offscreen instead",
-                    file=sys.stderr,
-                )
-                return 2
-            from pathlib import Path
-
-            out = Path(args.video_out or Path(args.run_dir) / "view.mp4")
-            print(
-                f"view: no display on this machine (DISPLAY and WAYLAND_DISPLAY are unset); writing a video of "
-                f"the first {args.episodes} test starts to {out} instead",
-                file=sys.stderr,
-            )
-            path, _ = _write_video(args.run_dir, str(out), args.iteration, args.episodes)
-            print(f"view: video {path}")
-            return 0
-        import mujoco.viewer
-
-        import barc_bench
-
-        if args.run_dir:
-            from barc_bench.experiment.rundir import load_policy
-
-            policy = load_policy(args.run_dir, args.iteration)
-            env, act = barc_bench.make(policy.spec.id, goal=policy.goal), lambda obs: policy.act(obs[None])[0]
-        else:
-            env = barc_bench.make(args.task)
-            act = lambda obs: env.action_space.sample()  # noqa: E731
-        inner = env.unwrapped
-        model, dt = inner.sim.physics.model, inner.spec_data["time"]["control_dt"]
-        data = mujoco.MjData(model)
-        with mujoco.viewer.launch_passive(model, data) as viewer:
-            for i, state in enumerate(inner.test_starts()[: args.episodes]):
-                obs, _ = env.reset(seed=i, options={"state": state})
-                done = False
-                while viewer.is_running() and not done:
-                    t0 = time.perf_counter()
-                    obs, _, terminated, truncated, _ = env.step(act(obs))
-                    done = terminated or truncated
-                    state = np.asarray(inner.sim.physics.state[0])
-                    mujoco.mj_setState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-                    mujoco.mj_forward(model, data)
-                    viewer.sync()
-                    time.sleep(max(0.0, dt - (time.perf_counter() - t0)))
-        env.close()
-        return 0
+        return view(args.run_dir, args.task, args.iteration, args.episodes, args.video_out)
 
     return run
 

@@ -181,7 +181,7 @@ def test_video_of_a_published_run(tmp_path, capsys):
 
 
 def test_view_without_a_display_writes_a_video(run, tmp_path, monkeypatch, capsys):
-    import barc_bench.cli as cli
+    import barc_bench.viz.watch as watch
 
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
@@ -192,7 +192,7 @@ def test_view_without_a_display_writes_a_video(run, tmp_path, monkeypatch, capsy
         Path(out).write_bytes(b"mp4")
         return out, ["time out"] * starts
 
-    monkeypatch.setattr(cli, "_write_video", fake)
+    monkeypatch.setattr(watch, "write_video", fake)
     assert main(["view", str(run), "--episodes", "2"]) == 0
     captured = capsys.readouterr()
     assert calls == [(str(run), str(run / "view.mp4"), None, 2)]

@@ -15,7 +15,7 @@ OVERSIZED_FILES = {
     "barc_bench/benchmark/page.py": 475,
     "barc_bench/benchmark/reproduce.py": 705,
     "barc_bench/benchmark/results.py": 426,
-    "barc_bench/cli.py": 950,
+    "barc_bench/cli.py": 724,
     "barc_bench/spec.py": 714,
 }
 # path:qualified name -> lines today
@@ -24,10 +24,6 @@ OVERSIZED_FUNCTIONS = {
     "barc_bench/benchmark/reproduce.py:figures": 80,
     "barc_bench/benchmark/reproduce.py:claims": 208,
     "barc_bench/benchmark/scoring.py:build_record": 93,
-    "barc_bench/cli.py:_train": 92,
-    "barc_bench/cli.py:_demo": 131,
-    "barc_bench/cli.py:_demo.run": 105,
-    "barc_bench/cli.py:_view": 72,
     "barc_bench/models/quad6d.py:build_quad6d": 78,
     "barc_bench/rl/mlp_file.py:MlpPolicy._load": 79,
     "barc_bench/rl/ppo.py:ppo_losses_and_grads": 76,
