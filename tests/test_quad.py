@@ -14,10 +14,11 @@ import mujoco
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from mujoco import rollout
 
 from barc_bench.envs.env import BarcEnv
 from barc_bench.envs.quad_task import QuadTask
-from barc_bench.sim.quad import QuadPhysics
+from barc_bench.sim.quad import QuadPhysics, ranges_per_env
 from barc_bench.spec import load_spec, validate
 
 SPEC = load_spec("PlanarQuad")
@@ -133,6 +134,51 @@ def test_rays_skip_the_quad_and_the_goal_region():
         assert abs(dist - ranges[k]) < 1e-12
         mujoco.mj_ray(m, d, d.site_xpos[site.id], ray, None, 1, -1, geomid)
         assert m.geom_bodyid[geomid[0]] == quad
+
+
+def random_states(physics: QuadPhysics, n: int, seed: int) -> np.ndarray:
+    """Full physics states (n, nstate) inside the arena and up to 15 m beyond its walls (where most rays
+    miss), at any attitude, velocity and time."""
+    rng = np.random.default_rng(seed)
+    x0, x1, y0, y1 = SPEC["arena"]["walls"]
+    state = np.tile(physics.initial, (n, 1))
+    state[:, 0] = rng.uniform(0.0, 20.0, n)
+    state[:, [physics.i_x, physics.i_y]] = rng.uniform([x0 - 15, y0 - 15], [x1 + 15, y1 + 15], (n, 2))
+    state[:, physics.i_phi] = rng.uniform(-3 * np.pi, 3 * np.pi, n)  # unwrapped, as the hinge's qpos can be
+    state[:, [physics.i_vx, physics.i_vy, physics.i_w]] = rng.normal(0.0, 3.0, (n, 3))
+    return state
+
+
+@pytest.mark.parametrize("nthread", [0, 2])
+def test_batched_rangefinders_equal_the_per_env_loop(nthread):
+    """The batched read gives the per-env loop's bits, rays that miss included, at any thread count and batch
+    size: more states than envs take several batch calls, the last a partial one."""
+    physics = QuadPhysics(SPEC, 64, nthread=nthread)
+    states = random_states(physics, 1000, seed=nthread)
+    want = ranges_per_env(physics, states)
+    max_range = SPEC["sensors"]["max_range"]
+    assert 0.2 < (want == max_range).mean() < 0.98  # misses, and hits beyond the walls too
+    assert np.array_equal(physics.ranges(states), want)
+    physics.state[:] = states[:64]
+    assert np.array_equal(physics.ranges(), want[:64])
+    assert np.array_equal(physics.ranges(states[7:10]), want[7:10])
+    physics.close()
+
+
+def test_stepping_skips_the_sensors_and_keeps_the_states():
+    """The rollouts step a copy of the model without its sensors: the states are the same bits as with them."""
+    physics = QuadPhysics(SPEC, 200, nthread=0)
+    assert physics.step_model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_SENSOR
+    assert not physics.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_SENSOR
+    cs = free_poses(QuadTask(SPEC), 200, seed=3)
+    cs[:, [1, 3, 5]] = np.random.default_rng(3).normal(0.0, 2.0, (200, 3))
+    physics.set_curriculum_state(np.arange(200), cs)
+    start = physics.state.copy()
+    controls = physics.controls(np.random.default_rng(4).uniform(-1, 1, (200, 2)))
+    got = physics.step(controls).copy()
+    data = mujoco.MjData(physics.model)
+    want, _ = rollout.rollout(physics.model, data, start, controls[:, None], nstep=physics.substeps)
+    assert np.array_equal(got, want)
 
 
 # -- dynamics ---------------------------------------------------------------------------------------------

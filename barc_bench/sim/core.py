@@ -7,6 +7,7 @@ so per-substep checks (e.g. collisions) need no Python loop over physics steps.
 
 from __future__ import annotations
 
+import copy
 import os
 
 import mujoco
@@ -37,7 +38,8 @@ class BatchedPhysics:
     """Full physics states ``(N, nstate)`` of N copies of one model, stepped together.
 
     State layout (``mjSTATE_FULLPHYSICS``): ``[time, qpos, qvel, act]`` (no plugins here). The slices
-    ``qpos``, ``qvel``, ``act`` index the last axis of :attr:`state`.
+    ``qpos``, ``qvel``, ``act`` index the last axis of :attr:`state`. The model is not to be changed after
+    construction: :attr:`step_model`, which the rollouts step, is a copy of it where the model has sensors.
     """
 
     def __init__(self, model: mujoco.MjModel, num_envs: int, substeps: int, nthread: int | None = None):
@@ -49,7 +51,13 @@ class BatchedPhysics:
         self.nthread = default_threads(num_envs) if nthread is None else nthread
         self._datas = [mujoco.MjData(model) for _ in range(max(1, self.nthread))]
         self._pool = rollout.Rollout(nthread=self.nthread)
-        self._models = [model] * num_envs  # skip_checks needs one model per rollout
+        # step() returns states only, so the rollouts skip the sensors (the quad's eight ray casts at every
+        # substep). Sensors feed nothing back into the dynamics: the states are the same bits.
+        self.step_model = model
+        if model.nsensor:
+            self.step_model = copy.copy(model)
+            self.step_model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_SENSOR
+        self._models = [self.step_model] * num_envs  # skip_checks needs one model per rollout
         nstate = mujoco.mj_stateSize(model, STATE_SPEC)
         nq, nv, na = model.nq, model.nv, model.na
         self.qpos = slice(1, 1 + nq)
@@ -62,7 +70,6 @@ class BatchedPhysics:
         mujoco.mj_getState(model, data, self.initial, STATE_SPEC)
         self.state = np.tile(self.initial, (num_envs, 1))
         self._out_state = np.empty((num_envs, substeps, nstate))
-        self._out_sensor = np.empty((num_envs, substeps, model.nsensordata))
 
     def step(self, ctrl: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
         """Advance env ``rows`` (default all) by one control step holding ``ctrl`` (k, nu) constant.
@@ -73,7 +80,7 @@ class BatchedPhysics:
         state = self.state if rows is None else self.state[rows]
         k = state.shape[0]
         ctrl = np.repeat(np.asarray(ctrl, dtype=np.float64).reshape(k, 1, self.model.nu), self.substeps, axis=1)
-        out_s, out_d = self._out_state[:k], self._out_sensor[:k]
+        out_s = self._out_state[:k]
         self._pool.rollout(
             self._models[:k],
             self._datas,
@@ -81,7 +88,6 @@ class BatchedPhysics:
             ctrl,
             nstep=self.substeps,
             state=out_s,
-            sensordata=out_d,
             skip_checks=True,
         )
         if rows is None:

@@ -16,6 +16,7 @@ import math
 
 import mujoco
 import numpy as np
+from mujoco import batch
 
 from barc_bench.sim.car import wrap_angle
 from barc_bench.sim.core import STATE_SPEC, BatchedPhysics
@@ -143,8 +144,9 @@ def build_quad_model(spec: TaskSpec) -> mujoco.MjModel:
 class QuadPhysics(BatchedPhysics):
     """N planar quadrotors; reads and writes curriculum states, maps actions to thrust controls.
 
-    ``mujoco.rollout`` reports sensors at each substep's pre-step state, so :meth:`ranges` evaluates the
-    rangefinders itself at the states asked for (kinematics + position-stage sensors only).
+    ``mujoco.rollout`` reports sensors at each substep's pre-step state (and :meth:`step` skips them), so
+    :meth:`ranges` evaluates the rangefinders itself at the states asked for: the position stage and its
+    sensors of all of them in one ``mujoco.batch`` call, on the physics' threads.
     """
 
     state_names = KINDS["planar_quad"].state  # curriculum state layout, (x, vx, y, vy, phi, omega)
@@ -152,7 +154,6 @@ class QuadPhysics(BatchedPhysics):
     def __init__(self, spec: TaskSpec, num_envs: int, nthread: int | None = None):
         super().__init__(build_quad_model(spec), num_envs, spec.substeps, nthread)
         self.max_range = float(spec["sensors"]["max_range"])
-        self._sense = mujoco.MjData(self.model)
         m = self.model
         # Columns of the full physics state [time, qpos, qvel, act] (BatchedPhysics.state), by joint name.
         qpos = {j: self.qpos.start + int(m.joint(j).qposadr[0]) for j in ("x", "y", "phi")}
@@ -165,6 +166,13 @@ class QuadPhysics(BatchedPhysics):
         # sensordata entries of rangefinders range_0 .. range_{count-1}, in ray order.
         self._range_adr = np.array([int(m.sensor(f"range_{k}").adr[0]) for k in range(spec["sensors"]["count"])])
         self._thrust_ids = [m.actuator(f"thrust_{i}").id for i in (1, 2)]  # actuators of actions 0, 1
+        # Sensing batch: mjb_forward to mjSTAGE_POS runs mj_fwdPosition + mj_sensorPos per simulation, the same
+        # bits as one MjData at any thread count. Its threads include the caller's (1: the caller alone).
+        self._sense = batch.Batch(m, num_envs, nthread=max(1, self.nthread))
+        columns = {"time": 0, "qpos": self.qpos, "qvel": self.qvel, "act": self.act}  # of BatchedPhysics.state
+        self._sense_in = [(self._sense.bind(field), cols) for field, cols in columns.items()]
+        self._sensordata = self._sense.bind("sensordata")
+        self._all_ids = np.arange(num_envs, dtype=np.int32)
 
     def curriculum_state(self, state: np.ndarray | None = None) -> np.ndarray:
         """(..., 6) float64 curriculum states (x, vx, y, vy, phi, omega) of full physics states."""
@@ -188,13 +196,42 @@ class QuadPhysics(BatchedPhysics):
         return ctrl
 
     def ranges(self, state: np.ndarray | None = None) -> np.ndarray:
-        """Rangefinder readings (k, count) in m at full physics states (k, nstate); a miss reads max_range."""
+        """Rangefinder readings (k, count) in m at full physics states (k, nstate); a miss reads max_range.
+
+        Bit for bit :func:`ranges_per_env`, except that a state with a NaN or a coordinate beyond mjMAXVAL
+        (1e10) reads at the model's reset pose, as mj_step's checks treat it; the quad's states stay far inside.
+        """
         s = self.state if state is None else state
-        m, d, adr = self.model, self._sense, self._range_adr
-        out = np.empty((s.shape[0], len(adr)))
-        for i in range(s.shape[0]):
-            mujoco.mj_setState(m, d, s[i], STATE_SPEC)
-            mujoco.mj_kinematics(m, d)
-            mujoco.mj_sensorPos(m, d)
-            out[i] = d.sensordata[adr]
-        return np.where(out < 0, self.max_range, np.minimum(out, self.max_range))
+        n, out = self.num_envs, np.empty((s.shape[0], len(self._range_adr)))
+        for lo in range(0, s.shape[0], n):  # one batch call per num_envs states
+            part = s[lo : lo + n]
+            k = part.shape[0]
+            for field, cols in self._sense_in:
+                field[:k] = part[:, cols]
+            self._sense.forward(None if k == n else self._all_ids[:k], stage=mujoco.mjtStage.mjSTAGE_POS)
+            out[lo : lo + k] = self._sensordata[:k, self._range_adr]
+        return _clip_ranges(out, self.max_range)
+
+    def close(self) -> None:
+        super().close()
+        self._sense = None  # joins the sensing batch's threads
+
+
+def _clip_ranges(raw: np.ndarray, max_range: float) -> np.ndarray:
+    """Raw rangefinder values (MuJoCo's -1 on a miss) as readings in [0, max_range]."""
+    return np.where(raw < 0, max_range, np.minimum(raw, max_range))
+
+
+def ranges_per_env(physics: QuadPhysics, state: np.ndarray, data: mujoco.MjData | None = None) -> np.ndarray:
+    """The reference read of :meth:`QuadPhysics.ranges`, one state at a time on one MjData (``data``, or a new
+    one): mj_setState, mj_kinematics, mj_sensorPos. The batched read equals it bit for bit
+    (``tests/test_quad.py``); ``bench/quad_sensors.py`` times the two side by side."""
+    m, adr = physics.model, physics._range_adr
+    d = mujoco.MjData(m) if data is None else data
+    out = np.empty((state.shape[0], len(adr)))
+    for i in range(state.shape[0]):
+        mujoco.mj_setState(m, d, state[i], STATE_SPEC)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_sensorPos(m, d)
+        out[i] = d.sensordata[adr]
+    return _clip_ranges(out, physics.max_range)
