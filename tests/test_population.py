@@ -146,14 +146,14 @@ TINY_CUR = {
 }
 
 
-def _population(root, curriculum, seeds, iters=2):
+def _population(root, curriculum, seeds, iters=2, ppo=None):
     cfgs = [
         RunConfig(
             task=SPEC.id,
             curriculum=curriculum,
             seed=s,
             max_iters=iters,
-            ppo=TINY_PPO,
+            ppo={**TINY_PPO, **(ppo or {})},
             curriculum_config=TINY_CUR[curriculum],
             threads=1,
             stop_when_solved=False,
@@ -179,6 +179,21 @@ def test_seed_in_population_is_bit_identical_to_seed_alone(tmp_path, curriculum)
         assert all(torch.equal(a["agent"][key], p["agent"][key]) for key in a["agent"])
     if curriculum == "barc":  # rounds and stages of different seeds ran out of step with each other
         assert len({tuple(r["rounds"] for r in log) for log in together}) > 1
+
+
+def test_kl_early_stop_is_per_seed_and_leaves_the_population_uncoupled(tmp_path):
+    """With target_kl each seed stops its epochs on its own KL: seed 3 in a population makes the same updates
+    and numbers as alone, seeds stop after different numbers of updates, and the log says how many."""
+    ppo = {"target_kl": 0.002}
+    alone = _population(tmp_path / "alone", "random", [3], iters=1, ppo=ppo)[0]
+    together = _population(tmp_path / "pop", "random", [0, 1, 2, 3, 4], iters=1, ppo=ppo)
+    assert [strip_timing(r) for r in together[3]] == [strip_timing(r) for r in alone]
+    full = 2 * TINY_PPO["frames_per_iter"] // TINY_PPO["minibatch_size"]  # epochs x minibatches
+    updates = [log[0]["round_log"][-1]["ppo"]["ppo_updates"] for log in together]
+    assert all(1 <= n <= full for n in updates) and min(updates) < full, updates
+    assert len(set(updates)) > 1, updates  # the seeds stopped apart
+    plain = _population(tmp_path / "plain", "random", [3], iters=1)[0]
+    assert "ppo_updates" not in plain[0]["round_log"][-1]["ppo"]  # no early stop: the row as before
 
 
 def test_population_folders_are_ordinary_runs(tmp_path):

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 INITS = ("orthogonal", "normc")
+LATER_OPTIONS = ("target_kl",)  # left out of to_dict while None
 
 
 @dataclass
@@ -56,6 +57,9 @@ class PPOConfig:
     (``max_abs_action``, before the env's clipping) and observation component (``max_abs_obs``) over the
     round's training batches (CarReleased: evidence that its wide bounds are never reached). False
     (default): no such fields."""
+    target_kl: float | None = None
+    """Early stop of a PPO iteration's epochs, per seed, once a minibatch's approximate KL exceeds 1.5
+    target_kl (SB3's rule). None (default, as the released code and the paper): all epochs run."""
     timeout_terminal: bool = False
     """True: an episode cut at the horizon counts as terminal in GAE (no bootstrap), as in the released code
     (ppo1 saw the TimeLimit's done). False (default): timeouts bootstrap from the value of the last state."""
@@ -73,6 +77,8 @@ class PPOConfig:
             raise ValueError(f"frames_per_iter={self.frames_per_iter} is not a multiple of num_envs={self.num_envs}")
         if self.frames_per_iter % self.minibatch_size:
             raise ValueError("frames_per_iter must be a multiple of minibatch_size")
+        if self.target_kl is not None and not self.target_kl > 0:
+            raise ValueError(f"PPO target_kl must be positive (or null: no early stop), got {self.target_kl!r}")
         if self.init not in INITS:
             raise ValueError(f"PPO init must be one of {INITS}, got {self.init!r}")
         self.hidden = tuple(self.hidden)
@@ -82,7 +88,13 @@ class PPOConfig:
         return self.frames_per_iter // self.num_envs
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """All settings, except options added later while they are off (policy files and config.json of
+        earlier runs keep their exact content)."""
+        d = asdict(self)
+        for key in LATER_OPTIONS:
+            if d[key] is None:
+                del d[key]
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> PPOConfig:

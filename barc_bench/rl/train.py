@@ -217,30 +217,72 @@ class PopulationTrainer:
         # the collecting Gaussian's log-density of its own sample: the noise alone determines it
         old_log_prob = ((-0.5) * (eps * eps) - log_scale[:, None]).sum(-1).reshape(a, b)  # without -m log(2 pi)/2
         fields = (obs.reshape(a, b, d), action.reshape(a, b, act), old_log_prob, adv, target)
+        stats = self._epochs(work, m, v, steps, members, norm, fields)
+        for j, k in enumerate(members):
+            self.policy.norms.update(k, fields[0][j])
+        self.policy.norms.refresh()
+        return stats
+
+    def _epochs(self, work, m, v, steps, members, norm, fields) -> list[dict[str, float]]:
+        """PPO's epochs over one batch (``fields``: (a, b, ...) per seed), each seed's minibatches in its own
+        shuffled order; returns per-seed means of the loss diagnostics over its updates.
+
+        With ``target_kl``, a seed stops (no update from this minibatch on, in this PPO iteration) at the first
+        minibatch whose approximate KL exceeds 1.5 target_kl, as SB3's PPO; its parameters, Adam moments and
+        step count then stay as they are while the other seeds go on, and its ``ppo_updates`` says how many
+        minibatch updates it made."""
+        cfg, a, b = self.cfg, fields[0].shape[0], fields[0].shape[1]
         gens = [self.generators[k] for k in members]
         rows = torch.arange(a)[:, None]
         mbs = cfg.minibatch_size
         totals = torch.zeros(a, len(STAT_KEYS))
         count = 0
+        stopped = torch.zeros(a, dtype=torch.bool)
+        updates = torch.zeros(a)
         for _ in range(cfg.epochs):
-            perm = torch.stack([torch.randperm(b, generator=g) for g in gens])
+            perm = torch.stack([torch.randperm(b, generator=g) for g in gens])  # drawn even by stopped seeds
+            if bool(stopped.all()):
+                continue
             shuffled = [f[rows, perm] for f in fields]
             for lo in range(0, b, mbs):
                 mb = Minibatch(*(f[:, lo : lo + mbs] for f in shuffled))
                 out, grads = ppo_losses_and_grads(
                     self.policy, work.views, norm, mb, cfg.clip_epsilon, cfg.critic_coeff, cfg.entropy_coeff
                 )
+                if cfg.target_kl is not None:
+                    stopped |= out["kl_approx"] > 1.5 * cfg.target_kl
+                    if bool(stopped.all()):
+                        break
                 grad = work.gather(grads)
                 if cfg.max_grad_norm is not None:
                     clip_grad_norm(grad, cfg.max_grad_norm, work.seed_of, a)
-                self.adam.step(work.data, grad, m, v, steps, work.seed_of)
-                totals += torch.stack([out[k] for k in STAT_KEYS], 1)
+                if bool(stopped.any()):
+                    self._masked_step(work, grad, m, v, steps, stopped)
+                else:
+                    self.adam.step(work.data, grad, m, v, steps, work.seed_of)
+                totals += torch.stack([out[k] for k in STAT_KEYS], 1) * (~stopped)[:, None]
+                updates += (~stopped).to(updates.dtype)
                 count += 1
-        for j, k in enumerate(members):
-            self.policy.norms.update(k, fields[0][j])
-        self.policy.norms.refresh()
-        means = (totals / max(count, 1)).tolist()
-        return [dict(zip(STAT_KEYS, row, strict=True)) for row in means]
+        if cfg.target_kl is None:
+            means = (totals / max(count, 1)).tolist()
+            return [dict(zip(STAT_KEYS, row, strict=True)) for row in means]
+        means = (totals / updates.clamp(min=1)[:, None]).tolist()
+        return [
+            {**dict(zip(STAT_KEYS, row, strict=True)), "ppo_updates": int(n)}
+            for row, n in zip(means, updates.tolist(), strict=True)
+        ]
+
+    def _masked_step(self, work, grad, m, v, steps: list[int], stopped: torch.Tensor) -> None:
+        """An Adam step of the seeds not ``stopped`` only: the stopped seeds' parameters, moments and step
+        counts are put back (every op is elementwise, so the others' numbers are those of a plain step)."""
+        keep = stopped[work.seed_of]
+        saved = work.data[keep].clone(), m[keep].clone(), v[keep].clone()
+        held = [steps[j] for j in range(len(steps))]
+        self.adam.step(work.data, grad, m, v, steps, work.seed_of)
+        work.data[keep], m[keep], v[keep] = saved
+        for j in range(len(steps)):
+            if stopped[j]:
+                steps[j] = held[j]
 
     # -- checkpointing ----------------------------------------------------------------------------------------
     def member_state(self, k: int) -> dict[str, Any]:
