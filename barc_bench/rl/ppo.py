@@ -59,18 +59,9 @@ def ppo_losses_and_grads(
     layout = policy.layout
     k, b, _ = mb.obs.shape
     m, layers = layout.act_dim, layout.layers
-    # forward, keeping the activations
-    x = policy.normalize(mb.obs, norm)
-    h = [x[:, None].expand(k, 2, b, x.shape[2]).reshape(2 * k, b, x.shape[2])]
-    for i in range(layers):
-        w = p[f"w{i}"]
-        z = torch.baddbmm(p[f"b{i}"].reshape(2 * k, 1, -1), h[-1], w.reshape(2 * k, *w.shape[2:]))
-        h.append(torch.tanh(z) if i < layers - 1 else z)
-    out = h[-1].view(k, 2, b, -1)
-    identity_scaling = policy.identity_scaling
-    mu = out[:, 0, :, :m]
-    loc = mu if identity_scaling else policy.act_centre + policy.act_half * mu
-    log_scale = p["log_std"] if identity_scaling else p["log_std"] + policy.log_half  # (k, 1, m)
+    # the policy's forward pass, keeping every layer's input
+    h: list[torch.Tensor] = []
+    loc, log_scale, value = policy.forward(p, policy.normalize(mb.obs, norm), keep=h)  # log_scale (k, 1, m)
     inv_scale = torch.exp(-log_scale.expand(k, b, m))  # materialized (k, b, m): exp sees b * m per seed
     zs = (mb.action - loc) * inv_scale
     zz = zs * zs
@@ -78,7 +69,7 @@ def ppo_losses_and_grads(
     clipped = log_weight.clamp(math.log1p(-clip_epsilon), math.log1p(clip_epsilon))
     gain1 = torch.exp(log_weight) * mb.advantage
     gain2 = torch.exp(clipped) * mb.advantage
-    err = mb.value_target - out[:, 1, :, 0]
+    err = mb.value_target - value
     losses = {
         "loss_objective": -torch.minimum(gain1, gain2).mean(1),
         "loss_critic": critic_coeff * (err * err).mean(1),
@@ -91,25 +82,30 @@ def ppo_losses_and_grads(
     d_logp = torch.where(gain1 <= gain2, gain1, 0.0) * (-1.0 / b)  # (k, b)
     d_logp = d_logp[..., None]
     d_mu = d_logp * (zs * inv_scale)
-    if not identity_scaling:
+    if not policy.identity_scaling:
         d_mu = d_mu * policy.act_half
     d_log_std = (d_logp * (zz - 1.0)).sum(1, keepdim=True)  # (k, 1, m)
     if entropy_coeff > 0:
         d_log_std = d_log_std - entropy_coeff
-    d_out = out.new_zeros(k, 2, b, out.shape[-1])
+    d_out = value.new_zeros(k, 2, b, layout.out)
     d_out[:, 0, :, :m] = d_mu
     d_out[:, 1, :, 0] = err * (-2.0 * critic_coeff / b)
-    g = d_out.view(2 * k, b, -1)
+    return losses, (*mlp_backward(p, h, d_out.view(2 * k, b, -1), layers), d_log_std)
+
+
+def mlp_backward(p: dict[str, torch.Tensor], h: list[torch.Tensor], g: torch.Tensor, layers: int) -> list[torch.Tensor]:
+    """The gradients (w0, b0, w1, b1, ...) of the stacked tanh MLPs (:func:`~barc_bench.rl.stacked.mlp`) from
+    the gradient ``g`` (2K, B, out) at their output; ``h`` every layer's input, as ``mlp(keep=)`` records."""
+    k2 = g.shape[0]
     grads: list[torch.Tensor] = []
     for i in reversed(range(layers)):
         grads.append(g.sum(1, keepdim=True))  # bias
         grads.append(torch.bmm(h[i].transpose(1, 2), g))  # weight
         if i > 0:
             w = p[f"w{i}"]
-            g = torch.bmm(g, w.reshape(2 * k, *w.shape[2:]).transpose(1, 2)) * (1.0 - h[i] * h[i])
+            g = torch.bmm(g, w.reshape(k2, *w.shape[2:]).transpose(1, 2)) * (1.0 - h[i] * h[i])
     grads.reverse()  # w0, b0, w1, b1, ...
-    grads.append(d_log_std)
-    return losses, tuple(grads)
+    return grads
 
 
 class StackedAdam:

@@ -19,6 +19,12 @@ batched matmul, an elementwise op whose per-seed block is a multiple of the SIMD
 transcendental (tanh on 64-wide hidden layers, exp on minibatches of 64 rows), or a reduction over one
 seed's rows. ``tests/test_population.py`` checks it.
 
+One definition of the networks: :class:`~barc_bench.rl.agent.Agent` defines the layer sizes (``PPOConfig.hidden``)
+and the initialization (:meth:`StackedPolicy.init_seed` builds an Agent and imports its weights); :func:`mlp` is
+the one forward pass of the stacked form, which PPO's loss reuses (``keep=``) for its hand-written backward pass
+(:func:`barc_bench.rl.ppo.mlp_backward`). ``tests/test_population.py`` pins the forms equal: the stacked
+forward against the Agent's, and the loss and its gradients against TorchRL's ``ClipPPOLoss`` with autograd.
+
 Shapes: observations ``(K, B, obs_dim)`` float32; actions ``(K, B, act_dim)``; values ``(K, B)``.
 """
 
@@ -81,15 +87,23 @@ def row_views(flat: torch.Tensor, layout: Layout) -> dict[str, torch.Tensor]:
     return {s.name: flat[:, s.offset : s.offset + s.numel].view(k, *s.shape) for s in layout.slots}
 
 
-def mlp(p: dict[str, torch.Tensor], layers: int, x: torch.Tensor) -> torch.Tensor:
-    """Policy and critic MLPs of K seeds at once: x (K, B, in) -> (K, 2, B, out)."""
+def mlp(
+    p: dict[str, torch.Tensor], layers: int, x: torch.Tensor, keep: list[torch.Tensor] | None = None
+) -> torch.Tensor:
+    """Policy and critic MLPs of K seeds at once: x (K, B, in) -> (K, 2, B, out). The one forward pass of the
+    stacked networks: ``keep``, when given, receives every layer's input (2K, B, in_i) and finally the output
+    (2K, B, out), for the hand-written backward pass of :mod:`barc_bench.rl.ppo`."""
     k, b = x.shape[:2]
     h = x[:, None].expand(k, 2, b, x.shape[2]).reshape(2 * k, b, x.shape[2])
     for i in range(layers):
+        if keep is not None:
+            keep.append(h)
         w, bias = p[f"w{i}"], p[f"b{i}"]
         h = torch.baddbmm(bias.reshape(2 * k, 1, -1), h, w.reshape(2 * k, *w.shape[2:]))
         if i < layers - 1:
             h = torch.tanh(h)
+    if keep is not None:
+        keep.append(h)
     return h.view(k, 2, b, -1)
 
 
@@ -201,12 +215,16 @@ class StackedPolicy:
         """Observations (K', B, d) normalized by K' seeds' norms (:meth:`RunningNorms.of`)."""
         return normalize(obs, norm, self.cfg.obs_clip)
 
-    def forward(self, p: dict[str, torch.Tensor], x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def forward(
+        self, p: dict[str, torch.Tensor], x: torch.Tensor, keep: list[torch.Tensor] | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(loc (K', B, m), log scale (K', 1, m), value (K', B)) of K' seeds; ``p`` their parameters
-        ((K', *shape) per slot), ``x`` normalized observations (:meth:`normalize`)."""
-        out = mlp(p, self.layout.layers, x)
-        loc = self.act_centre + self.act_half * out[:, 0, :, : self.act_dim]
-        return loc, p["log_std"] + self.log_half, out[:, 1, :, 0]
+        ((K', *shape) per slot), ``x`` normalized observations (:meth:`normalize`); ``keep`` as :func:`mlp`'s."""
+        out = mlp(p, self.layout.layers, x, keep)
+        mu = out[:, 0, :, : self.act_dim]
+        if self.identity_scaling:  # loc = 0 + 1 mu and log(1) = 0: skip the no-op arithmetic
+            return mu, p["log_std"], out[:, 1, :, 0]
+        return self.act_centre + self.act_half * mu, p["log_std"] + self.log_half, out[:, 1, :, 0]
 
     # -- per-seed Agent state dicts (policy files, checkpoints, TorchRL modules) ---------------------------------
     def unflatten(self, row: torch.Tensor) -> dict[str, torch.Tensor]:
