@@ -68,24 +68,6 @@ def bootstrap_ci(scores: Sequence[float], statistic: Statistic, **kwargs) -> tup
     return stratified_bootstrap([scores], statistic, **kwargs)
 
 
-def bootstrap_curve(
-    values: np.ndarray, reps: int = DEFAULT_REPS, confidence: float = 0.95, seed: int = DEFAULT_SEED
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Mean and percentile-bootstrap CI over seeds of curves ``values`` (n_seeds, n_points), per point.
-
-    Seeds are resampled as whole curves (one index draw per replicate, shared by all points)."""
-    v = np.asarray(values, dtype=np.float64)
-    n = v.shape[0]
-    m = v.mean(axis=0)
-    if n == 1:
-        return m, m.copy(), m.copy()
-    idx = np.random.default_rng(seed).integers(0, n, size=(reps, n))
-    reps_mean = v[idx].mean(axis=1)  # (reps, n_points)
-    alpha = (1 - confidence) / 2
-    lo, hi = np.quantile(reps_mean, [alpha, 1 - alpha], axis=0)
-    return m, np.minimum(lo, m), np.maximum(hi, m)
-
-
 def median_of_solved(values: Sequence[float | None]) -> tuple[float | None, int]:
     """(median over the solved seeds, how many solved): ``None`` marks a seed that never solved and is left out
     (a median over all seeds with unsolved ones as infinity is undefined as soon as half never solved); the

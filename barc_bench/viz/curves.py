@@ -20,12 +20,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from barc_bench.benchmark import stats  # noqa: E402
 from barc_bench.curricula import CURRICULA, NAMES  # noqa: E402
 from barc_bench.experiment.rundir import read_config, read_log  # noqa: E402
 from barc_bench.spec import TaskSpec, load_spec  # noqa: E402
 
 GRID_POINTS = 200
+BAND_REPS = 2000  # bootstrap replicates of a band
+BAND_SEED = 20190520  # a fixed seed: the same band on every draw (the leaderboard's intervals use it too)
 
 
 def colour(curriculum: str) -> str | None:
@@ -117,6 +118,24 @@ def _held(x: np.ndarray, y: np.ndarray, grid: np.ndarray) -> np.ndarray:
     return y[np.clip(idx, 0, len(y) - 1)]
 
 
+def bootstrap_curve(
+    values: np.ndarray, reps: int = BAND_REPS, confidence: float = 0.95, seed: int = BAND_SEED
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean and percentile-bootstrap CI over seeds of curves ``values`` (n_seeds, n_points), per point.
+
+    Seeds are resampled as whole curves (one index draw per replicate, shared by all points)."""
+    v = np.asarray(values, dtype=np.float64)
+    n = v.shape[0]
+    m = v.mean(axis=0)
+    if n == 1:
+        return m, m.copy(), m.copy()
+    idx = np.random.default_rng(seed).integers(0, n, size=(reps, n))
+    reps_mean = v[idx].mean(axis=1)  # (reps, n_points)
+    alpha = (1 - confidence) / 2
+    lo, hi = np.quantile(reps_mean, [alpha, 1 - alpha], axis=0)
+    return m, np.minimum(lo, m), np.maximum(hi, m)
+
+
 def method_curves(
     runs: Sequence[list[dict[str, Any]]], xkey: str, ykey: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -128,7 +147,7 @@ def method_curves(
     else:
         grid = np.linspace(max(x[0] for x in xs), max(x[-1] for x in xs), GRID_POINTS)
     values = np.stack([_held(x, y, grid) for x, y in zip(xs, ys, strict=True)])
-    return (grid, *stats.bootstrap_curve(values))
+    return (grid, *bootstrap_curve(values))
 
 
 def plot_task(spec: TaskSpec, by_method: dict[str, list[list[dict[str, Any]]]], out_png: Path) -> Path:
