@@ -243,18 +243,17 @@ def _sweep(p: argparse.ArgumentParser):
     "rebuild the leaderboard page, figures and claims table",
 )
 def _reproduce(p: argparse.ArgumentParser):
-    from barc_bench.benchmark.reproduce import EXPERIMENTS  # light: torch is imported only by its runners
+    from barc_bench.paper.spec import load_paper  # light: torch is imported only by its runners
 
-    p.add_argument(
-        "experiment", choices=list(EXPERIMENTS), help="; ".join(f"{k}: {e.what}" for k, e in EXPERIMENTS.items())
-    )
+    exps = load_paper(claims=False).experiments
+    p.add_argument("experiment", choices=list(exps), help="; ".join(f"{k}: {e.what}" for k, e in exps.items()))
     p.add_argument("--out", default="runs/reproduce", help="root of the grid's run folders (with checkpoints)")
     p.add_argument(
         "--board",
         default="leaderboard",
         help="leaderboard folder: runs/reproduce (published runs), results, figures, claims.md",
     )
-    p.add_argument("--root", help="folder the records' run_dir fields start from (default: the repository)")
+    p.add_argument("--root", help="folder the records' run_dir fields start from (default: the board's parent)")
     p.add_argument("--seeds", type=_seeds_arg, help="seeds (default: the experiment's, from the task spec)")
     p.add_argument("--methods", nargs="+", help="only these curricula of the experiment (default: all)")
     p.add_argument("--workers", type=int, default=1, help="populations trained at once")
@@ -273,7 +272,7 @@ def _reproduce(p: argparse.ArgumentParser):
     p.set_defaults(threads=1)
 
     def run(args: argparse.Namespace) -> int:
-        from barc_bench.benchmark.reproduce import reproduce
+        from barc_bench.paper.reproduce import reproduce
 
         return reproduce(args)
 

@@ -20,6 +20,7 @@ def test_pyproject_lists_every_subpackage():
     assert cfg["package-dir"] == {"barc_bench.assets": "assets", "barc_bench.tasks": "tasks"}
     data = cfg["package-data"]
     assert "*.toml" in data["barc_bench.tasks"] and "*.xml" in data["barc_bench.assets"]
+    assert "*.toml" in data["barc_bench.paper"] and (ROOT / "barc_bench" / "paper" / "barc.toml").is_file()
     assert data["barc_bench"] == ["py.typed"] and (ROOT / "barc_bench" / "py.typed").is_file()  # PEP 561
 
 

@@ -1,5 +1,6 @@
 """``barc-bench reproduce``: the grid trains, resumes, publishes small run folders, evaluates each finished
-run once, verifies, and the claims table follows the logs."""
+run once, verifies, and the claims table follows the logs (the paper file and the claims engine themselves:
+``tests/test_paper.py``)."""
 
 from __future__ import annotations
 
@@ -12,11 +13,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from barc_bench.benchmark.reproduce import EXPERIMENTS, claims, is_finished, majority, quad_place, seeds_of
+from barc_bench.benchmark.publish import is_finished
 from barc_bench.benchmark.results import read_all
 from barc_bench.experiment.rundir import read_log
+from barc_bench.paper.evidence import quad_place
+from barc_bench.paper.report import claim_tables
+from barc_bench.paper.rules import majority
+from barc_bench.paper.spec import load_paper
 from barc_bench.spec import load_spec
 
+EXPERIMENTS = load_paper().experiments
 TINY = [
     "--max-iters",
     "1",
@@ -50,13 +56,13 @@ def _reproduce(tmp: Path, *extra: str) -> subprocess.CompletedProcess:
 
 
 def test_experiments_cover_the_paper_grid():
-    car = {t for t, _ in EXPERIMENTS["car-mismatch"].jobs}
+    car = {job.task for job in EXPERIMENTS["car-mismatch"].jobs}
     kinds = {load_spec(t)["disturbance"]["kind"] for t in car}
     assert kinds == {"velocity_noise", "control_noise", "oversteer"}  # the bias variant is biased control noise
-    assert {c for _, c in EXPERIMENTS["car"].jobs} == {"barc", "random", "none"}
+    assert {job.curriculum for job in EXPERIMENTS["car"].jobs} == {"barc", "random", "none"}
     quad = EXPERIMENTS["quad"]
-    assert len(seeds_of(quad)) == 10  # "every time" is a claim about many runs
-    assert ("barc_bench/PlanarQuadDense-v0", "none") in quad.jobs
+    assert len(quad.seeds()) == 10  # "every time" is a claim about many runs
+    assert ("barc_bench/PlanarQuadDense-v0", "none") in {(job.task, job.curriculum) for job in quad.jobs}
 
 
 def test_reproduce_end_to_end_resumes_and_publishes_once(tmp_path):
@@ -133,7 +139,7 @@ def test_claims_follow_the_logs(tmp_path):
     for seed in range(5):
         _fake_run(board, "barc_bench/Car-v0", "barc", seed, [0.96 if seed == 0 else 0.5] * 30, 30.0, max_iters=30)
         _fake_run(board, "barc_bench/Car-v0", "none", seed, [0.0] * 30, 10.0, max_iters=30)
-    rows, costs = claims(board, tmp_path)
+    rows, costs = claim_tables(board, tmp_path)
     by = {r[0]: r for r in rows}
     quad = by["PlanarQuad: BaRC solves the task every time, in 4-8 outer iterations"]
     assert quad[3].startswith("reproduced") and "solved 10/10" in quad[2]
@@ -174,14 +180,14 @@ def test_claims_on_seeds_still_training_are_open(tmp_path):
     board = tmp_path / "board"
     for seed in range(10):  # two solved at iteration 5, eight still training (10 of 40 iterations, unsolved)
         _fake_run(board, "barc_bench/PlanarQuad-v0", "barc", seed, [0.0] * 4 + [1.0] if seed < 2 else [0.0] * 10, 60.0)
-    rows, _ = claims(board, tmp_path)
+    rows, _ = claim_tables(board, tmp_path)
     quad = next(r for r in rows if r[0].startswith("PlanarQuad: BaRC solves"))
     assert "in progress: 2 of 10 seeds finished" in quad[2]
     assert quad[3].startswith("open, so far partly")
 
 
 def test_mismatch_verdicts_weigh_the_intervals(tmp_path, monkeypatch):
-    import barc_bench.benchmark.reproduce as rp
+    import barc_bench.paper.evidence as evidence
 
     board = tmp_path / "board"
     success = {
@@ -194,8 +200,8 @@ def test_mismatch_verdicts_weigh_the_intervals(tmp_path, monkeypatch):
             for seed, v in enumerate(values):
                 _fake_run(board, f"barc_bench/{variant}-v0", method, seed, [v], 10.0, max_iters=1)
     records = {(t, m): [{"success_rate": v} for v in vs] for t, ms in success.items() for m, vs in ms.items()}
-    monkeypatch.setattr(rp, "_records", lambda _board: records)
-    by = {r[0]: r for r in claims(board, tmp_path)[0]}
+    monkeypatch.setattr(evidence, "published_records", lambda _board, _runs: records)
+    by = {r[0]: r for r in claim_tables(board, tmp_path)[0]}
     assert (
         by["CarOversteer: BaRC has the highest success"][3] == "reproduced: BaRC's interval lies above every baseline's"
     )
@@ -214,20 +220,20 @@ def test_mismatch_verdicts_weigh_the_intervals(tmp_path, monkeypatch):
 
     # A baseline finished, BaRC's seeds still training: the row shows the baseline and stays open.
     still_training("CarVelocityNoise", "barc")
-    noise = next(r for r in claims(board, tmp_path)[0] if r[0].startswith("CarVelocityNoise"))
+    noise = next(r for r in claim_tables(board, tmp_path)[0] if r[0].startswith("CarVelocityNoise"))
     assert noise[3] == "open: no BaRC seed finished"
     assert noise[2].startswith("random 0.30 [0.30, 0.30], none 0.00 [0.00, 0.00]")
     assert "(in progress: barc 0 of 5 seeds finished)" in noise[2]
     # Two methods short of seeds: one note names both.
     shutil.rmtree(board / "runs" / "reproduce" / "CarOversteer" / "none")
     shutil.rmtree(board / "runs" / "reproduce" / "CarOversteer" / "random" / "seed4")
-    over = next(r for r in claims(board, tmp_path)[0] if r[0].startswith("CarOversteer"))
+    over = next(r for r in claim_tables(board, tmp_path)[0] if r[0].startswith("CarOversteer"))
     assert over[2].endswith("(in progress: random 4 of 5, none 0 of 5 seeds finished)")
     # No records yet: the row says so.
     for method in ("barc", "random"):
         still_training("CarOversteer", method)
     records.pop(("CarOversteer", "none"))  # its runs were removed above
-    over = next(r for r in claims(board, tmp_path)[0] if r[0].startswith("CarOversteer"))
+    over = next(r for r in claim_tables(board, tmp_path)[0] if r[0].startswith("CarOversteer"))
     assert over[2:] == [
         "no seed evaluated yet (in progress: barc 1 of 5, random 0 of 5, none 0 of 5 seeds finished)",
         "open: no BaRC seed finished",
@@ -260,7 +266,7 @@ def test_mismatch_figure_marks_variants_not_run(tmp_path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from barc_bench.benchmark.reproduce import figures
+    from barc_bench.paper.figures import figures
 
     board = tmp_path / "board"
     for seed in range(2):
@@ -271,5 +277,5 @@ def test_mismatch_figure_marks_variants_not_run(tmp_path):
         warnings.simplefilter("error")  # an empty legend warns "No artists with labels"
         with pytest.MonkeyPatch.context() as mp:
             mp.setattr(plt.Axes, "text", lambda ax, *a, **k: texts.append(a[2]) or orig(ax, *a, **k))
-            (path,) = figures(EXPERIMENTS["car-mismatch"], board)
+            (path,) = figures(EXPERIMENTS["car-mismatch"], board, load_paper())
     assert path.is_file() and texts.count("not run yet") == 2  # control bias and oversteer have no runs

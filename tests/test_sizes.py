@@ -13,16 +13,13 @@ MAX_FUNCTION_LINES = 60
 # path -> lines today
 OVERSIZED_FILES = {
     "barc_bench/benchmark/page.py": 475,
-    "barc_bench/benchmark/reproduce.py": 705,
     "barc_bench/benchmark/results.py": 426,
-    "barc_bench/cli.py": 724,
+    "barc_bench/cli.py": 723,
     "barc_bench/spec.py": 714,
 }
 # path:qualified name -> lines today
 OVERSIZED_FUNCTIONS = {
     "barc_bench/benchmark/page.py:build_page": 73,
-    "barc_bench/benchmark/reproduce.py:figures": 80,
-    "barc_bench/benchmark/reproduce.py:claims": 208,
     "barc_bench/benchmark/scoring.py:build_record": 93,
     "barc_bench/models/quad6d.py:build_quad6d": 78,
     "barc_bench/rl/mlp_file.py:MlpPolicy._load": 79,

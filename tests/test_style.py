@@ -43,3 +43,30 @@ def test_the_check_finds_a_missing_hint(tmp_path):
     path = PACKAGE / "example.py"  # only its relative name is used
     found = _unannotated(ast.parse(src), path)
     assert found == ["barc_bench/example.py:1 f (parameters ['x'])", "barc_bench/example.py:8 A.m (return)"]
+
+
+def _imports(path: Path) -> set[str]:
+    """The ``barc_bench`` modules a file imports (at the top or inside functions)."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found |= {node.module} | {f"{node.module}.{a.name}" for a in node.names}
+        elif isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+    return {m for m in found if m.startswith("barc_bench.")}
+
+
+def test_no_import_points_up_to_the_paper_layer_or_from_viz_to_benchmark():
+    """The paper layer (claims, figures, reports) sits on the benchmark; only the CLI imports it. The benchmark
+    draws no figures, and the figures' helpers (``viz``) use no benchmark module."""
+    problems = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE).as_posix()
+        imports = _imports(path)
+        if not rel.startswith("paper/") and rel != "cli.py":
+            problems += [f"{rel} imports {m}" for m in imports if m.startswith("barc_bench.paper")]
+        if rel.startswith("benchmark/"):
+            problems += [f"{rel} imports {m}" for m in imports if m.startswith("barc_bench.viz")]
+        if rel.startswith("viz/"):
+            problems += [f"{rel} imports {m}" for m in imports if m.startswith("barc_bench.benchmark")]
+    assert not problems, "\n".join(problems)

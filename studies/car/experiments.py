@@ -23,114 +23,129 @@ import shutil
 import sys
 from pathlib import Path
 
+from barc_bench.experiment.job import Job
 from barc_bench.experiment.rundir import read_log
-from barc_bench.experiment.sweep import run_queue, train_command
+from barc_bench.experiment.sweep import run_queue
 
 HERE = Path(__file__).resolve().parent
-SEEDS = "0-4"
+CAR, WIDE, QUAD = "barc_bench/Car-v0", "barc_bench/CarWideControl-v0", "barc_bench/PlanarQuad-v0"
 # per seed: frames capped alike; outer iterations: the paper's 30 for BaRC, 40 for the one-round-per-iteration
 # baselines (the paper's random curriculum is flat after 40)
 MAX_FRAMES = 1_200_000
 MAX_ITERS = {"barc": 30, "random": 40, "none": 40}
+RELEASED_PASS = {"pass_criterion": "selected", "max_rounds": 0}
 
-# name -> (task, curriculum, PPO overrides, curriculum overrides, hypothesis, what changes)
-EXPERIMENTS: dict[str, tuple[str, str, dict, dict, str, str]] = {
-    "barc_default": ("barc_bench/Car-v0", "barc", {}, {}, "-", "the default (paper's bounded car, Algorithm 1)"),
-    "random_default": ("barc_bench/Car-v0", "random", {}, {}, "-", "random curriculum, default"),
-    "barc_certified": (
-        "barc_bench/Car-v0",
-        "barc",
-        {},
-        {"certify": True},
-        "H2",
-        "BRS samples certified by the full 5D model",
-    ),
-    "barc_wide_control": (
-        "barc_bench/CarWideControl-v0",
-        "barc",
-        {},
-        {},
-        "H1",
-        "released control authority (actions ~unclipped, kappa up to 4)",
-    ),
-    "random_wide_control": (
-        "barc_bench/CarWideControl-v0",
-        "random",
-        {},
-        {},
-        "H1",
-        "random curriculum with the released control authority",
-    ),
-    "barc_released_pass": (
-        "barc_bench/Car-v0",
-        "barc",
-        {},
-        {"pass_criterion": "selected", "max_rounds": 0},
-        "H4",
-        "released pass test: selected / rho from training, no round cap",
-    ),
-    "barc_contour_edges": (
-        "barc_bench/Car-v0",
-        "barc",
-        {},
-        {"sampler": "contour_edges"},
-        "H3",
-        "released contour_edges sampler",
-    ),
-    "barc_normalized": (
-        "barc_bench/Car-v0",
-        "barc",
-        {"normalized_actions": True},
-        {},
-        "H5",
-        "Gaussian in action-box units",
-    ),
-    "barc_reset_adam": (
-        "barc_bench/Car-v0",
-        "barc",
-        {"reset_adam": True},
-        {},
-        "H5",
-        "Adam reset every TrainPolicy (released)",
-    ),
-    "ppo_default": ("barc_bench/Car-v0", "none", {}, {}, "-", "PPO alone from the test starts"),
-    # the quadrotor, same spirit, smaller (3 seeds): hypotheses 3 and 4
-    "quad_barc_default": ("barc_bench/PlanarQuad-v0", "barc", {}, {}, "-", "quad: the default"),
-    "quad_barc_contour_edges": (
-        "barc_bench/PlanarQuad-v0",
-        "barc",
-        {},
-        {"sampler": "contour_edges"},
-        "H3",
-        "quad: released contour_edges sampler",
-    ),
-    "quad_barc_released_pass": (
-        "barc_bench/PlanarQuad-v0",
-        "barc",
-        {},
-        {"pass_criterion": "selected", "max_rounds": 0},
-        "H4",
-        "quad: released pass test, no round cap",
-    ),
+
+def study(
+    name: str,
+    task: str,
+    curriculum: str,
+    *,
+    what: str,
+    hypothesis: str = "-",
+    ppo: dict | None = None,
+    curriculum_config: dict | None = None,
+) -> Job:
+    """One experiment of the study: a population on the study's budget (the car's 5 protocol seeds; the quad,
+    smaller, 3), its run folders ``ROOT/<name>/seed<k>``."""
+    return Job(
+        task,
+        curriculum,
+        seeds=(0, 1, 2) if task == QUAD else None,
+        ppo=ppo or {},
+        curriculum_config=curriculum_config or {},
+        max_iters=MAX_ITERS[curriculum],
+        max_frames=MAX_FRAMES,
+        name=name,
+        what=what,
+        hypothesis=hypothesis,
+    )
+
+
+EXPERIMENTS: dict[str, Job] = {
+    job.name: job
+    for job in (
+        study("barc_default", CAR, "barc", what="the default (paper's bounded car, Algorithm 1)"),
+        study("random_default", CAR, "random", what="random curriculum, default"),
+        study(
+            "barc_certified",
+            CAR,
+            "barc",
+            what="BRS samples certified by the full 5D model",
+            hypothesis="H2",
+            curriculum_config={"certify": True},
+        ),
+        study(
+            "barc_wide_control",
+            WIDE,
+            "barc",
+            what="released control authority (actions ~unclipped, kappa up to 4)",
+            hypothesis="H1",
+        ),
+        study(
+            "random_wide_control",
+            WIDE,
+            "random",
+            what="random curriculum with the released control authority",
+            hypothesis="H1",
+        ),
+        study(
+            "barc_released_pass",
+            CAR,
+            "barc",
+            what="released pass test: selected / rho from training, no round cap",
+            hypothesis="H4",
+            curriculum_config=RELEASED_PASS,
+        ),
+        study(
+            "barc_contour_edges",
+            CAR,
+            "barc",
+            what="released contour_edges sampler",
+            hypothesis="H3",
+            curriculum_config={"sampler": "contour_edges"},
+        ),
+        study(
+            "barc_normalized",
+            CAR,
+            "barc",
+            what="Gaussian in action-box units",
+            hypothesis="H5",
+            ppo={"normalized_actions": True},
+        ),
+        study(
+            "barc_reset_adam",
+            CAR,
+            "barc",
+            what="Adam reset every TrainPolicy (released)",
+            hypothesis="H5",
+            ppo={"reset_adam": True},
+        ),
+        study("ppo_default", CAR, "none", what="PPO alone from the test starts"),
+        # the quadrotor, same spirit, smaller (3 seeds): hypotheses 3 and 4
+        study("quad_barc_default", QUAD, "barc", what="quad: the default"),
+        study(
+            "quad_barc_contour_edges",
+            QUAD,
+            "barc",
+            what="quad: released contour_edges sampler",
+            hypothesis="H3",
+            curriculum_config={"sampler": "contour_edges"},
+        ),
+        study(
+            "quad_barc_released_pass",
+            QUAD,
+            "barc",
+            what="quad: released pass test, no round cap",
+            hypothesis="H4",
+            curriculum_config=RELEASED_PASS,
+        ),
+    )
 }
 
 
-def seeds_of(name: str) -> str:
-    return "0-2" if name.startswith("quad_") else SEEDS
-
-
 def command(name: str, root: Path) -> list[str]:
-    task, curriculum, ppo, cur, _, _ = EXPERIMENTS[name]
-    return train_command(
-        task,
-        curriculum,
-        seeds_of(name),
-        root / name,
-        ppo=ppo,
-        curriculum_config=cur,
-        max_iters=MAX_ITERS[curriculum],
-        max_frames=MAX_FRAMES,
-    )
+    return EXPERIMENTS[name].command(root)
 
 
 def run(names: list[str], root: Path) -> int:
@@ -146,7 +161,7 @@ def read_logs(folder: Path) -> dict[int, list[dict]]:
 def summarize(root: Path) -> None:
     logs_dir = HERE / "logs"
     rows = []
-    for name, (_, _, _, _, hyp, what) in EXPERIMENTS.items():
+    for name, job in EXPERIMENTS.items():
         src = root / name
         if src.is_dir():
             for seed_dir in src.glob("seed*"):
@@ -168,8 +183,8 @@ def summarize(root: Path) -> None:
         rows.append(
             {
                 "name": name,
-                "hypothesis": hyp,
-                "what": what,
+                "hypothesis": job.hypothesis,
+                "what": job.what,
                 "seeds": sorted(logs),
                 "final": final,
                 "best": best,
@@ -203,22 +218,16 @@ def summarize(root: Path) -> None:
 PUBLISH = ("barc_default", "random_default", "ppo_default", "barc_wide_control", "random_wide_control")
 
 
-def publish(root: Path) -> None:
-    """Copy the default methods' run folders (config, log, first, solving and final policies) into
-    ``leaderboard/runs/car_study`` and append their records to ``leaderboard/results``
-    (run from the repository root)."""
-    from barc_bench.benchmark.scoring import evaluate_run
-    from barc_bench.experiment.rundir import publish_run
+def publish(root: Path) -> int:
+    """Publish the default methods' runs the benchmark's one way (:func:`barc_bench.benchmark.publish.publish`):
+    config and log of every run, the first, solving and final policies of a finished one, into
+    ``leaderboard/runs/car_study``; one record per final policy in ``leaderboard/results``, then verify and
+    rebuild the page (run from the repository root). Returns the number of records that do not verify."""
+    from barc_bench.benchmark.publish import publish as publish_jobs
 
     repo = HERE.parent.parent
-    for name in PUBLISH:
-        for seed_dir in sorted((root / name).glob("seed*")):
-            if not (seed_dir / "log.jsonl").is_file():
-                continue
-            dst = repo / "leaderboard" / "runs" / "car_study" / name / seed_dir.name
-            publish_run(seed_dir, dst)
-            rec = evaluate_run(dst.relative_to(repo), results_dir=repo / "leaderboard" / "results")
-            print(f"{name} {seed_dir.name}: {rec['method']} on {rec['task']}, success {rec['success_rate']:.2f}")
+    jobs = [EXPERIMENTS[name] for name in PUBLISH]
+    return publish_jobs(jobs, root, repo / "leaderboard", "runs/car_study", repo)
 
 
 def figure(logs_dir: Path, out: Path) -> None:
@@ -266,8 +275,7 @@ def main() -> int:
     if args.action == "run":
         return run(names[args.lane :: args.lanes], args.root)
     if args.action == "publish":
-        publish(args.root)
-        return 0
+        return 1 if publish(args.root) else 0
     summarize(args.root)
     return 0
 

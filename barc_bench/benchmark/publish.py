@@ -1,0 +1,93 @@
+"""Publishing the runs of experiment jobs into a leaderboard folder: the one way records of a grid reach it
+(``barc-bench reproduce``, ``studies/car/experiments.py publish``).
+
+1. **Copy.** Every seed's run folder ``OUT/<job folder>/seed<k>`` is copied to ``BOARD/<dest>/<job
+   folder>/seed<k>``: ``config.json`` and the log of a run in progress (for figures and tables); for a
+   finished run also its first, solving and final policies (:func:`barc_bench.experiment.rundir.publish_run`;
+   never a checkpoint).
+2. **Evaluate once.** A finished run whose final policy has no record yet (same ``run_dir`` and policy hash)
+   is evaluated on the protocol into ``BOARD/results/<Task>.jsonl``; publishing again adds nothing.
+3. **Verify and page.** Every record of ``BOARD/results`` is verified (``barc-bench verify --update``) and the
+   leaderboard page ``BOARD/README.md`` is rebuilt.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+from barc_bench.experiment.job import Job
+from barc_bench.experiment.rundir import read_config, read_log
+
+
+def is_finished(run_dir: Path, rows: list[dict[str, Any]] | None = None) -> bool:
+    """Whether the run has spent its budget or stopped solved (the runner's own rule)."""
+    from barc_bench.experiment.runconfig import stops  # imports torch: only when a run folder is read
+
+    rows = read_log(run_dir, missing_ok=True, live=True) if rows is None else rows
+    if not rows:
+        return False
+    run = read_config(run_dir)["run"]
+    return stops(run, len(rows), rows[-1]["frames"], any(r["solved"] for r in rows))
+
+
+def publish_runs(
+    jobs: Iterable[Job],
+    out: Path,
+    board: Path,
+    dest: str | Path,
+    root: Path,
+    say: Callable[[str], object] = print,
+) -> list[dict[str, Any]]:
+    """Steps 1 and 2 of the module docstring for the seeds of ``jobs`` trained under ``out``; records name their
+    run folder relative to ``root`` (absolute outside it). Returns the new records."""
+    from barc_bench.benchmark.results import read_all
+    from barc_bench.benchmark.scoring import evaluate_run
+    from barc_bench.experiment.rundir import publish_run
+
+    known = {(r["run_dir"], r["policy_sha256"]) for recs in read_all(board / "results").values() for r in recs}
+    new = []
+    for job in jobs:
+        for seed in job.seed_list():
+            src = job.run_dir(out, seed)
+            rows = read_log(src, missing_ok=True, live=True)
+            if not rows:
+                continue
+            dst = job.run_dir(board / dest, seed)
+            dst.mkdir(parents=True, exist_ok=True)
+            if not is_finished(src, rows):
+                shutil.copy2(src / "config.json", dst / "config.json")  # in progress: config and log only
+                (dst / "log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+                continue
+            last = publish_run(src, dst, rows)[-1]
+            run_dir = dst.relative_to(root) if dst.is_relative_to(root) else dst
+            if (str(run_dir), hashlib.sha256(last.read_bytes()).hexdigest()) in known:
+                continue
+            rec = evaluate_run(run_dir, results_dir=board / "results")
+            say(f"evaluated {run_dir}: success {rec['success_rate']:.3f}, return {rec['mean_return']:.1f}")
+            new.append(rec)
+    return new
+
+
+def publish(
+    jobs: Iterable[Job],
+    out: Path,
+    board: Path,
+    dest: str | Path,
+    root: Path,
+    verify: bool = True,
+    say: Callable[[str], object] = print,
+) -> int:
+    """All three steps of the module docstring (``verify=False`` skips the verification); returns how many
+    records do not verify (the page marks them unverified)."""
+    from barc_bench.benchmark.page import write_leaderboard
+    from barc_bench.benchmark.verify import verify as verify_records
+
+    publish_runs(jobs, out, board, dest, root, say)
+    failed = verify_records([board / "results"], root=root, update=True, out=say) if verify else 0
+    write_leaderboard(board / "results", board / "README.md")
+    return failed
