@@ -64,7 +64,13 @@ def compare(a: Path, b: Path) -> list[str]:
     from barc_bench.experiment.runner import strip_timing
 
     problems = []
-    for name in RUNS:
+    names = [n for n in RUNS if (a / n).is_dir()]
+    if not names:
+        return [f"{a}: no recorded run"]
+    for name in names:
+        if not (b / name).is_dir():
+            problems.append(f"{name}: not recorded in {b}")
+            continue
         rows_a, rows_b = ([strip_timing(r) for r in read_log(root / name)] for root in (a, b))
         if json.dumps(rows_a, sort_keys=True) != json.dumps(rows_b, sort_keys=True):
             problems.append(f"{name}: log rows differ")

@@ -23,6 +23,7 @@ BENCH = {
     "eval_cost.py": ["--repeats", "1"],
     "portable_cost.py": ["--repeats", "1", "--ppo-iters", "1"],
     "learner_speed.py": ["--iters", "1", "--population", "2", "--tasks", QUAD],
+    "quad_sensors.py": ["--seconds", "0.05", "--rounds", "1", "--population", "1"],
 }
 
 
@@ -68,3 +69,22 @@ def test_study_commands_parse_into_valid_run_configs(study):
                 curriculum_config=args.curriculum_config,
                 threads=args.threads,
             ).resolved()
+
+
+@pytest.mark.slow
+def test_the_behaviour_check_passes_twice_the_same_code_and_fails_an_edited_row(tmp_path):
+    script = [sys.executable, str(REPO / "studies" / "behaviour.py")]
+    for name in ("a", "b"):
+        res = subprocess.run(
+            [*script, "record", "--out", str(tmp_path / name), "--only", "car_none"],
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+        assert res.returncode == 0, res.stderr[-3000:]
+    res = subprocess.run([*script, "compare", str(tmp_path / "a"), str(tmp_path / "b")], capture_output=True, text=True)
+    assert res.returncode == 0 and "identical behaviour" in res.stdout, res.stdout + res.stderr
+    log = tmp_path / "b" / "car_none" / "log.jsonl"
+    log.write_text(log.read_text().replace('"iteration": 2', '"iteration": 2, "extra": 1'))
+    res = subprocess.run([*script, "compare", str(tmp_path / "a"), str(tmp_path / "b")], capture_output=True, text=True)
+    assert res.returncode == 1 and "car_none: log rows differ" in res.stdout, res.stdout + res.stderr
