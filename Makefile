@@ -40,9 +40,8 @@ lint: $(STAMP)
 	$(BIN)/ruff check barc_bench tests bench studies
 	$(BIN)/ruff format --check barc_bench tests bench studies
 
-bench: $(STAMP)
-	$(BIN)/python bench/throughput.py
-	$(BIN)/python bench/reach_speed.py
+bench: $(STAMP)  ## every bench/ script, then one table of their figures (say what else ran)
+	MUJOCO_GL=egl OMP_NUM_THREADS=1 $(BIN)/python bench/all.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -18,6 +18,8 @@ import json
 import tempfile
 from pathlib import Path
 
+from _summary import summary  # bench/ is on sys.path when a bench script runs
+
 from barc_bench.experiment.runner import Population, RunConfig, population_dirs
 
 TARGET_SHARE = 0.10
@@ -92,6 +94,18 @@ def main() -> None:
         f"\nBaRC / PPO iteration wall time: {barc['total'] / ppo['total']:.2f}x; BaRC overhead share "
         f"{barc_share(barc):.1%} (target < {TARGET_SHARE:.0%}: {'met' if ok else 'missed'}); with the test-start "
         f"evaluation {share(barc):.1%}"
+    )
+    summary(
+        "barc_overhead",
+        f"{args.task}, population {args.population}: BaRC / PPO iteration",
+        barc["total"] / ppo["total"],
+    )
+    summary(
+        "barc_overhead",
+        f"{args.task}, population {args.population}: BaRC's own share of an iteration",
+        100 * barc_share(barc),
+        "%",
+        f"< {TARGET_SHARE:.0%}",
     )
     if args.runs:
         summarize_runs(args.runs)

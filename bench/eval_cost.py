@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import torch
+from _summary import summary  # bench/ is on sys.path when a bench script runs
 
 from barc_bench.benchmark.protocol import benchmark_task, protocol_starts
 from barc_bench.benchmark.results import latest, read_results
@@ -39,6 +40,7 @@ def main(repeats: int = 3) -> None:
     print(f"{'task':<12}{'starts':>7}{'float32 torch s':>17}{'float64 exact s':>17}{'ratio':>8}")
     for task, n, old, new in rows:
         print(f"{task:<12}{n:>7}{old:>17.3f}{new:>17.3f}{new / old:>8.2f}")
+        summary("eval_cost", f"{task}: float64 exact / float32 torch evaluation time", new / old)
 
 
 if __name__ == "__main__":

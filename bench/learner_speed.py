@@ -25,6 +25,7 @@ import time
 
 import numpy as np
 import torch
+from _summary import summary  # bench/ is on sys.path when a bench script runs
 
 import barc_bench
 from barc_bench.envs.core import TaskSimulator
@@ -163,6 +164,10 @@ def main() -> None:
             f"{b['eval']:.2f} s | {c['eval']:.2f} s",
             flush=True,
         )
+        if a is not None:
+            summary("learner_speed", f"{name}: trainer K=1 / SB3 PPO (b/a)", b["fps"] / a)
+            summary("learner_speed", f"{name}: trainer K={k} / SB3 PPO (c/a)", c["fps"] / a, target=">= 6.5 (car)")
+        summary("learner_speed", f"{name}: trainer K={k} / its physics alone (c/p)", c["fps"] / p)
         if args.mujoco_threads > 1:
             c2 = ours(task, k, args.iters, nthread=args.mujoco_threads)
             r2 = "-" if a is None else f"{c2['fps'] / a:.1f}"

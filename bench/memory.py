@@ -14,6 +14,8 @@ import resource
 import subprocess
 import sys
 
+from _summary import summary  # bench/ is on sys.path when a bench script runs
+
 
 def measure(task_id: str, num_envs: int, steps: int) -> dict:
     import gymnasium as gym
@@ -70,6 +72,7 @@ def main() -> None:
             f"| {task_id} | {r['num_envs']} | {r['built_mb']:.1f} | {r['stepped_mb']:.1f} "
             f"| {r['peak_over_baseline_mb']:.1f} |"
         )
+        summary("memory", f"{task_id}: peak over baseline, N={r['num_envs']}", r["peak_over_baseline_mb"], "MB")
 
 
 if __name__ == "__main__":

@@ -16,6 +16,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from _summary import summary  # bench/ is on sys.path when a bench script runs
+
 PPO = {"num_envs": 16, "frames_per_iter": 2048}
 
 
@@ -48,6 +50,7 @@ def main() -> None:
         f"default {a:.2f} s, "
         f"portable {b:.2f} s, ratio portable/default {b / a:.2f}x (medians of {args.repeats})"
     )
+    summary("portable_cost", f"{args.task}: --portable / default training time", b / a)
 
 
 if __name__ == "__main__":

@@ -24,6 +24,7 @@ import time
 import mujoco
 import numpy as np
 import torch
+from _summary import summary  # bench/ is on sys.path when a bench script runs
 
 import barc_bench
 from barc_bench.envs.core import TaskSimulator
@@ -115,6 +116,10 @@ def main() -> None:
             f"  {c:<5} median {statistics.median(fps[c]):>8,.0f} frames/s   x{statistics.median(ratio):.2f} loop "
             f"(per round {min(ratio):.2f} to {max(ratio):.2f})"
         )
+        if c != "loop":
+            summary(
+                "quad_sensors", f"{TASK} simulator (p), {c} / per-env loop", statistics.median(ratio), target=">= 2"
+            )
     if args.learner:
         from learner_speed import sb3_fps  # bench/ is on sys.path when this script runs
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from _summary import summary  # bench/ is on sys.path when a bench script runs
 
 from barc_bench import models
 from barc_bench.reach import expand_backwards, solve
@@ -54,6 +55,7 @@ def main(repeats: int = REPEATS) -> None:
             t = median_time(lambda s=s, model=model: expand_backwards(model, s), repeats)
             verdict = "meets" if t < TARGET_S else "MISSES"
             print(f"  expand_backwards ({label}): {1e3 * t:7.1f} ms  ({verdict} the {TARGET_S} s target)")
+            summary("reach_speed", f"{name}: expand_backwards ({label})", 1e3 * t, "ms", f"< {1e3 * TARGET_S:.0f} ms")
 
 
 if __name__ == "__main__":

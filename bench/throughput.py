@@ -17,6 +17,7 @@ import time
 import gymnasium as gym
 import numpy as np
 import torch
+from _summary import summary  # bench/ is on sys.path when a bench script runs
 from tensordict.nn import TensorDictModule
 from torchrl.collectors import Collector
 from torchrl.envs import GymWrapper
@@ -148,6 +149,9 @@ def main() -> None:
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for task_id, a, b, v, c in rows:
         print(f"| {task_id} | {a:,.0f} | {b:,.0f} | {v:,.0f} | {c:,.0f} | {b / a:.1f} | {b / c:.2f} | {c / a:.1f} |")
+    for task_id, a, b, _v, c in rows:
+        summary("throughput", f"{task_id}: make_torchrl_env / GymWrapper(SyncVectorEnv) (b/a)", b / a, target=">= 8")
+        summary("throughput", f"{task_id}: make_torchrl_env / mujoco.rollout (b/c)", b / c, target=">= 0.3")
     print(
         "\nframes/s = control steps of one env per second (targets: b/a >= 8, b/c >= 0.3); "
         "c/a bounds what any env over this physics can gain over (a)"

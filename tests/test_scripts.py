@@ -2,6 +2,7 @@
 training command parsed by the CLI into a valid run config, so that a renamed option or internal breaks a
 test instead of rotting unseen. The numbers they print are not checked (timings are never asserted)."""
 
+import json
 import runpy
 import subprocess
 import sys
@@ -15,34 +16,39 @@ from barc_bench.experiment.runner import RunConfig
 REPO = Path(__file__).resolve().parents[1]
 CAR = "barc_bench/Car-v0"
 QUAD = "barc_bench/PlanarQuad-v0"
-BENCH = {
-    "throughput.py": ["--seconds", "0.05", "--tasks", CAR, QUAD],
-    "reach_speed.py": ["--repeats", "1"],
-    "memory.py": ["--num-envs", "4", "--steps", "5", "--tasks", CAR],
-    "barc_overhead.py": ["--ppo-iters", "1"],
-    "eval_cost.py": ["--repeats", "1"],
-    "portable_cost.py": ["--repeats", "1", "--ppo-iters", "1"],
-    "learner_speed.py": ["--iters", "1", "--population", "2", "--tasks", QUAD],
-    "quad_sensors.py": ["--seconds", "0.05", "--rounds", "1", "--population", "1"],
-}
+BENCH = runpy.run_path(str(REPO / "bench" / "all.py"))["RUNS"]  # name -> (script, full args, tiny args)
 
 
 def test_every_bench_script_is_smoke_tested():
-    assert sorted(BENCH) == sorted(p.name for p in (REPO / "bench").glob("*.py"))
+    scripts = {script for script, _, _ in BENCH.values()}
+    assert sorted(scripts) == sorted(
+        p.name for p in (REPO / "bench").glob("*.py") if p.name not in ("all.py", "_summary.py")
+    )
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("script", sorted(BENCH))
-def test_bench_script_runs_tiny(script):
+@pytest.mark.parametrize("name", sorted(BENCH))
+def test_bench_script_runs_tiny_and_reports_its_figures(name):
+    script, _, tiny = BENCH[name]
     res = subprocess.run(
-        [sys.executable, str(REPO / "bench" / script), *BENCH[script]],
+        [sys.executable, str(REPO / "bench" / script), *tiny],
         capture_output=True,
         text=True,
         timeout=600,
         cwd=REPO,
     )
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-3000:]
-    assert res.stdout.strip(), "a bench script prints its measurements"
+    lines = [ln for ln in res.stdout.splitlines() if ln.startswith("bench-summary: ")]
+    assert lines, "a bench script ends with its bench-summary lines (bench/_summary.py), which make bench collects"
+    assert all(json.loads(ln.split(": ", 1)[1])["script"] for ln in lines)
+
+
+def test_make_bench_tables_the_summaries():
+    module = runpy.run_path(str(REPO / "bench" / "all.py"))
+    line = {"script": "x", "figure": "a / b", "value": 2.345, "unit": "x", "target": ">= 2"}
+    assert module["table"]([line]).splitlines()[-1] == "| x | a / b | 2.35x | >= 2 |"
+    out = "noise\nbench-summary: " + json.dumps(line) + "\n"
+    assert runpy.run_path(str(REPO / "bench" / "_summary.py"))["parse"](out) == [line]
 
 
 def _study_commands(study: str) -> list[list[str]]:
