@@ -102,6 +102,9 @@ def _seeds_arg(text: str) -> list[int]:
     return seeds
 
 
+RUN_SETTINGS = ("max_iters", "max_frames", "ppo", "curriculum_config", "threads")  # options of _add_run_args
+
+
 def _add_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-iters", type=int, help="outer iterations at most (default: the task's protocol)")
     p.add_argument("--max-frames", type=int, help="environment frames at most (default: the task's protocol)")
@@ -179,7 +182,7 @@ def _train(p: argparse.ArgumentParser):
             if portable.problems():
                 return _run_pinned(portable.pinned_env())
         tb = Path(args.tensorboard) if args.tensorboard else None
-        settings = {k: getattr(args, k) for k in ("max_iters", "max_frames", "ppo", "curriculum_config", "threads")}
+        settings = {k: getattr(args, k) for k in RUN_SETTINGS}
         cfgs = [
             RunConfig(
                 task=args.task,
@@ -230,9 +233,10 @@ def _sweep(p: argparse.ArgumentParser):
     _add_run_args(p)
 
     def run(args: argparse.Namespace) -> int:
-        from barc_bench.experiment.sweep import sweep
+        from barc_bench.experiment.sweep import SweepSettings, sweep
 
-        return sweep(args)
+        names = ("seeds", "out", "workers", "launcher", "address", "retries", *RUN_SETTINGS, "stop_when_solved")
+        return sweep(SweepSettings(**{k: getattr(args, k) for k in names}), args.tasks, args.curricula)
 
     return run
 

@@ -16,7 +16,6 @@ terminal (both launchers) a bar of frames done against the frame budget.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import signal
@@ -24,11 +23,41 @@ import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from barc_bench.spec import load_spec
 
 LAUNCHERS = ("local", "ray")
+
+
+@dataclass
+class SweepSettings:
+    """What a sweep trains every population with (``barc-bench sweep``'s options; ``reproduce`` fills it from
+    its own): the seeds, the root folder, the launcher, and the run settings each population's
+    ``barc-bench train`` gets."""
+
+    seeds: list[int]
+    out: str = "runs"
+    workers: int = 2
+    launcher: str = "local"
+    address: str | None = None
+    retries: int = 3
+    threads: int | None = None
+    ppo: dict[str, Any] | None = None
+    curriculum_config: dict[str, Any] | None = None
+    max_iters: int | None = None
+    max_frames: int | None = None
+    stop_when_solved: bool | None = None
+
+    def __post_init__(self) -> None:
+        if len(set(self.seeds)) != len(self.seeds):
+            raise ValueError(f"--seeds lists a seed twice: {self.seeds}")
+        if self.launcher not in LAUNCHERS:
+            raise ValueError(f"--launcher must be one of {LAUNCHERS}, got {self.launcher!r}")
+        if self.address and self.launcher != "ray":
+            raise ValueError("--address needs --launcher ray")
 
 
 def population_root(root: str | Path, task: str, curriculum: str) -> Path:
@@ -102,7 +131,7 @@ def train_command(
     return cmd
 
 
-def _command(args: argparse.Namespace, task: str, curriculum: str) -> list[str]:
+def _command(args: SweepSettings, task: str, curriculum: str) -> list[str]:
     return train_command(
         task,
         curriculum,
@@ -144,7 +173,7 @@ def _event(folder: Path, state: str, **extra) -> None:
         f.write(json.dumps({"time": time.time(), "state": state, **extra}) + "\n")
 
 
-def _frames(args: argparse.Namespace, jobs) -> tuple[int, int]:
+def _frames(args: SweepSettings, jobs) -> tuple[int, int]:
     """Frames done (from the run folders' logs) and the frame budget of the whole sweep."""
     done = budget = 0
     for task, curriculum in jobs:
@@ -162,24 +191,18 @@ def _frames(args: argparse.Namespace, jobs) -> tuple[int, int]:
     return done, budget
 
 
-def sweep(args: argparse.Namespace) -> int:
-    if len(set(args.seeds)) != len(args.seeds):
-        raise ValueError(f"--seeds lists a seed twice: {args.seeds}")
-    launcher = getattr(args, "launcher", "local")
-    if launcher not in LAUNCHERS:
-        raise ValueError(f"--launcher must be one of {LAUNCHERS}, got {launcher!r}")
-    if getattr(args, "address", None) and launcher != "ray":
-        raise ValueError("--address needs --launcher ray")
-    names = [load_spec(t).name for t in args.tasks]  # unknown ids fail before anything starts
+def sweep(args: SweepSettings, tasks: list[str], curricula: list[str]) -> int:
+    """Train one population per (task, curriculum) of ``tasks`` x ``curricula``; returns 1 if any failed."""
+    names = [load_spec(t).name for t in tasks]  # unknown ids fail before anything starts
     if len(set(names)) != len(names):
-        raise ValueError(f"--tasks names a task twice: {args.tasks}")
-    return launch(args, [(t, c) for t in args.tasks for c in args.curricula])
+        raise ValueError(f"--tasks names a task twice: {tasks}")
+    return launch(args, [(t, c) for t in tasks for c in curricula])
 
 
-def launch(args: argparse.Namespace, jobs: list[tuple[str, str]]) -> int:
+def launch(args: SweepSettings, jobs: list[tuple[str, str]]) -> int:
     """Train the populations ``jobs`` ((task, curriculum) pairs) with the settings of ``args`` (those of
     ``barc-bench sweep``); returns 1 if any failed."""
-    launcher = getattr(args, "launcher", "local")
+    launcher = args.launcher
     names = [(load_spec(t).name, c) for t, c in jobs]  # unknown ids fail before anything starts
     if len(set(names)) != len(names):
         raise ValueError(f"a (task, curriculum) population is listed twice: {names}")

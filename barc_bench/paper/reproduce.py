@@ -42,10 +42,10 @@ def chosen(exp: Experiment, methods: list[str] | None, seeds: list[int] | None) 
 
 def train(args: argparse.Namespace, exp: Experiment, out: Path) -> int:
     """Step 1: the experiment's populations through the sweep launchers; returns 1 if any failed."""
-    from barc_bench.experiment.sweep import launch
+    from barc_bench.experiment.sweep import SweepSettings, launch
 
-    sweep_args = argparse.Namespace(
-        seeds=exp.seeds(),
+    sweep_args = SweepSettings(
+        seeds=list(exp.seeds()),
         out=str(out),
         threads=args.threads,
         workers=args.workers,
