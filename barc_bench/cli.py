@@ -176,11 +176,10 @@ def _train(p: argparse.ArgumentParser):
         from barc_bench.experiment.training import train
 
         outs = population_dirs(args.out, seeds) if args.seeds is not None else [args.out]
-        if args.portable or (args.resume and _stored_portable(outs)):
-            from barc_bench.experiment import portable
+        from barc_bench.experiment import portable
 
-            if portable.problems():
-                return _run_pinned(portable.pinned_env())
+        if (args.portable or (args.resume and portable.stored_portable(outs))) and portable.problems():
+            return portable.rerun_pinned(_ARGV)
         tb = Path(args.tensorboard) if args.tensorboard else None
         settings = {k: getattr(args, k) for k in RUN_SETTINGS}
         cfgs = [
@@ -639,37 +638,6 @@ def _plot(p: argparse.ArgumentParser):
     return run
 
 
-def _stored_portable(outs: Sequence[str]) -> bool:
-    """Whether a run folder to resume was started as a portable run (its config.json says so)."""
-    import json
-    from pathlib import Path
-
-    for out in outs:
-        try:
-            if json.loads((Path(out) / "config.json").read_text())["run"].get("portable"):
-                return True
-        except (OSError, ValueError, KeyError, TypeError, AttributeError):
-            continue  # no or malformed config: the runner names the problem
-    return False
-
-
-_ARGV: list[str] = []  # the command line main() parsed, to re-run it in a pinned process
-
-
-def _run_pinned(env: dict[str, str]) -> int:
-    """Run this command again in a process started with ``env`` (the portable settings): replace this process
-    when it is the ``barc-bench`` command itself, else wait for a child (main() called from Python)."""
-    import os
-    import subprocess
-
-    cmd = [sys.executable, "-m", "barc_bench.cli", *_ARGV]
-    sys.stdout.flush()
-    sys.stderr.flush()
-    if sys.argv[1:] == _ARGV:
-        os.execve(sys.executable, cmd, env)
-    return subprocess.call(cmd, env=env)
-
-
 @command("log-csv", "a run's log.jsonl as CSV: one line per outer iteration, nested numbers as time/total etc.")
 def _log_csv(p: argparse.ArgumentParser):
     p.add_argument("run_dir", metavar="RUN_DIR", help="run folder (its log.jsonl)")
@@ -708,9 +676,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_ARGV: list[str] = []  # the command line main() parsed
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    _ARGV[:] = sys.argv[1:] if argv is None else list(argv)
+    _ARGV[:] = sys.argv[1:] if argv is None else list(argv)  # to re-run this command in a pinned process
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()

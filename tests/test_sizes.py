@@ -14,8 +14,8 @@ MAX_FUNCTION_LINES = 60
 OVERSIZED_FILES = {
     "barc_bench/benchmark/page.py": 475,
     "barc_bench/benchmark/results.py": 426,
-    "barc_bench/cli.py": 723,
-    "barc_bench/spec.py": 714,
+    "barc_bench/cli.py": 698,
+    "barc_bench/spec.py": 462,
 }
 # path:qualified name -> lines today
 OVERSIZED_FUNCTIONS = {
@@ -24,7 +24,6 @@ OVERSIZED_FUNCTIONS = {
     "barc_bench/models/quad6d.py:build_quad6d": 78,
     "barc_bench/rl/mlp_file.py:MlpPolicy._load": 79,
     "barc_bench/rl/train.py:PopulationTrainer.train_policy": 101,
-    "barc_bench/spec.py:_check_values": 92,
     "barc_bench/viz/video.py:render_rollouts": 84,
 }
 

@@ -22,7 +22,12 @@ runner refuse to train a portable config in a process that is not pinned.
 
 from __future__ import annotations
 
+import json
 import os
+import subprocess
+import sys
+from collections.abc import Sequence
+from pathlib import Path
 
 # NumPy's dispatch targets above the x86-64 wheels' X86_V2 baseline (numpy._core._multiarray_umath.__cpu_dispatch__)
 NPY_TARGETS = ("X86_V3", "X86_V4", "AVX512_ICL", "AVX512_SPR")
@@ -56,3 +61,25 @@ def problems() -> list[str]:
     if on:
         out.append(f"NumPy dispatches to {', '.join(on)}")
     return out
+
+
+def stored_portable(outs: Sequence[str | Path]) -> bool:
+    """Whether a run folder to resume was started as a portable run (its config.json says so)."""
+    for out in outs:
+        try:
+            if json.loads((Path(out) / "config.json").read_text())["run"].get("portable"):
+                return True
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):
+            continue  # no or malformed config: the runner names the problem
+    return False
+
+
+def rerun_pinned(argv: list[str]) -> int:
+    """Run ``barc-bench argv`` again in a process started with the portable settings: replace this process
+    when it is that ``barc-bench`` command itself, else wait for a child (the CLI's main() called from Python)."""
+    cmd = [sys.executable, "-m", "barc_bench.cli", *argv]
+    sys.stdout.flush()
+    sys.stderr.flush()
+    if sys.argv[1:] == argv:
+        os.execve(sys.executable, cmd, pinned_env())
+    return subprocess.call(cmd, env=pinned_env())
