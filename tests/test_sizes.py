@@ -23,7 +23,6 @@ OVERSIZED_FUNCTIONS = {
     "barc_bench/benchmark/scoring.py:build_record": 93,
     "barc_bench/models/quad6d.py:build_quad6d": 78,
     "barc_bench/rl/mlp_file.py:MlpPolicy._load": 79,
-    "barc_bench/rl/train.py:PopulationTrainer.train_policy": 101,
     "barc_bench/viz/video.py:render_rollouts": 84,
 }
 

@@ -15,6 +15,7 @@ success map counts exactly the episodes started from each state of rho. Advantag
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -30,6 +31,54 @@ from barc_bench.rl.success import SuccessMap
 from barc_bench.spec import TaskSpec
 
 STAT_KEYS = ("loss_objective", "loss_critic", "kl_approx", "clip_fraction")
+
+
+@dataclass
+class _Episodes:
+    """The episodes in progress in one TrainPolicy round: for every env row of the trained seeds, its start
+    (an index into its seed's rho), return and steps so far, and the current observations."""
+
+    rows: np.ndarray
+    step_rows: np.ndarray | None
+    dists: list[StartDistribution]
+    smaps: list[SuccessMap]
+    size: int
+    obs: np.ndarray = None  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        self.start_index = np.zeros(self.size, dtype=np.int64)
+        self.returns = np.zeros(self.size)
+        self.steps = np.zeros(self.size, dtype=np.int64)
+
+
+@dataclass
+class _Batch:
+    """One PPO iteration's rollout buffers, (seeds, envs, steps, ...)."""
+
+    obs: torch.Tensor
+    next_obs: torch.Tensor
+    eps: torch.Tensor
+    action: torch.Tensor
+    reward: torch.Tensor
+    terminated: torch.Tensor
+    done: torch.Tensor
+
+    @classmethod
+    def empty(cls, a: int, n: int, t: int, d: int, act: int) -> _Batch:
+        f, b = torch.empty, torch.bool
+        return cls(
+            f(a, n, t, d),
+            f(a, n, t, d),
+            f(a, n, t, act),
+            f(a, n, t, act),
+            f(a, n, t),
+            f(a, n, t, dtype=b),
+            f(a, n, t, dtype=b),
+        )
+
+    def fields(self) -> tuple[torch.Tensor, ...]:
+        """In :meth:`PopulationTrainer._update`'s order."""
+        return self.obs, self.next_obs, self.action, self.eps, self.reward, self.terminated, self.done
 
 
 class PopulationTrainer:
@@ -93,67 +142,20 @@ class PopulationTrainer:
         steps = [self.adam.steps[k] for k in members]
         t_sim = t_infer = t_update = 0.0
 
-        start_index = np.zeros(a * n, dtype=np.int64)
-        ep_return = np.zeros(a * n)
-        ep_steps = np.zeros(a * n, dtype=np.int64)
-        obs = self._reset(rows, np.arange(a * n), dists, start_index)
-        T, d, act = cfg.steps_per_iter, self.obs_dim, self.act_dim
-        rewards = [[] for _ in range(a)]
-        max_act = torch.zeros(a, act)  # log_extremes: per seed, over the round's batches
-        max_obs = torch.zeros(a, d)
+        ep = _Episodes(rows, step_rows, dists, smaps, a * n)
+        ep.obs = self._reset(rows, np.arange(a * n), dists, ep.start_index)
+        rewards: list[list[float]] = [[] for _ in range(a)]
+        max_act = torch.zeros(a, self.act_dim)  # log_extremes: per seed, over the round's batches
+        max_obs = torch.zeros(a, self.obs_dim)
         for _ in range(iterations):
             t0 = time.perf_counter()
-            norm = self.policy.norms.of(members)
             log_scale = work.views["log_std"] + self.policy.log_half  # (a, 1, m)
-            scale = torch.stack([torch.exp(log_scale[j]) for j in range(a)])  # (a, 1, m), per seed
-            obs_buf = torch.empty(a, n, T, d)
-            next_buf = torch.empty(a, n, T, d)
-            eps_buf = torch.empty(a, n, T, act)
-            act_buf = torch.empty(a, n, T, act)
-            rew_buf = torch.empty(a, n, T)
-            term_buf = torch.empty(a, n, T, dtype=torch.bool)
-            done_buf = torch.empty(a, n, T, dtype=torch.bool)
-            sim_time = 0.0
-            for t in range(T):
-                obs_t = torch.from_numpy(obs.astype(np.float32)).view(a, n, d)
-                loc, _, _ = self.policy.forward(work.views, self.policy.normalize(obs_t, norm))
-                eps = torch.stack([torch.randn(n, act, generator=g) for g in gens])
-                action = loc + scale * eps
-                s0 = time.perf_counter()
-                nxt, reward, success, _failure, terminated = self.sim.step(action.view(a * n, act).numpy(), step_rows)
-                sim_time += time.perf_counter() - s0
-                ep_steps += 1
-                ep_return += reward
-                done = terminated | (ep_steps >= self.horizon)
-                obs_buf[:, :, t] = obs_t
-                next_buf[:, :, t] = torch.from_numpy(nxt.astype(np.float32)).view(a, n, d)
-                eps_buf[:, :, t] = eps
-                act_buf[:, :, t] = action
-                rew_buf[:, :, t] = torch.from_numpy(reward.astype(np.float32)).view(a, n)
-                # timeout_terminal (released): an episode cut at the horizon is terminal too (no bootstrap)
-                term_buf[:, :, t] = torch.from_numpy(done if cfg.timeout_terminal else terminated).view(a, n)
-                done_buf[:, :, t] = torch.from_numpy(done).view(a, n)
-                for j in range(a):
-                    rewards[j].append(float(reward[j * n : (j + 1) * n].mean()))
-                obs = nxt
-                if done.any():
-                    s0 = time.perf_counter()
-                    pos = np.flatnonzero(done)
-                    for j in np.unique(pos // n):
-                        p = pos[pos // n == j]
-                        smaps[j].record(start_index[p], success[p], ep_return[p])
-                    ep_return[pos] = 0.0
-                    ep_steps[pos] = 0
-                    obs = obs.copy()
-                    obs[pos] = self._reset(rows, pos, dists, start_index)
-                    sim_time += time.perf_counter() - s0
+            batch, sim_time = self._collect(work, members, gens, ep, log_scale, rewards)
             if cfg.log_extremes:
-                max_act = torch.maximum(max_act, act_buf.abs().amax(dim=(1, 2)))
-                max_obs = torch.maximum(max_obs, torch.maximum(obs_buf.abs(), next_buf.abs()).amax(dim=(1, 2)))
+                max_act = torch.maximum(max_act, batch.action.abs().amax(dim=(1, 2)))
+                max_obs = torch.maximum(max_obs, torch.maximum(batch.obs.abs(), batch.next_obs.abs()).amax(dim=(1, 2)))
             t1 = time.perf_counter()
-            stats = self._update(
-                work, m, v, steps, members, obs_buf, next_buf, act_buf, eps_buf, rew_buf, term_buf, done_buf, log_scale
-            )
+            stats = self._update(work, m, v, steps, members, *batch.fields(), log_scale)
             t2 = time.perf_counter()
             t_sim += sim_time
             t_infer += t1 - t0 - sim_time
@@ -172,6 +174,53 @@ class PopulationTrainer:
                 self.last_stats[k]["max_abs_action"] = max_act[j].tolist()
                 self.last_stats[k]["max_abs_obs"] = max_obs[j].tolist()
         return smaps
+
+    def _collect(
+        self, work: Working, members: list[int], gens: list, ep: _Episodes, log_scale: torch.Tensor, rewards: list
+    ) -> tuple[_Batch, float]:
+        """One PPO iteration's batch: ``steps_per_iter`` steps of every env of ``members``, episodes that end
+        recorded in their seeds' success maps and restarted; returns the batch and the seconds in the
+        simulator. ``rewards[j]`` gets seed j's mean step reward of every step."""
+        cfg, n, a = self.cfg, self.cfg.num_envs, len(members)
+        T, d, act = cfg.steps_per_iter, self.obs_dim, self.act_dim
+        norm = self.policy.norms.of(members)
+        scale = torch.stack([torch.exp(log_scale[j]) for j in range(a)])  # (a, 1, m), per seed
+        batch = _Batch.empty(a, n, T, d, act)
+        sim_time = 0.0
+        for t in range(T):
+            obs_t = torch.from_numpy(ep.obs.astype(np.float32)).view(a, n, d)
+            loc, _, _ = self.policy.forward(work.views, self.policy.normalize(obs_t, norm))
+            eps = torch.stack([torch.randn(n, act, generator=g) for g in gens])
+            action = loc + scale * eps
+            s0 = time.perf_counter()
+            nxt, reward, success, _failure, terminated = self.sim.step(action.view(a * n, act).numpy(), ep.step_rows)
+            sim_time += time.perf_counter() - s0
+            ep.steps += 1
+            ep.returns += reward
+            done = terminated | (ep.steps >= self.horizon)
+            batch.obs[:, :, t] = obs_t
+            batch.next_obs[:, :, t] = torch.from_numpy(nxt.astype(np.float32)).view(a, n, d)
+            batch.eps[:, :, t] = eps
+            batch.action[:, :, t] = action
+            batch.reward[:, :, t] = torch.from_numpy(reward.astype(np.float32)).view(a, n)
+            # timeout_terminal (released): an episode cut at the horizon is terminal too (no bootstrap)
+            batch.terminated[:, :, t] = torch.from_numpy(done if cfg.timeout_terminal else terminated).view(a, n)
+            batch.done[:, :, t] = torch.from_numpy(done).view(a, n)
+            for j in range(a):
+                rewards[j].append(float(reward[j * n : (j + 1) * n].mean()))
+            ep.obs = nxt
+            if done.any():
+                s0 = time.perf_counter()
+                pos = np.flatnonzero(done)
+                for j in np.unique(pos // n):
+                    p = pos[pos // n == j]
+                    ep.smaps[j].record(ep.start_index[p], success[p], ep.returns[p])
+                ep.returns[pos] = 0.0
+                ep.steps[pos] = 0
+                ep.obs = ep.obs.copy()
+                ep.obs[pos] = self._reset(ep.rows, pos, ep.dists, ep.start_index)
+                sim_time += time.perf_counter() - s0
+        return batch, sim_time
 
     def _reset(
         self, rows: np.ndarray, pos: np.ndarray, dists: list[StartDistribution], start_index: np.ndarray
