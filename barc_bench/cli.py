@@ -312,7 +312,7 @@ def _demo(p: argparse.ArgumentParser):
     )
 
     def run(args: argparse.Namespace) -> int:
-        from barc_bench.experiment.demo import Demo, run_demo
+        from barc_bench.demo import Demo, run_demo
 
         names = ("task", "seeds", "max_iters", "ppo_iters", "max_rounds", "run_video_starts", "video_starts")
         return run_demo(

@@ -70,3 +70,40 @@ def test_no_import_points_up_to_the_paper_layer_or_from_viz_to_benchmark():
         if rel.startswith("viz/"):
             problems += [f"{rel} imports {m}" for m in imports if m.startswith("barc_bench.benchmark")]
     assert not problems, "\n".join(problems)
+
+
+# The package's layers, bottom to top: a module may import its own layer and those below, never above.
+LAYERS = (
+    ("specbase", "kinds", "spec", "numerics", "progress"),
+    ("sim",),
+    ("envs", "models", "reach", "suite"),
+    ("rl",),
+    ("curricula",),
+    ("experiment",),
+    ("benchmark", "viz", "pretrained"),
+    ("paper", "demo"),
+    ("cli", "__init__"),
+)
+# Known arrows up, each a lazy import inside one function, to be removed (issue 25): publishing a run folder
+# reads the benchmark protocol's solved threshold; exporting one of our runs as a policy file loads it.
+UPWARD_EXCEPTIONS = {
+    ("experiment/rundir.py", "barc_bench.benchmark.protocol"),
+    ("rl/mlp_file.py", "barc_bench.experiment.rundir"),
+}
+
+
+def _layer(name: str) -> int:
+    return next(i for i, names in enumerate(LAYERS) if name in names)
+
+
+def test_no_import_points_up_the_layers():
+    problems = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE).as_posix()
+        mine = _layer(rel.split("/")[0].removesuffix(".py"))
+        for module in _imports(path):
+            top = module.split(".")[1]
+            if top in {n for names in LAYERS for n in names} and _layer(top) > mine:
+                if (rel, module) not in UPWARD_EXCEPTIONS and (rel, module.rsplit(".", 1)[0]) not in UPWARD_EXCEPTIONS:
+                    problems.append(f"{rel} imports {module} (layer {_layer(top)} above {mine})")
+    assert not problems, "\n".join(sorted(set(problems)))
