@@ -94,3 +94,11 @@ def test_the_behaviour_check_passes_twice_the_same_code_and_fails_an_edited_row(
     log.write_text(log.read_text().replace('"iteration": 2', '"iteration": 2, "extra": 1'))
     res = subprocess.run([*script, "compare", str(tmp_path / "a"), str(tmp_path / "b")], capture_output=True, text=True)
     assert res.returncode == 1 and "car_none: log rows differ" in res.stdout, res.stdout + res.stderr
+
+
+def test_the_seed_count_study_runs():
+    res = subprocess.run(
+        [sys.executable, str(REPO / "studies" / "released" / "seeds.py")], capture_output=True, text=True, timeout=120
+    )
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "4/5: [0.28, 0.99]" in res.stdout  # the Clopper-Pearson interval of 4 solved seeds of 5
