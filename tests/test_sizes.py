@@ -20,7 +20,6 @@ OVERSIZED_FILES = {
 # path:qualified name -> lines today
 OVERSIZED_FUNCTIONS = {
     "barc_bench/benchmark/page.py:build_page": 73,
-    "barc_bench/benchmark/scoring.py:build_record": 93,
     "barc_bench/models/quad6d.py:build_quad6d": 78,
     "barc_bench/rl/mlp_file.py:MlpPolicy._load": 79,
     "barc_bench/viz/video.py:render_rollouts": 84,

@@ -18,6 +18,7 @@ import datetime as _dt
 import os
 import platform
 import subprocess
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -118,39 +119,15 @@ def build_record(run_dir: str | Path, iteration: int | None = None) -> dict[str,
     seed = int(cfg["run"]["seed"])
     ev = evaluate(policy.act, bench, starts, goal=policy.goal, seed=seed)
     threshold = bench["protocol"]["solved_threshold"]
-    if [r["iteration"] for r in rows] != list(range(len(rows))):
-        raise EvaluationError(
-            f"{run_dir / 'log.jsonl'}: iterations {[r['iteration'] for r in rows][:10]} are not "
-            "0, 1, 2, ... (two writers, or an edited log)"
-        )
-    if policy.iteration >= len(rows):
-        raise EvaluationError(f"{policy.path}: iteration {policy.iteration} is past the log's {len(rows)} rows")
-    _check_frames(run_dir, rows, policy)
-    # Solved and frames-to-solve: the first iteration whose *policy* meets the threshold. The log names the
-    # candidate; its policy is evaluated here (a log edited to claim a solve does not survive this), so a
-    # published folder must keep the solving iteration's policy: a claim that cannot be checked is refused.
-    solved_row = first_solving_row(rows, threshold)
-    if solved_row is not None:
-        if solved_row["iteration"] == policy.iteration:
-            solve_success = ev.success_rate
-        else:
-            try:
-                solver = load_policy(run_dir, solved_row["iteration"])
-            except EvaluationError as exc:
-                raise EvaluationError(
-                    f"{run_dir / 'log.jsonl'}: iteration {solved_row['iteration']} is logged as solving, but its "
-                    f"policy cannot be re-checked ({exc}); publish the solving iteration's policy with the run"
-                ) from None
-            _check_frames(run_dir, rows, solver)
-            solve_success = evaluate(solver.act, bench, starts, goal=policy.goal, seed=seed).success_rate
-        if solve_success < threshold:
-            raise EvaluationError(
-                f"{run_dir / 'log.jsonl'}: iteration {solved_row['iteration']} is logged as "
-                f"solving (test success {solved_row['test_success']}), but its policy scores "
-                f"{solve_success:.3f} < {threshold}"
-            )
-    if ev.success_rate >= threshold and (solved_row is None or solved_row["iteration"] > policy.iteration):
-        solved_row = rows[policy.iteration]  # the evaluated policy solves although the log never said so
+    _check_log(run_dir, rows, policy)
+    solved_row = _solving_row(
+        run_dir,
+        rows,
+        policy,
+        ev.success_rate,
+        lambda act: evaluate(act, bench, starts, goal=policy.goal, seed=seed).success_rate,
+        threshold,
+    )
     run, proto = cfg["run"], bench["protocol"]
     record = {
         "schema": "barc-bench-result-v1",
@@ -170,19 +147,7 @@ def build_record(run_dir: str | Path, iteration: int | None = None) -> dict[str,
         "total_iterations": len(rows),
         "total_frames": int(rows[-1]["frames"]),
         "wall_time": float(rows[-1]["wall_time"]),
-        "budget": {
-            "max_iters": int(run["max_iters"]),
-            "max_frames": int(run["max_frames"]),
-            "stop_when_solved": bool(run.get("stop_when_solved", True)),
-            "ppo_iters": (cfg.get("curriculum") or {}).get("ppo_iters"),
-            # a protocol budget, and spent (or stopped solved) under it: a run that stopped short of the budget
-            # config.json states was not trained under that budget (or is unfinished)
-            "protocol": bool(
-                run["max_iters"] >= proto["max_outer_iters"]
-                and run["max_frames"] >= proto["max_frames"]
-                and stops(run, len(rows), rows[-1]["frames"], solved_row is not None)
-            ),
-        },
+        "budget": _budget(cfg, rows, proto, solved_row is not None),
         "policy_sha256": policy.sha256,
         "run_dir": str(run_dir),
         "versions": versions(),
@@ -194,6 +159,69 @@ def build_record(run_dir: str | Path, iteration: int | None = None) -> dict[str,
         return validate_record(record, f"record of {run_dir}")
     except ValueError as exc:
         raise EvaluationError(str(exc)) from None
+
+
+def _budget(cfg: dict[str, Any], rows: list[dict[str, Any]], proto: dict[str, Any], solved: bool) -> dict[str, Any]:
+    """The record's ``budget``: the run's own, and whether it is the protocol's."""
+    run = cfg["run"]
+    return {
+        "max_iters": int(run["max_iters"]),
+        "max_frames": int(run["max_frames"]),
+        "stop_when_solved": bool(run.get("stop_when_solved", True)),
+        "ppo_iters": (cfg.get("curriculum") or {}).get("ppo_iters"),
+        # a protocol budget, and spent (or stopped solved) under it: a run that stopped short of the budget
+        # config.json states was not trained under that budget (or is unfinished)
+        "protocol": bool(
+            run["max_iters"] >= proto["max_outer_iters"]
+            and run["max_frames"] >= proto["max_frames"]
+            and stops(run, len(rows), rows[-1]["frames"], solved)
+        ),
+    }
+
+
+def _check_log(run_dir: Path, rows: list[dict[str, Any]], policy) -> None:
+    """The log's rows are iterations 0, 1, 2, ..., the evaluated policy's among them, with matching frames."""
+    if [r["iteration"] for r in rows] != list(range(len(rows))):
+        raise EvaluationError(
+            f"{run_dir / 'log.jsonl'}: iterations {[r['iteration'] for r in rows][:10]} are not "
+            "0, 1, 2, ... (two writers, or an edited log)"
+        )
+    if policy.iteration >= len(rows):
+        raise EvaluationError(f"{policy.path}: iteration {policy.iteration} is past the log's {len(rows)} rows")
+    _check_frames(run_dir, rows, policy)
+
+
+def _solving_row(
+    run_dir: Path, rows: list[dict[str, Any]], policy, success: float, score: Callable[[Any], float], threshold: float
+) -> dict[str, Any] | None:
+    """The first log row whose policy solves (``success``: the evaluated policy's; ``score(act)``: another
+    policy's protocol success), checked by evaluating that row's policy; None: the run never solved."""
+    # Solved and frames-to-solve: the first iteration whose *policy* meets the threshold. The log names the
+    # candidate; its policy is evaluated here (a log edited to claim a solve does not survive this), so a
+    # published folder must keep the solving iteration's policy: a claim that cannot be checked is refused.
+    solved_row = first_solving_row(rows, threshold)
+    if solved_row is not None:
+        if solved_row["iteration"] == policy.iteration:
+            solve_success = success
+        else:
+            try:
+                solver = load_policy(run_dir, solved_row["iteration"])
+            except EvaluationError as exc:
+                raise EvaluationError(
+                    f"{run_dir / 'log.jsonl'}: iteration {solved_row['iteration']} is logged as solving, but its "
+                    f"policy cannot be re-checked ({exc}); publish the solving iteration's policy with the run"
+                ) from None
+            _check_frames(run_dir, rows, solver)
+            solve_success = score(solver.act)
+        if solve_success < threshold:
+            raise EvaluationError(
+                f"{run_dir / 'log.jsonl'}: iteration {solved_row['iteration']} is logged as "
+                f"solving (test success {solved_row['test_success']}), but its policy scores "
+                f"{solve_success:.3f} < {threshold}"
+            )
+    if success >= threshold and (solved_row is None or solved_row["iteration"] > policy.iteration):
+        solved_row = rows[policy.iteration]  # the evaluated policy solves although the log never said so
+    return solved_row
 
 
 def _check_frames(run_dir: Path, rows: list[dict[str, Any]], policy) -> None:
