@@ -22,7 +22,6 @@ OVERSIZED_FUNCTIONS = {
     "barc_bench/benchmark/page.py:build_page": 73,
     "barc_bench/models/quad6d.py:build_quad6d": 78,
     "barc_bench/rl/mlp_file.py:MlpPolicy._load": 79,
-    "barc_bench/viz/video.py:render_rollouts": 84,
 }
 
 

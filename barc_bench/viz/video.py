@@ -114,12 +114,7 @@ def render_rollouts(
 
     from barc_bench.experiment.rundir import load_policy
 
-    if starts < 1:
-        raise ValueError(f"starts must be >= 1, got {starts}")
-    if layout not in LAYOUTS:
-        raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
-    if hold < 0:
-        raise ValueError(f"hold must be >= 0 s, got {hold}")
+    _check_video_args(starts, layout, hold)
     policy = load_policy(run_dir, iteration)
     spec = policy.spec
     env = gym.make(spec.id, render_mode="rgb_array", width=width, height=height, goal=policy.goal, camera=camera)
@@ -130,8 +125,7 @@ def render_rollouts(
         task = inner.task
         renderer = inner.renderer()
         horizon = spec["time"]["horizon"] if max_steps is None else min(max_steps, spec["time"]["horizon"])
-        seed = int(policy.config["run"]["seed"])
-        chosen = inner.test_starts()[:starts]
+        seed, chosen = int(policy.config["run"]["seed"]), inner.test_starts()[:starts]
         legend = LEGENDS.get(spec["task"]["kind"], "orange: path")
         for i, state in enumerate(chosen):
             full, cs, rewards, ok, failed = _episode(env, policy, state, seed + i, horizon)
@@ -140,28 +134,10 @@ def render_rollouts(
             if framing is not None:
                 renderer.frame(*framing)
             renderer.extra = task.video_decorations()
-            points = np.array([task.world_point(c) for c in cs])
             cut = len(full) - 1 < spec["time"]["horizon"] and not (ok or failed)  # stopped by max_steps
             outcome = "success" if ok else "failure" if failed else "stopped (max steps)" if cut else "time out"
-            clip = []
-            for t in range(len(full)):
-                past = points[max(0, t - TRAIL) : t + 1]
-                alpha = np.linspace(0.15, 0.9, len(past))
-                trail = [("sphere", p, 0.025, [0.95, 0.55, 0.1, a]) for p, a in zip(past, alpha, strict=True)]
-                status = "running" if t < len(full) - 1 else outcome
-                text = (
-                    f"iteration {policy.iteration + 1}  start {i + 1}/{len(chosen)}  step {t}/{horizon}  {status}  "
-                    f"return {rewards[:t].sum():.1f}"
-                )
-                clip.append(
-                    caption(
-                        task.render(renderer, full[t])
-                        if not trail
-                        else renderer.render(full[t], extra=trail, **_mocap(task)),
-                        text,
-                        legend,
-                    )
-                )
+            head = f"iteration {policy.iteration + 1}  start {i + 1}/{len(chosen)}"
+            clip = _draw(task, renderer, full, cs, rewards, outcome, head, horizon, legend)
             clips.append(clip)
             steps.append(len(full) - 1)
             success.append(ok)
@@ -173,6 +149,30 @@ def render_rollouts(
     frames = _layout(clips, layout, pause)
     frames += [frames[-1]] * int(round(hold * fps))
     return Rollouts(frames, steps, success, fps)
+
+
+def _check_video_args(starts: int, layout: str, hold: float) -> None:
+    if starts < 1:
+        raise ValueError(f"starts must be >= 1, got {starts}")
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
+    if hold < 0:
+        raise ValueError(f"hold must be >= 0 s, got {hold}")
+
+
+def _draw(task, renderer, full, cs, rewards, outcome: str, head: str, horizon: int, legend: str) -> list[np.ndarray]:
+    """The frames of one simulated rollout: each state with the fading trail of its path and its caption."""
+    points = np.array([task.world_point(c) for c in cs])
+    clip = []
+    for t in range(len(full)):
+        past = points[max(0, t - TRAIL) : t + 1]
+        alpha = np.linspace(0.15, 0.9, len(past))
+        trail = [("sphere", p, 0.025, [0.95, 0.55, 0.1, a]) for p, a in zip(past, alpha, strict=True)]
+        status = "running" if t < len(full) - 1 else outcome
+        text = f"{head}  step {t}/{horizon}  {status}  return {rewards[:t].sum():.1f}"
+        frame = task.render(renderer, full[t]) if not trail else renderer.render(full[t], extra=trail, **_mocap(task))
+        clip.append(caption(frame, text, legend))
+    return clip
 
 
 def _mocap(task) -> dict:
