@@ -12,14 +12,13 @@ MAX_FUNCTION_LINES = 60
 
 # path -> lines today
 OVERSIZED_FILES = {
-    "barc_bench/benchmark/page.py": 475,
+    "barc_bench/benchmark/page.py": 406,
     "barc_bench/benchmark/results.py": 426,
     "barc_bench/cli.py": 698,
     "barc_bench/spec.py": 462,
 }
 # path:qualified name -> lines today
 OVERSIZED_FUNCTIONS = {
-    "barc_bench/benchmark/page.py:build_page": 73,
     "barc_bench/models/quad6d.py:build_quad6d": 78,
     "barc_bench/rl/mlp_file.py:MlpPolicy._load": 79,
 }

@@ -35,23 +35,26 @@ The page is a pure function of the records (no clock, sorted rows), so rebuildin
 
 from __future__ import annotations
 
-import posixpath
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from barc_bench.benchmark import stats
+from barc_bench.benchmark.provenance import (  # noqa: F401 (EXTERNAL re-exported)
+    DASH,
+    EXTERNAL,
+    PAGE_DIR,
+    declared,
+    is_external,
+    md_link,
+    provenance,
+)
 from barc_bench.benchmark.results import latest, read_all
 from barc_bench.curricula import CURRICULA, NAMES
 from barc_bench.experiment.checkpoint import atomic_write_bytes
 from barc_bench.spec import TaskSpec, load_spec, paper_claims
 
 CONFIDENCE = 0.95
-PAGE_DIR = "leaderboard"  # the page's folder, relative to the repository root (run folders are relative to it)
-EXTERNAL = "external"  # ``curriculum`` of a record from an outside agent
-DASH = "—"
 
 Interval = tuple[float, float, float]  # (point, low, high)
 
@@ -63,18 +66,6 @@ def method_key(method: str) -> tuple:
     return (NAMES.index(base) if base in NAMES else len(NAMES), method)
 
 
-def is_external(record: dict[str, Any]) -> bool:
-    """Whether a record is an outside agent's (``curriculum`` "external" or an ``agent`` block)."""
-    return record.get("curriculum") == EXTERNAL or isinstance(record.get("agent"), dict)
-
-
-def _link(target: str, text: str | None = None) -> str:
-    """A markdown link for a URL, else the text in backticks."""
-    if target.startswith(("https://", "http://")):
-        return f"[{text or target}]({target})"
-    return f"`{text or target}`"
-
-
 def describe_method(method: str, agent: dict[str, Any] | None = None) -> str:
     """One line about a method: the registry's description, the training variant of ``curriculum@Variant``
     names, or an outside agent's format and source; any other name is described as itself."""
@@ -83,7 +74,7 @@ def describe_method(method: str, agent: dict[str, Any] | None = None) -> str:
         if agent.get("format"):
             text += f", policy format `{agent['format']}`"
         if agent.get("source"):
-            text += f", source {_link(str(agent['source']))}"
+            text += f", source {md_link(str(agent['source']))}"
         return text
     base, _, variant = method.partition("@")
     text = CURRICULA[base].description if base in CURRICULA else f"`{method}` (not a built-in curriculum)"
@@ -129,71 +120,6 @@ def ranked(intervals: dict[str, Interval]) -> list[tuple[str, str]]:
     return [(m, f"={rank[m]}" if rank[m] in shared else str(rank[m])) for m in order]
 
 
-def _short_commit(commit: Any) -> str:
-    text = str(commit or "unknown")
-    base, dirty, _ = text.partition("-dirty")
-    return (base[:7] if len(base) >= 7 and all(c in "0123456789abcdef" for c in base) else base) + (
-        "-dirty" if dirty else ""
-    )
-
-
-def _declared(record: dict[str, Any]) -> dict[str, Any]:
-    return (record.get("agent") or {}).get("declared") or {}
-
-
-def _frames(record: dict[str, Any]) -> float | None:
-    """Training frames: the run log's, or an outside agent's declaration."""
-    return _declared(record).get("frames") if is_external(record) else record.get("total_frames")
-
-
-def _hours(record: dict[str, Any]) -> float | None:
-    """Training hours: the run log's wall time / 3600, or an outside agent's declared CPU-hours."""
-    if is_external(record):
-        return _declared(record).get("cpu_hours")
-    wall = record.get("wall_time")
-    return None if wall is None else wall / 3600
-
-
-def _run_folders(records: list[dict[str, Any]], page_dir: str) -> str:
-    """Links to the run folders (the parent folder when several seeds' folders share it; absolute paths only
-    named) and to outside agents' sources (a link for a URL, else the first 12 characters, a commit)."""
-    cells: list[str] = []
-    sources = sorted({str(r["agent"]["source"]) for r in records if (r.get("agent") or {}).get("source")})
-    cells += [_link(s, None if s.startswith("http") else s[:12]) for s in sources]
-    dirs = sorted({str(r["run_dir"]) for r in records if not is_external(r) and r.get("run_dir")})
-    for d in sorted({posixpath.dirname(d) or d for d in dirs}) if len(dirs) > 1 else dirs:
-        if posixpath.isabs(d):
-            cells.append(f"`{d}`")
-        else:
-            rel = posixpath.relpath(d, page_dir)
-            cells.append(f"[{rel}]({rel})")
-    return ", ".join(cells) or DASH
-
-
-def provenance(records: list[dict[str, Any]], page_dir: str = PAGE_DIR) -> dict[str, str]:
-    """The provenance cells of one row: Frames (median over seeds), CPU-hours (sum over seeds, with the CPU
-    models), Commit, Date (first to last evaluation) and Runs (links). Outside agents' frames and hours are
-    their declarations, marked "(declared)"; a value some record lacks is a dash."""
-    mark = " (declared)" if any(is_external(r) for r in records) else ""
-    frames = [_frames(r) for r in records]
-    frames_cell = DASH if None in frames else f"{float(np.median(frames)):,.0f}"
-    hours = [_hours(r) for r in records]
-    hours_cell = DASH if None in hours else f"{sum(hours):.2f}"
-    cpus = sorted({str(r["machine"]["cpu_model"]) for r in records if not is_external(r) and r.get("machine")})
-    if cpus and None not in hours:
-        hours_cell += f" ({', '.join(cpus)})"
-    commits = sorted({_short_commit(r.get("git_commit")) for r in records})
-    dates = sorted({str(r["timestamp"])[:10] for r in records if r.get("timestamp")})
-    date_cell = DASH if not dates else dates[0] if len(dates) == 1 else f"{dates[0]} to {dates[-1]}"
-    return {
-        "Frames (median)": frames_cell + mark,
-        "CPU-hours": hours_cell + mark,
-        "Commit": ", ".join(f"`{c}`" for c in commits),
-        "Date": date_cell,
-        "Runs": _run_folders(records, page_dir),
-    }
-
-
 def summarize(
     spec: TaskSpec,
     method: str,
@@ -221,7 +147,7 @@ def summarize(
     short = sum(not (r.get("budget") or {}).get("protocol", True) for r in records if not is_external(r))
     if short:
         notes.append(f"{short} run(s) with a budget below the protocol's")
-    over = sum((_declared(r).get("frames") or 0) > proto["max_frames"] for r in external)
+    over = sum((declared(r).get("frames") or 0) > proto["max_frames"] for r in external)
     if over:
         notes.append(f"{over} outside agent(s) declare more frames than the protocol's {proto['max_frames']:,}")
     row = {"Method": f"`{method}`", "Seeds": str(len(seeds))}
@@ -385,12 +311,9 @@ def _aggregate_section(by_task: dict[str, dict[str, list[dict[str, Any]]]]) -> l
     return [*lines, *_table(rows), ""]
 
 
-def build_page(
-    records_by_file: dict[str, list[dict[str, Any]]], verified: set[str] | None = None, page_dir: str = PAGE_DIR
-) -> str:
-    """The Markdown page from the records of every results file (see the module docstring); ``page_dir`` is the
-    page's folder relative to the repository root, the base of the run-folder links."""
-    lines = [
+def _header() -> list[str]:
+    """The page's title and how to read a table."""
+    return [
         "# barc-bench leaderboard",
         "",
         "Generated by `barc-bench leaderboard` from `leaderboard/results/*.jsonl` (one line per evaluated run,",
@@ -422,6 +345,14 @@ def build_page(
         "  folder and policy file (listed in `results/verified.json`).",
         "",
     ]
+
+
+def build_page(
+    records_by_file: dict[str, list[dict[str, Any]]], verified: set[str] | None = None, page_dir: str = PAGE_DIR
+) -> str:
+    """The Markdown page from the records of every results file (see the module docstring); ``page_dir`` is the
+    page's folder relative to the repository root, the base of the run-folder links."""
+    lines = _header()
     by_task: dict[str, dict[str, list[dict[str, Any]]]] = {}
     for records in records_by_file.values():
         for r in latest(records):
