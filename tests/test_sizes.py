@@ -20,7 +20,6 @@ OVERSIZED_FILES = {
 # path:qualified name -> lines today
 OVERSIZED_FUNCTIONS = {
     "barc_bench/models/quad6d.py:build_quad6d": 78,
-    "barc_bench/rl/mlp_file.py:MlpPolicy._load": 79,
 }
 
 

@@ -56,6 +56,40 @@ def _relu(x: np.ndarray) -> np.ndarray:
 _APPLY = {"tanh": numerics.tanh, "relu": _relu, "identity": lambda x: x}
 
 
+class _Reader:
+    """The arrays of a policy file, read with checks; errors name the file (``where``) and the array."""
+
+    def __init__(self, arrays: dict[str, np.ndarray], where: str):
+        self.arrays, self.where = arrays, where
+
+    def bad(self, why: str) -> PolicyFileError:
+        return PolicyFileError(f"{self.where}: {why}")
+
+    def text(self, key: str) -> str:
+        a = self.arrays[key]
+        if a.dtype.kind != "U" or a.ndim != 0:
+            raise self.bad(f"array {key!r} must be a string, got {a.dtype} of shape {a.shape}")
+        return str(a)
+
+    def floats(self, key: str, ndim: int) -> np.ndarray:
+        if key not in self.arrays:
+            raise self.bad(f"missing array {key!r}")
+        a = self.arrays[key]
+        if a.dtype.kind != "f" or a.ndim != ndim:
+            raise self.bad(f"array {key!r} must be {ndim}-D floats, got {a.dtype} of shape {a.shape}")
+        if not np.isfinite(a).all():
+            raise self.bad(f"array {key!r} holds NaN or infinite values")
+        return a.astype(np.float64)
+
+    def vector(self, key: str, size: int) -> np.ndarray | None:
+        if key not in self.arrays:
+            return None
+        a = self.floats(key, 1)
+        if a.shape != (size,):
+            raise self.bad(f"array {key!r} has shape {a.shape}, the policy needs ({size},)")
+        return a
+
+
 class MlpPolicy:
     """``obs (B, obs_dim) -> actions (B, act_dim)``, float64, the same bits on every CPU (see the module)."""
 
@@ -92,84 +126,63 @@ class MlpPolicy:
         return self
 
     def _load(self, arrays: dict[str, np.ndarray], where: str) -> None:
-        def bad(why: str) -> PolicyFileError:
-            return PolicyFileError(f"{where}: {why}")
-
-        def text(key: str) -> str:
-            a = arrays[key]
-            if a.dtype.kind != "U" or a.ndim != 0:
-                raise bad(f"array {key!r} must be a string, got {a.dtype} of shape {a.shape}")
-            return str(a)
-
+        r = _Reader(arrays, where)
         if "format" not in arrays:
-            raise bad(f"missing array 'format' (not a {FORMAT} file)")
-        if text("format") != FORMAT:
-            raise bad(f"format is {text('format')!r}, this version reads {FORMAT!r}")
+            raise r.bad(f"missing array 'format' (not a {FORMAT} file)")
+        if r.text("format") != FORMAT:
+            raise r.bad(f"format is {r.text('format')!r}, this version reads {FORMAT!r}")
         if "activations" not in arrays:
-            raise bad("missing array 'activations'")
+            raise r.bad("missing array 'activations'")
         acts = arrays["activations"]
         if acts.dtype.kind != "U" or acts.ndim != 1 or len(acts) == 0:
-            raise bad(f"'activations' must be a non-empty list of strings, got {acts.dtype} of shape {acts.shape}")
+            raise r.bad(f"'activations' must be a non-empty list of strings, got {acts.dtype} of shape {acts.shape}")
         self.activations = [str(a) for a in acts]
         unknown = [a for a in self.activations if a not in ACTIVATIONS]
         if unknown:
-            raise bad(f"unknown activation {unknown[0]!r} (known: {', '.join(ACTIVATIONS)})")
+            raise r.bad(f"unknown activation {unknown[0]!r} (known: {', '.join(ACTIVATIONS)})")
         n = len(self.activations)
         layer_keys = {f"{k}_{i}" for i in range(n) for k in ("weight", "bias")}
         extra = sorted(set(arrays) - layer_keys - {"format", "activations", *_OPTIONAL})
         if extra:
-            raise bad(f"unknown array {extra[0]!r} ({n} activations give layers 0..{n - 1})")
+            raise r.bad(f"unknown array {extra[0]!r} ({n} activations give layers 0..{n - 1})")
+        self._load_layers(r, n)
+        self._load_scaling(r)
 
-        def floats(key: str, ndim: int) -> np.ndarray:
-            if key not in arrays:
-                raise bad(f"missing array {key!r}")
-            a = arrays[key]
-            if a.dtype.kind != "f" or a.ndim != ndim:
-                raise bad(f"array {key!r} must be {ndim}-D floats, got {a.dtype} of shape {a.shape}")
-            if not np.isfinite(a).all():
-                raise bad(f"array {key!r} holds NaN or infinite values")
-            return a.astype(np.float64)
-
+    def _load_layers(self, r: _Reader, n: int) -> None:
         self.layers = []
         width = None
         for i in range(n):
-            weight, bias = floats(f"weight_{i}", 2), floats(f"bias_{i}", 1)
+            weight, bias = r.floats(f"weight_{i}", 2), r.floats(f"bias_{i}", 1)
             if width is not None and weight.shape[1] != width:
-                raise bad(f"weight_{i} takes {weight.shape[1]} inputs, layer {i - 1} gives {width}")
+                raise r.bad(f"weight_{i} takes {weight.shape[1]} inputs, layer {i - 1} gives {width}")
             if bias.shape != (weight.shape[0],):
-                raise bad(f"bias_{i} has shape {bias.shape}, weight_{i} {weight.shape} needs ({weight.shape[0]},)")
+                raise r.bad(f"bias_{i} has shape {bias.shape}, weight_{i} {weight.shape} needs ({weight.shape[0]},)")
             self.layers.append((weight.T.copy(), bias))  # (in, out) for numerics.linear
             width = weight.shape[0]
         self.obs_dim, self.act_dim = self.layers[0][0].shape[0], width
 
-        def vector(key: str, size: int) -> np.ndarray | None:
-            if key not in arrays:
-                return None
-            a = floats(key, 1)
-            if a.shape != (size,):
-                raise bad(f"array {key!r} has shape {a.shape}, the policy needs ({size},)")
-            return a
-
-        self.obs_mean, self.obs_std = vector("obs_mean", self.obs_dim), vector("obs_std", self.obs_dim)
+    def _load_scaling(self, r: _Reader) -> None:
+        """The optional observation normalization and action mapping."""
+        self.obs_mean, self.obs_std = r.vector("obs_mean", self.obs_dim), r.vector("obs_std", self.obs_dim)
         if (self.obs_mean is None) != (self.obs_std is None):
-            raise bad("'obs_mean' and 'obs_std' come together (one is missing)")
+            raise r.bad("'obs_mean' and 'obs_std' come together (one is missing)")
         if self.obs_std is not None and not (self.obs_std > 0).all():
-            raise bad("'obs_std' must be positive")
+            raise r.bad("'obs_std' must be positive")
         self.obs_clip = None
-        if "obs_clip" in arrays:
-            clip = floats("obs_clip", 0)
+        if "obs_clip" in r.arrays:
+            clip = r.floats("obs_clip", 0)
             if self.obs_mean is None or not clip > 0:
-                raise bad("'obs_clip' must be a positive number and needs 'obs_mean' / 'obs_std'")
+                raise r.bad("'obs_clip' must be a positive number and needs 'obs_mean' / 'obs_std'")
             self.obs_clip = float(clip)
-        self.squash = text("squash") if "squash" in arrays else "none"
+        self.squash = r.text("squash") if "squash" in r.arrays else "none"
         if self.squash not in SQUASHES:
-            raise bad(f"unknown squash {self.squash!r} (known: {', '.join(SQUASHES)})")
-        self.act_shift, self.act_scale = vector("act_shift", self.act_dim), vector("act_scale", self.act_dim)
-        self.act_low, self.act_high = vector("act_low", self.act_dim), vector("act_high", self.act_dim)
+            raise r.bad(f"unknown squash {self.squash!r} (known: {', '.join(SQUASHES)})")
+        self.act_shift, self.act_scale = r.vector("act_shift", self.act_dim), r.vector("act_scale", self.act_dim)
+        self.act_low, self.act_high = r.vector("act_low", self.act_dim), r.vector("act_high", self.act_dim)
         if (self.act_low is None) != (self.act_high is None):
-            raise bad("'act_low' and 'act_high' come together (one is missing)")
+            raise r.bad("'act_low' and 'act_high' come together (one is missing)")
         if self.act_low is not None and not (self.act_low <= self.act_high).all():
-            raise bad("'act_low' must not exceed 'act_high'")
+            raise r.bad("'act_low' must not exceed 'act_high'")
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The file's arrays (float64; weights back in the (out, in) layout)."""
