@@ -19,7 +19,6 @@ OVERSIZED_FILES = {
 }
 # path:qualified name -> lines today
 OVERSIZED_FUNCTIONS = {
-    "barc_bench/models/quad6d.py:build_quad6d": 78,
 }
 
 
