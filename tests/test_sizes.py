@@ -17,9 +17,8 @@ OVERSIZED_FILES = {
     "barc_bench/cli.py": 698,
     "barc_bench/spec.py": 462,
 }
-# path:qualified name -> lines today
-OVERSIZED_FUNCTIONS = {
-}
+# path:qualified name -> lines today (none left: every function is within the limit)
+OVERSIZED_FUNCTIONS: dict[str, int] = {}
 
 
 def function_sizes(tree: ast.Module) -> dict[str, int]:
