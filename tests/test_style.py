@@ -63,7 +63,7 @@ def test_no_import_points_up_to_the_paper_layer_or_from_viz_to_benchmark():
     for path in sorted(PACKAGE.rglob("*.py")):
         rel = path.relative_to(PACKAGE).as_posix()
         imports = _imports(path)
-        if not rel.startswith("paper/") and rel != "cli.py":
+        if not rel.startswith(("paper/", "cli/")):
             problems += [f"{rel} imports {m}" for m in imports if m.startswith("barc_bench.paper")]
         if rel.startswith("benchmark/"):
             problems += [f"{rel} imports {m}" for m in imports if m.startswith("barc_bench.viz")]

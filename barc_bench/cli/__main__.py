@@ -1,0 +1,7 @@
+"""``python -m barc_bench.cli``."""
+
+import sys
+
+from barc_bench.cli import main
+
+sys.exit(main())

@@ -1,0 +1,189 @@
+"""``barc-bench`` commands of the leaderboard: publish, evaluate, evaluate-agent, submit, leaderboard, verify."""
+
+from __future__ import annotations
+
+import argparse
+
+from barc_bench.cli import ITERATION_HELP, command
+
+
+@command("publish", "copy a finished run folder for the leaderboard: config, log, first, solving and final policies")
+def _publish(p: argparse.ArgumentParser):
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder (with its checkpoint)")
+    p.add_argument("dest", metavar="DEST", help="new folder to create, e.g. leaderboard/runs/mine/Car/barc/seed0")
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from barc_bench.experiment.rundir import publish_run
+
+        src, dst = Path(args.run_dir), Path(args.dest)
+        if not (src / "config.json").is_file():
+            raise ValueError(f"{src}: not a run folder (no config.json)")
+        if dst.exists() and (not dst.is_dir() or any(dst.iterdir())):
+            raise ValueError(f"{dst} exists and is not an empty folder; publishing never overwrites")
+        copied = publish_run(src, dst)
+        print(f"publish: {dst}: config.json, log.jsonl, " + ", ".join(f"policies/{p.name}" for p in copied))
+        return 0
+
+    return run
+
+
+@command("evaluate", "evaluate a run's policy on its task's protocol and append a result record (./results)")
+def _evaluate(p: argparse.ArgumentParser):
+    p.add_argument("run_dir", metavar="RUN_DIR", help="run folder (config.json, log.jsonl, policies/)")
+    p.add_argument(
+        "--iteration", type=int, help=f"outer iteration whose policy to evaluate ({ITERATION_HELP}; default: the last)"
+    )
+    p.add_argument(
+        "--results-dir",
+        help="folder of <task name>.jsonl files (default: ./results; the leaderboard: barc-bench submit)",
+    )
+
+    def run(args: argparse.Namespace) -> int:
+        from barc_bench.benchmark.results import results_path
+        from barc_bench.benchmark.scoring import evaluate_run, user_results_dir
+
+        results_dir = args.results_dir or user_results_dir()
+        rec = evaluate_run(args.run_dir, iteration=args.iteration, results_dir=results_dir)
+        path = results_path(results_dir, rec["task"])
+        print(
+            f"{rec['task']} {rec['method']} seed {rec['seed']} iteration {rec['evaluated_iteration'] + 1} "
+            f"(policies/iter_{rec['evaluated_iteration']:04d}.pt): success "
+            f"{rec['success_rate']:.3f}, return {rec['mean_return']:.2f} over {rec['n_test_starts']} test starts "
+            f"-> {path}"
+        )
+        return 0
+
+    return run
+
+
+@command("evaluate-agent", "score an outside agent's barc-bench-mlp-v1 policy file and append its record (./results)")
+def _evaluate_agent(p: argparse.ArgumentParser):
+    p.add_argument("policy_file", metavar="POLICY", help="a barc-bench-mlp-v1 file (.npz; docs/agents.md)")
+    p.add_argument("--task", required=True, help="task id or name, e.g. barc_bench/Car-v0")
+    p.add_argument("--seed", type=int, required=True, help="protocol seed (the seed's goal and test starts)")
+    p.add_argument("--method", required=True, help="the agent's name on the board (not barc, random or none)")
+    p.add_argument("--source", required=True, help="commit or URL of the method's code")
+    p.add_argument("--frames", type=int, required=True, help="environment frames trained (declared)")
+    p.add_argument("--cpu-hours", type=float, help="CPU-hours of training (declared)")
+    p.add_argument("--results-dir", help="folder of <task name>.jsonl files (default: ./results)")
+
+    def run(args: argparse.Namespace) -> int:
+        from barc_bench.benchmark.agents import evaluate_agent_file
+
+        a = args
+        rec, path = evaluate_agent_file(
+            a.policy_file, a.task, a.seed, a.method, a.source, a.frames, a.cpu_hours, a.results_dir
+        )
+        print(
+            f"{rec['task']} {rec['method']} seed {rec['seed']}: success {rec['success_rate']:.3f}, return "
+            f"{rec['mean_return']:.2f} over {rec['n_test_starts']} test starts -> {path}"
+        )
+        return 0
+
+    return run
+
+
+@command("submit", "append verified records within the protocol's budget to the leaderboard (all or nothing)")
+def _submit(p: argparse.ArgumentParser):
+    p.add_argument("results", nargs="+", metavar="RESULTS", help="results files or folders, e.g. results/Car.jsonl")
+    p.add_argument("--board", default="leaderboard", help="leaderboard folder (results/, runs/, submissions/)")
+    p.add_argument("--root", help="folder that relative run_dir / policy_file fields start from (default: here)")
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from barc_bench.benchmark.agents import submit
+
+        return 1 if submit(args.results, args.board, Path(args.root) if args.root else None) else 0
+
+    return run
+
+
+@command("leaderboard", "rebuild the leaderboard page from the result records")
+def _leaderboard(p: argparse.ArgumentParser):
+    p.add_argument(
+        "--results-dir", help="folder of <task name>.jsonl files (default: ./leaderboard/results of the project here)"
+    )
+    p.add_argument(
+        "--out",
+        help="page to write (default: leaderboard/README.md, only from the default results; "
+        "with --results-dir, --out is required)",
+    )
+
+    def run(args: argparse.Namespace) -> int:
+        from barc_bench.benchmark.page import write_leaderboard
+        from barc_bench.benchmark.scoring import default_results_dir
+
+        if args.results_dir and not args.out:
+            raise ValueError("--results-dir needs --out: the default page is built from the default results only")
+        results = args.results_dir or default_results_dir()
+        out = write_leaderboard(results, args.out or default_results_dir().parent / "README.md")
+        print(f"leaderboard: {out}")
+        return 0
+
+    return run
+
+
+@command("verify", "re-derive every result record from its run folder and policy file; non-zero exit on a mismatch")
+def _verify(p: argparse.ArgumentParser):
+    p.add_argument(
+        "results",
+        nargs="*",
+        metavar="RESULTS",
+        help="results files or folders (default: ./leaderboard/results of the project here)",
+    )
+    p.add_argument(
+        "--update",
+        action="store_true",
+        help="write verified.json beside each results file (the leaderboard marks the rest unverified)",
+    )
+    p.add_argument("--root", help="folder that relative run_dir fields start from (default: the working directory)")
+    p.add_argument(
+        "--rederive",
+        action="store_true",
+        help="append a fresh record after each one that differs only in its evaluated fields (success, return, "
+        "solve), as written by an earlier version of the protocol's evaluation; other differences still fail",
+    )
+    p.add_argument(
+        "--retrain",
+        type=int,
+        nargs="?",
+        const=1,
+        default=0,
+        metavar="N",
+        help="also re-train the first N outer iterations (default 1) of each record's run from its config and "
+        "compare log rows and policies (bit-identical only on the trainer's CPU type)",
+    )
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from barc_bench.benchmark.results import ResultsError, read_results
+        from barc_bench.benchmark.scoring import default_results_dir
+        from barc_bench.benchmark.verify import results_files, verify
+        from barc_bench.progress import Progress
+
+        root = Path(args.root) if args.root else None
+        if args.retrain < 0:
+            raise ValueError(f"--retrain takes a number of iterations >= 1, got {args.retrain}")
+        results = args.results or [default_results_dir()]
+        total = 0
+        for path in results_files(results):
+            try:
+                total += len(read_results(path))
+            except ResultsError:
+                pass  # verify reports it
+        with Progress(total, "verify", unit="record") as bar:
+
+            def out(line: str) -> None:  # one line per record: above the bar on a terminal
+                bar.say(line)
+                if line.startswith(("ok ", "FAIL ", "new ", "skip ")) and " record " in line:
+                    bar.step()
+
+            failed = verify(results, root, args.update, out=out, rederive_records=args.rederive, retrain=args.retrain)
+        print(f"verify: {'all records verified' if not failed else f'{failed} record(s) failed'}")
+        return 1 if failed else 0
+
+    return run
