@@ -7,7 +7,7 @@ simulators, curricula, tests and docs read it from a :class:`TaskSpec`.
 The optional ``[paper]`` table is what the BaRC paper reports for the task (the leaderboard's paper column);
 it is the one table a variant does not inherit (a variant's setting is not the paper's experiment unless its
 own file says so). Its form is :data:`PAPER_KEYS`: ``reference`` (section and figure), ``metric`` (which of
-:data:`METRICS` the statements are about), ``methods`` (method name -> the paper's statement, short text as
+:data:`~barc_bench.specchecks.METRICS` the statements are about), ``methods`` (method name -> the paper's statement, short text as
 the paper gives it: most results are curves, so a statement may be a bound or a comparison, never a number
 read off a plot), and optional ``note``; or ``same_as = "<TaskName>"`` (plus optional ``note``) to show
 another task's statements (that task states its own).
@@ -15,19 +15,16 @@ another task's statements (that task states its own).
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import re
 import tomllib
-import types
-import typing
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
 from typing import Any
 
 from barc_bench.kinds import CAR_TEST_START_SAMPLERS, KINDS, TaskKind, task_kind  # noqa: F401 (re-exported)
-from barc_bench.specbase import _LIST, _NUM, NAMESPACE, SpecError, _numbers, _positive, data_dir  # noqa: F401
+from barc_bench.specbase import _LIST, _NUM, NAMESPACE, SpecError, _numbers, _positive, build_config, data_dir  # noqa: F401
+from barc_bench.specchecks import NOT_INHERITED, _check_paper, _check_sane
 
 MAX_SUBSTEPS = 10_000  # physics steps per control step at most (a typo like physics_dt = 1e-12 fails here)
 
@@ -211,105 +208,6 @@ def validate(path: Path, data: dict[str, Any]) -> TaskSpec:
     return TaskSpec(path=path, data=data)
 
 
-# Resource bounds, checked before anything is allocated: a spec beyond them would end in a MemoryError or a BRS
-# solve of minutes. They are far above every registered task (largest grid 201 x 128 nodes, 153 test starts).
-MAX_GRID_NODES = 4_000_000  # nodes of one subsystem grid (the solver holds ~20 float64 arrays of that size)
-MAX_TEST_STARTS = 100_000
-MAX_CURRICULUM_HORIZON = 10.0  # s, T of one ExpandBackwards
-MAX_HORIZON_STEPS = 100_000  # env steps per episode
-_NAME = re.compile(r"[A-Z][A-Za-z0-9]*")
-METRICS = ("success", "return")
-
-
-def _check_sane(where: str, data: dict) -> None:
-    """Values that load and run, but mean nonsense or would exhaust the machine: names usable in ids and file
-    names, versions, the metric, costs, tolerances, discount, and resource bounds."""
-    task = data["task"]
-    if not isinstance(task.get("name"), str) or not _NAME.fullmatch(task["name"]):
-        raise SpecError(f"{where}: key 'task.name' must be a CamelCase identifier like 'Car', got {task.get('name')!r}")
-    if not isinstance(task.get("version"), int) or isinstance(task.get("version"), bool) or task["version"] < 0:
-        raise SpecError(f"{where}: key 'task.version' must be a non-negative integer, got {task.get('version')!r}")
-    metric = data["protocol"].get("metric")
-    if metric not in METRICS:
-        raise SpecError(f"{where}: key 'protocol.metric' must be one of {list(METRICS)}, got {metric!r}")
-    gamma = data.get("ppo", {}).get("gamma")
-    if gamma is not None and not (isinstance(gamma, _NUM) and not isinstance(gamma, bool) and 0 < gamma <= 1):
-        raise SpecError(f"{where}: key 'ppo.gamma' must be in (0, 1], got {gamma!r}")
-    for table in ("reward", "goal"):
-        for key, v in data.get(table, {}).items():
-            if isinstance(v, _NUM) and not isinstance(v, bool) and v < 0 and (key.endswith(("cost", "tol"))):
-                raise SpecError(f"{where}: key '{table}.{key}' must be non-negative, got {v}")
-    scale = data.get("arena", {}).get("half_width")
-    for key in ("pos_tol",):
-        v = data.get("goal", {}).get(key)
-        if isinstance(v, _NUM) and isinstance(scale, _NUM) and v > scale:
-            raise SpecError(
-                f"{where}: key 'goal.{key}' = {v} exceeds the arena's half width {scale}: every state succeeds"
-            )
-    if data["time"]["horizon"] > MAX_HORIZON_STEPS:
-        raise SpecError(f"{where}: key 'time.horizon' = {data['time']['horizon']} exceeds {MAX_HORIZON_STEPS} steps")
-    count = data.get("test_starts", {}).get("count")
-    if isinstance(count, _NUM) and count > MAX_TEST_STARTS:
-        raise SpecError(f"{where}: key 'test_starts.count' = {count} exceeds {MAX_TEST_STARTS}")
-    cur = data.get("curriculum", {})
-    h = cur.get("horizon")
-    if isinstance(h, _NUM) and not 0 < h <= MAX_CURRICULUM_HORIZON:
-        raise SpecError(f"{where}: key 'curriculum.horizon' must be in (0, {MAX_CURRICULUM_HORIZON}] s, got {h}")
-    for name, nodes in cur.get("grid", {}).items():
-        if isinstance(nodes, list) and all(isinstance(n, int) and not isinstance(n, bool) for n in nodes):
-            total = math.prod(nodes)
-            if total > MAX_GRID_NODES:
-                gib = total * 8 * 20 / 2**30
-                raise SpecError(
-                    f"{where}: key 'curriculum.grid.{name}' = {nodes} is {total:,} nodes (about {gib:,.0f} GiB for "
-                    f"the solver); at most {MAX_GRID_NODES:,}"
-                )
-
-
-# The ``[paper]`` table (module docstring): key -> type; a spec gives either the statements or ``same_as``.
-PAPER_KEYS: dict[str, type] = {"reference": str, "metric": str, "methods": dict, "note": str}
-PAPER_SAME_AS_KEYS: dict[str, type] = {"same_as": str, "note": str}
-NOT_INHERITED = ("paper",)  # tables a variant does not take from the file it extends
-_METHOD = re.compile(r"[a-z][a-z0-9_]*(@[A-Z][A-Za-z0-9]*)?")  # a curriculum, or curriculum@TrainTaskName
-MAX_PAPER_TEXT = 200  # characters of one statement: a table cell, not a paragraph
-
-
-def _check_paper(where: str, data: dict) -> None:
-    """The ``[paper]`` table: its keys and types, the metric, method names and short non-empty statements."""
-    paper = data.get("paper")
-    if paper is None:
-        return
-    if not isinstance(paper, dict):
-        raise SpecError(f"{where}: key 'paper' must be a table")
-    keys = PAPER_SAME_AS_KEYS if "same_as" in paper else PAPER_KEYS
-    for key in paper:
-        if key not in keys:
-            what = "with 'paper.same_as'" if keys is PAPER_SAME_AS_KEYS else f"(known: {sorted(PAPER_KEYS)})"
-            raise SpecError(f"{where}: unknown key 'paper.{key}' {what}")
-    for key, typ in keys.items():
-        if key != "note" and key not in paper:
-            raise SpecError(f"{where}: missing key 'paper.{key}'")
-        v = paper.get(key)
-        if v is not None and (not isinstance(v, typ) or (typ is str and not v.strip())):
-            raise SpecError(f"{where}: key 'paper.{key}' must be a non-empty {typ.__name__}, got {v!r}")
-    if "same_as" in paper:
-        if not _NAME.fullmatch(paper["same_as"]):
-            raise SpecError(f"{where}: key 'paper.same_as' must be a task name like 'Car', got {paper['same_as']!r}")
-        return
-    if paper["metric"] not in METRICS:
-        raise SpecError(f"{where}: key 'paper.metric' must be one of {list(METRICS)}, got {paper['metric']!r}")
-    if not paper["methods"]:
-        raise SpecError(f"{where}: table [paper.methods] needs at least one method")
-    for method, text in paper["methods"].items():
-        if not _METHOD.fullmatch(method):
-            raise SpecError(f"{where}: key 'paper.methods.{method}' is not a method name like 'barc' or 'none@Task'")
-        if not isinstance(text, str) or not text.strip() or len(text) > MAX_PAPER_TEXT or "|" in text:
-            raise SpecError(
-                f"{where}: key 'paper.methods.{method}' must be a statement of 1 to {MAX_PAPER_TEXT} characters "
-                f"without '|', got {text!r}"
-            )
-
-
 def paper_claims(spec: TaskSpec) -> dict[str, Any] | None:
     """The ``[paper]`` statements shown for ``spec`` (``same_as`` resolved, its ``note`` kept), or None."""
     paper = spec.get("paper")
@@ -424,39 +322,3 @@ def make(env_id: str, **kwargs) -> Any:
 
     get_spec(env_id)
     return gym.make(env_id, **kwargs)
-
-
-# -- typed configs from user input (``--ppo``, ``--curriculum-config``, config.json) -----------------------
-# Unknown keys and wrongly typed values fail with one clear message naming the key.
-def _allowed(hint: Any) -> tuple[type, ...]:
-    """Python types a field annotated ``hint`` accepts (int for float fields; tuples as lists from JSON)."""
-    if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
-        return tuple(t for arg in typing.get_args(hint) for t in _allowed(arg))
-    origin = typing.get_origin(hint) or hint
-    if hint is type(None):
-        return (type(None),)
-    if origin is float:
-        return (float, int)
-    if origin is tuple:
-        return (tuple, list)
-    return (origin,)
-
-
-def build_config(cls: type, values: dict[str, Any], what: str) -> Any:
-    """``cls(**values)`` after checking every key exists and every value has the field's type."""
-    if not isinstance(values, dict):
-        raise ValueError(f"{what} must be a JSON object of settings, got {values!r}")
-    hints = typing.get_type_hints(cls)
-    names = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(values) - set(names))
-    if unknown:
-        raise ValueError(f"unknown {what} keys {unknown}; known: {names}")
-    for key, value in values.items():
-        allowed = _allowed(hints[key])
-        if isinstance(value, bool) and bool not in allowed:
-            raise ValueError(f"{what} key {key!r} must be {hints[key]}, got {value!r}")
-        if not isinstance(value, allowed):
-            raise ValueError(f"{what} key {key!r} must be {hints[key]}, got {value!r}")
-        if isinstance(value, float) and not math.isfinite(value):
-            raise ValueError(f"{what} key {key!r} must be finite, got {value!r}")
-    return cls(**values)

@@ -14,7 +14,6 @@ MAX_FUNCTION_LINES = 60
 OVERSIZED_FILES = {
     "barc_bench/benchmark/page.py": 406,
     "barc_bench/benchmark/results.py": 426,
-    "barc_bench/spec.py": 462,
 }
 # path:qualified name -> lines today (none left: every function is within the limit)
 OVERSIZED_FUNCTIONS: dict[str, int] = {}

@@ -74,7 +74,7 @@ def test_no_import_points_up_to_the_paper_layer_or_from_viz_to_benchmark():
 
 # The package's layers, bottom to top: a module may import its own layer and those below, never above.
 LAYERS = (
-    ("specbase", "kinds", "spec", "numerics", "progress"),
+    ("specbase", "specchecks", "kinds", "spec", "numerics", "progress"),
     ("sim",),
     ("envs", "models", "reach", "suite"),
     ("rl",),
