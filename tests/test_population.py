@@ -8,12 +8,14 @@ import sys
 import numpy as np
 import pytest
 import torch
+from every_row_rollouts import every_row_evaluate_population
 from tensordict import TensorDict
 from torchrl.objectives import ClipPPOLoss
 
 import barc_bench
+from barc_bench.experiment import runner
 from barc_bench.experiment.runner import Population, RunConfig, population_dirs, strip_timing
-from barc_bench.rl import PPOConfig
+from barc_bench.rl import PPOConfig, rollouts
 from barc_bench.rl.ppo import HALF_LOG_2PI, Minibatch, ppo_losses_and_grads
 from barc_bench.rl.stacked import StackedPolicy, Working
 
@@ -179,6 +181,29 @@ def test_seed_in_population_is_bit_identical_to_seed_alone(tmp_path, curriculum)
         assert all(torch.equal(a["agent"][key], p["agent"][key]) for key in a["agent"])
     if curriculum == "barc":  # rounds and stages of different seeds ran out of step with each other
         assert len({tuple(r["rounds"] for r in log) for log in together}) > 1
+
+
+@pytest.mark.slow
+def test_barc_rows_are_those_of_the_evaluation_that_steps_every_start(tmp_path, monkeypatch):
+    """A BaRC population of 2 over 3 outer iterations: Evaluate(rho), which simulates each distinct start of
+    rho once (rho replays old starts with replacement), gives every log row (timings aside) and every pass or
+    fail of the evaluation that stepped every start of rho (``tests/every_row_rollouts.py``)."""
+    simulated, starts = [], []
+    new_evaluate = rollouts.evaluate_population
+
+    def counting(policy, spec, items):
+        starts.append(sum(len(s) for _, s, _, _ in items))
+        simulated.append(sum(len(rollouts.distinct_starts(s)[0]) for _, s, _, _ in items))
+        return new_evaluate(policy, spec, items)
+
+    monkeypatch.setattr(runner, "evaluate_population", counting)
+    new = _population(tmp_path / "new", "barc", [0, 1], iters=3)
+    monkeypatch.setattr(runner, "evaluate_population", every_row_evaluate_population)
+    old = _population(tmp_path / "old", "barc", [0, 1], iters=3)
+    assert [[strip_timing(r) for r in log] for log in new] == [[strip_timing(r) for r in log] for log in old]
+    passed = [r["passed"] for log in new for row in log for r in row["round_log"]]
+    assert True in passed and False in passed
+    assert sum(simulated) < sum(starts)  # duplicates were simulated once
 
 
 def test_population_folders_are_ordinary_runs(tmp_path):

@@ -9,7 +9,8 @@ import pytest
 import torch
 
 import barc_bench
-from barc_bench.rl import PopulationTrainer, PPOConfig, SuccessMap, evaluate
+from barc_bench.rl import PopulationTrainer, PPOConfig, SuccessMap, evaluate, rollouts
+from barc_bench.sim.disturbances import VelocityNoise
 from barc_bench.spec import goal_for_seed
 
 SPEC = barc_bench.load_spec("Car")
@@ -85,6 +86,64 @@ def test_evaluate_deterministic_and_per_start():
     assert r.lengths.tolist() == [1, SPEC["time"]["horizon"]]
     r2 = evaluate(zero, SPEC, starts[::-1])
     np.testing.assert_array_equal(r.success, r2.success[::-1])
+
+
+def test_distinct_starts_compare_bytes_in_order_of_first_appearance():
+    s = np.array([[1.0, 0.0], [2.0, 0.0], [1.0, 0.0], [1.0, -0.0], [2.0, 0.0]])
+    first, of = rollouts.distinct_starts(s)
+    assert first.tolist() == [0, 1, 3] and of.tolist() == [0, 1, 0, 2, 1]  # -0.0 is another start
+
+
+def _sim_sizes(monkeypatch) -> list[int]:
+    """The number of environments of every simulator the evaluation builds from now on."""
+    sizes = []
+
+    class Counting(rollouts.TaskSimulator):
+        def __init__(self, spec, num_envs, *args, **kwargs):
+            sizes.append(num_envs)
+            super().__init__(spec, num_envs, *args, **kwargs)
+
+    monkeypatch.setattr(rollouts, "TaskSimulator", Counting)
+    return sizes
+
+
+@pytest.mark.parametrize("task", ["Car", "PlanarQuad", "CarVelocityNoise"])
+def test_evaluation_simulates_identical_starts_once_with_the_same_results(task, monkeypatch):
+    """Starts drawn with replacement (as rho replays old starts): Evaluate gives the bits of the evaluation
+    that stepped every start, for two seeds' policies stacked; a noise-free task simulates each distinct start
+    of a seed once, a noisy one every start (the same start then has other noise, so another episode)."""
+    from every_row_rollouts import every_row_evaluate_population  # tests/ (this file also runs by run_path)
+
+    spec = barc_bench.load_spec(task)
+    tr = PopulationTrainer(spec, PPOConfig(**SMALL), [0, 1], [goal_for_seed(spec, s) for s in (0, 1)], nthread=0)
+    tr.train_policy([0, 1], [t.default_starts() for t in tr.tasks], 1)  # a policy that is not its initialization
+    rng = np.random.default_rng(5)
+    items = []
+    for j, t in enumerate(tr.tasks):
+        pool = np.concatenate([t.test_starts()[:12], t.goal_state()[None]])
+        items.append((j, pool[rng.integers(len(pool), size=30)], goal_for_seed(spec, j), j))
+    sizes = _sim_sizes(monkeypatch)
+    got = rollouts.evaluate_population(tr.policy, spec, items)
+    want = every_row_evaluate_population(tr.policy, spec, items)
+    tr.close()
+    for a, b in zip(got, want, strict=True):
+        for field in ("success", "returns", "lengths", "final_states"):
+            assert np.array_equal(getattr(a, field), getattr(b, field)), field
+    distinct = sum(len(rollouts.distinct_starts(s)[0]) for _, s, _, _ in items)
+    noisy = spec["disturbance"]["kind"] != "none"
+    assert sizes[0] == 60 if noisy else sizes[0] == distinct < 60
+    if noisy:  # the duplicates of a start had episodes of their own
+        first, of = rollouts.distinct_starts(items[0][1])
+        dup = next(i for i in range(30) if first[of[i]] != i)
+        assert not np.array_equal(got[0].final_states[dup], got[0].final_states[first[of[dup]]])
+
+
+def test_a_disturbance_that_draws_noise_must_say_so(monkeypatch):
+    monkeypatch.setattr(VelocityNoise, "draws_noise", False)
+    spec = barc_bench.load_spec("CarVelocityNoise")
+    starts = np.repeat(barc_bench.make(spec.id).unwrapped.task.test_starts()[:2], 2, axis=0)
+    with pytest.raises(RuntimeError, match="drew noise but says draws_noise = False"):
+        evaluate(lambda obs: np.zeros((len(obs), 2)), spec, starts)
 
 
 def test_update_counts_frames_and_absorbs_observations(trainer):

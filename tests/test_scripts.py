@@ -20,6 +20,7 @@ BENCH = {
     "reach_speed.py": ["--repeats", "1"],
     "memory.py": ["--num-envs", "4", "--steps", "5", "--tasks", CAR],
     "barc_overhead.py": ["--ppo-iters", "1"],
+    "evaluate_rho.py": ["--population", "2", "--rounds", "2", "--ppo-iters", "1"],
     "eval_cost.py": ["--repeats", "1"],
     "portable_cost.py": ["--repeats", "1", "--ppo-iters", "1"],
     "learner_speed.py": ["--iters", "1", "--population", "2", "--tasks", QUAD],

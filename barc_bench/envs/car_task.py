@@ -146,6 +146,7 @@ class CarTask:
     """
 
     state_names = KINDS["car"].state
+    outcome_uses_substeps = False  # outcome() judges the step's end state only
     # the observation's named parts, in order (dm_control suite observations: ``barc_bench.envs.suite``)
     observation_groups = (("position", 2), ("heading", 2), ("speed", 1), ("curvature", 1))
 
@@ -203,11 +204,12 @@ class CarTask:
         )
 
     def outcome(
-        self, cs: np.ndarray, substep_cs: np.ndarray, controls: np.ndarray
+        self, cs: np.ndarray, substep_cs: np.ndarray | None, controls: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(reward, success, failure) after a step ending at ``cs`` (k, 5); failure = left the arena.
 
-        Both are judged at the step's end state (``substep_cs``, (k, substeps, 5), is not needed here)."""
+        Both are judged at the step's end state: ``substep_cs`` ((k, substeps, 5)) is not needed here, and the
+        simulator passes None (``outcome_uses_substeps``)."""
         success = self.is_success(cs)
         failure = (np.abs(cs[..., _X]) > self.half_width) | (np.abs(cs[..., _Y]) > self.half_width)
         if not self.arena_failure:

@@ -56,6 +56,9 @@ class TaskSimulator:
             )
         self.tasks = [cls(spec, goal=g, **task_kwargs) for g in goals]
         self.task = self.tasks[0]
+        # the substeps' curriculum states cost three trig calls per substep and env: made only for a task
+        # whose outcome judges them (the quad's collisions; the car judges the step's end state alone)
+        self._substep_outcome = bool(cls.outcome_uses_substeps)
         self.row_group = np.repeat(np.arange(len(goals)), group_sizes)
         self._group_start = np.concatenate([[0], np.cumsum(group_sizes)])
         self.physics = task_kind(spec).load("physics")(spec, num_envs, nthread)
@@ -163,9 +166,10 @@ class TaskSimulator:
         substeps = self.physics.step(ctrl, rows)
         self.disturbance.after_step(self.physics, rows, token)
         cs = self.curriculum_state(rows)
-        substep_cs = self.physics.curriculum_state(substeps)
+        substep_cs = self.physics.curriculum_state(substeps) if self._substep_outcome else None
         reward, success, failure = np.empty(k), np.empty(k, dtype=bool), np.empty(k, dtype=bool)
         for task, pos in self._by_group(rows):
-            reward[pos], success[pos], failure[pos] = task.outcome(cs[pos], substep_cs[pos], u[pos])
+            sub = None if substep_cs is None else substep_cs[pos]
+            reward[pos], success[pos], failure[pos] = task.outcome(cs[pos], sub, u[pos])
         obs = self.observe(rows)
         return obs, reward, success, failure, success | failure

@@ -140,6 +140,7 @@ class QuadTask:
     """
 
     state_names = KINDS["planar_quad"].state
+    outcome_uses_substeps = True  # outcome() checks collisions at every substep
     # the observation's named parts, in order (None: the rest; dm_control suite observations)
     observation_groups = (("position_velocity", 4), ("attitude", 2), ("angular_velocity", 1), ("ranges", None))
     blocked_reason = "the quad's body disc overlaps a wall or an obstacle"

@@ -16,6 +16,10 @@ import numpy as np
 class Disturbance:
     """No disturbance: the nominal system."""
 
+    draws_noise = False
+    """Whether the disturbance draws from the per-environment RNGs. Without draws an episode is a function of
+    its start alone, so evaluations simulate identical starts once (``barc_bench.rl.rollouts``, which checks it)."""
+
     def controls(self, actions: np.ndarray, rngs: Sequence[np.random.Generator]) -> np.ndarray:
         """Controls the system receives for commanded (clipped) ``actions`` (k, m)."""
         return actions
@@ -29,6 +33,8 @@ class Disturbance:
 
 class ControlNoise(Disturbance):
     """``d ~ N(mean, std)`` added to every control component each step (bias when mean != 0)."""
+
+    draws_noise = True
 
     def __init__(self, mean: float, std: float):
         self.mean, self.std = mean, std
@@ -53,6 +59,8 @@ class Oversteer(Disturbance):
 class VelocityNoise(Disturbance):
     """``d_v ~ N(mean, std)`` is added to the speed for one step's propagation and removed after it, so
     it moves the car (x, y, theta) but is never observed in v."""
+
+    draws_noise = True
 
     def __init__(self, mean: float, std: float):
         self.mean, self.std = mean, std
