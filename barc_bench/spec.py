@@ -7,10 +7,10 @@ simulators, curricula, tests and docs read it from a :class:`TaskSpec`.
 The optional ``[paper]`` table is what the BaRC paper reports for the task (the leaderboard's paper column);
 it is the one table a variant does not inherit (a variant's setting is not the paper's experiment unless its
 own file says so). Its form is :data:`PAPER_KEYS`: ``reference`` (section and figure), ``metric`` (which of
-:data:`~barc_bench.specchecks.METRICS` the statements are about), ``methods`` (method name -> the paper's statement, short text as
-the paper gives it: most results are curves, so a statement may be a bound or a comparison, never a number
-read off a plot), and optional ``note``; or ``same_as = "<TaskName>"`` (plus optional ``note``) to show
-another task's statements (that task states its own).
+``METRICS`` of :mod:`barc_bench.specchecks` the statements are about), ``methods`` (method name -> the
+paper's statement, short text as the paper gives it: most results are curves, so a statement may be a bound
+or a comparison, never a number read off a plot), and optional ``note``; or ``same_as = "<TaskName>"`` (plus
+optional ``note``) to show another task's statements (that task states its own).
 """
 
 from __future__ import annotations

@@ -24,6 +24,7 @@ RUNS: dict[str, tuple[str, list[str], list[str]]] = {
     "quad_sensors": ("quad_sensors.py", [], ["--seconds", "0.05", "--rounds", "1", "--population", "1"]),
     "barc_overhead": ("barc_overhead.py", [], ["--ppo-iters", "1"]),
     "barc_overhead_population": ("barc_overhead.py", ["--population", "5"], ["--ppo-iters", "1", "--population", "2"]),
+    "evaluate_rho": ("evaluate_rho.py", [], ["--population", "2", "--rounds", "2", "--ppo-iters", "1"]),
     "eval_cost": ("eval_cost.py", [], ["--repeats", "1"]),
     "portable_cost": ("portable_cost.py", [], ["--repeats", "1", "--ppo-iters", "1"]),
     "reach_speed": ("reach_speed.py", [], ["--repeats", "1"]),
