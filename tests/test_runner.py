@@ -285,6 +285,16 @@ BETWEEN_ROUNDS = RunConfig(
 )  # BaRC whose stages run to the 3-round cap
 
 
+def _stop_after_rounds(out, cfg, rounds):
+    """Train ``rounds`` lock-step rounds into ``out``, then release the folder as a stopped process would."""
+    run = Run(out, cfg)
+    try:
+        for _ in range(rounds):
+            run.population.round()
+    finally:
+        run.close()
+
+
 def test_resume_between_rounds_of_an_outer_iteration(tmp_path):
     """BaRC checkpoints after every round of a stage that goes on: a run stopped in the middle of a stage (no
     log row yet) resumes with the stage's next round, not its first, and writes the uninterrupted run's rows."""
@@ -292,12 +302,7 @@ def test_resume_between_rounds_of_an_outer_iteration(tmp_path):
     expected = [strip_timing(r) for r in _run(tmp_path / "full", cfg)]
     assert [r["rounds"] for r in expected] == [3, 3]
     out = tmp_path / "stopped"
-    run = Run(out, cfg)
-    try:
-        run.population.round()
-        run.population.round()  # two of the first stage's three rounds, then the process is gone
-    finally:
-        run.close()
+    _stop_after_rounds(out, cfg, 2)  # two of the first stage's three rounds, then the process is gone
     state = torch.load(out / "checkpoint.pt", weights_only=True)
     assert state["kind"] == "run-open" and state["iteration"] == 0
     assert [r["round"] for r in state["open"]["sums"]["rounds"]] == [1, 2]
@@ -318,11 +323,7 @@ def test_an_open_iteration_checkpoint_is_refused_by_name_where_it_does_not_fit(t
     """A between-rounds checkpoint of one run does not resume another (its config hash is checked as ever)."""
     cfg = BETWEEN_ROUNDS
     out = tmp_path / "stopped"
-    run = Run(out, cfg)
-    try:
-        run.population.round()
-    finally:
-        run.close()
+    _stop_after_rounds(out, cfg, 1)
     state = torch.load(out / "checkpoint.pt", weights_only=True)
     state["identity"]["config_hash"] = "0" * 16
     torch.save(state, out / "checkpoint.pt")

@@ -158,55 +158,55 @@ class Member:
     # -- checkpoints and policy files ------------------------------------------------------------------------
     def state(self, trainer: PopulationTrainer, j: int) -> dict[str, Any]:
         """Everything a checkpoint holds to continue this seed exactly (``j``: its index in ``trainer``)."""
-        m = self
         return {
-            "iteration": m.iteration,
-            "wall_time": m.wall_time,
-            "solved_at": m.solved_at,
+            "iteration": self.iteration,
+            "wall_time": self.wall_time,
+            "solved_at": self.solved_at,
             "identity": {
-                "task": m.config.task,
-                "curriculum": m.config.curriculum,
-                "seed": m.config.seed,
-                "config_hash": config_hash(m.config),
+                "task": self.config.task,
+                "curriculum": self.config.curriculum,
+                "seed": self.config.seed,
+                "config_hash": config_hash(self.config),
             },
             "trainer": trainer.member_state(j),
-            "curriculum": m.curriculum.state_dict(),
-            "rng": {"curriculum": _rng_state(m.rng)},
+            "curriculum": self.curriculum.state_dict(),
+            "rng": {"curriculum": _rng_state(self.rng)},
         }
 
     def restore(self, trainer: PopulationTrainer, j: int) -> None:
         """Continue from ``checkpoint.pt``: the trainer's seed ``j``, the curriculum, the RNG, the progress, an
         outer iteration left between rounds; the log is cut back to the checkpoint (repaired from it)."""
-        m = self
-        path = m.out / "checkpoint.pt"
+        path = self.out / "checkpoint.pt"
         state = checkpoint.load(path, ("run", "run-open"), required=("iteration", "trainer", "curriculum", "rng"))
         try:
             ident = state.get("identity")
             if not isinstance(ident, dict):
                 raise ValueError("no run identity (task, curriculum, seed, config hash)")
             for key in ("task", "curriculum", "seed"):
-                if ident.get(key) != getattr(m.config, key):
+                if ident.get(key) != getattr(self.config, key):
                     raise ValueError(
-                        f"checkpoint of {key}={ident.get(key)!r}, but the run has {getattr(m.config, key)!r}"
+                        f"checkpoint of {key}={ident.get(key)!r}, but the run has {getattr(self.config, key)!r}"
                     )
-            if ident.get("config_hash") != m.stored_hash:
+            if ident.get("config_hash") != self.stored_hash:
                 raise ValueError("checkpoint of a run with other settings (config hash differs)")
             trainer.load_member_state(j, state["trainer"])
-            m.curriculum.load_state_dict(state["curriculum"])
-            _set_rng_state(m.rng, state["rng"]["curriculum"])
+            self.curriculum.load_state_dict(state["curriculum"])
+            _set_rng_state(self.rng, state["rng"]["curriculum"])
             if state["kind"] == "run-open":  # killed between two rounds of an outer iteration
                 held = dict(state["open"])
-                m.open = OpenIteration.resumed(m.curriculum.outer_iteration(resume=held["curriculum"]), held["sums"])
+                self.open = OpenIteration.resumed(
+                    self.curriculum.outer_iteration(resume=held["curriculum"]), held["sums"]
+                )
         except (KeyError, ValueError, RuntimeError, TypeError) as exc:
             raise checkpoint.CheckpointError(f"{path}: checkpoint does not fit this run ({exc})") from None
-        m.iteration = int(state["iteration"])
-        m.wall_time = float(state["wall_time"])
-        m.solved_at = state["solved_at"]
+        self.iteration = int(state["iteration"])
+        self.wall_time = float(state["wall_time"])
+        self.solved_at = state["solved_at"]
         last_row = state.get("last_row")
-        m.last_row = last_row if isinstance(last_row, dict) else None
-        m.truncate_log(m.iteration, last_row)
-        if state["kind"] == "run" and isinstance(last_row, dict) and last_row.get("iteration") == m.iteration - 1:
-            if not self.policy_path(m.iteration - 1).is_file():  # killed after the checkpoint
+        self.last_row = last_row if isinstance(last_row, dict) else None
+        self.truncate_log(self.iteration, last_row)
+        if state["kind"] == "run" and isinstance(last_row, dict) and last_row.get("iteration") == self.iteration - 1:
+            if not self.policy_path(self.iteration - 1).is_file():  # killed after the checkpoint
                 self.save_policy(trainer, j, last_row)  # the restored weights are that iteration's
 
     def policy_path(self, iteration: int) -> Path:
@@ -214,15 +214,15 @@ class Member:
 
     def save_policy(self, trainer: PopulationTrainer, j: int, row: dict[str, Any]) -> None:
         """The policy of the outer iteration ``row`` just ended (``trainer`` holds its weights as seed ``j``)."""
-        m, agent = self, trainer.policy
+        agent = trainer.policy
         checkpoint.save(
             self.policy_path(row["iteration"]),
             {
                 "task": self.spec.id,
                 "iteration": row["iteration"],
-                "goal": m.goal,
-                "curriculum": m.config.curriculum,
-                "seed": m.config.seed,
+                "goal": self.goal,
+                "curriculum": self.config.curriculum,
+                "seed": self.config.seed,
                 "frames": row["frames"],
                 "obs_dim": agent.obs_dim,
                 "act_dim": agent.act_dim,
