@@ -37,8 +37,8 @@ test: $(STAMP)
 	MUJOCO_GL=egl $(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 lint: $(STAMP)
-	$(BIN)/ruff check barc_bench tests bench studies
-	$(BIN)/ruff format --check barc_bench tests bench studies
+	$(BIN)/ruff check barc_bench tests bench studies examples
+	$(BIN)/ruff format --check barc_bench tests bench studies examples
 
 bench: $(STAMP)  ## every bench/ script, then one table of their figures (say what else ran)
 	MUJOCO_GL=egl OMP_NUM_THREADS=1 $(BIN)/python bench/all.py

@@ -14,6 +14,7 @@ from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from barc_bench import kinds  # noqa: E402, F401 (registers the built-in task kinds)
 from barc_bench.spec import (  # noqa: E402
     get_spec,
     load_spec,  # noqa: E402

@@ -22,7 +22,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-from barc_bench.kinds import CAR_TEST_START_SAMPLERS, KINDS, TaskKind, task_kind  # noqa: F401 (re-exported)
+from barc_bench.kindbase import KINDS, TaskKind, add_kind, task_folders, task_kind  # noqa: F401 (re-exported)
 from barc_bench.specbase import _LIST, _NUM, NAMESPACE, SpecError, _numbers, _positive, build_config, data_dir  # noqa: F401
 from barc_bench.specchecks import NOT_INHERITED, _check_paper, _check_sane
 
@@ -225,14 +225,22 @@ def load_spec_file(path: str | Path) -> TaskSpec:
     return validate(path, _read(path))
 
 
-@cache
 def all_specs() -> dict[str, TaskSpec]:
-    """Every task spec in ``tasks/``, keyed by task name (e.g. ``"Car"``)."""
+    """Every task spec in ``tasks/`` and in the task folders of registered kinds, keyed by task name."""
+    return _specs_in((data_dir("tasks"), *task_folders()))
+
+
+@cache
+def _specs_in(folders: tuple[Path, ...]) -> dict[str, TaskSpec]:
     specs: dict[str, TaskSpec] = {}
-    for path in sorted(data_dir("tasks").glob("*.toml")):
+    for path in (p for folder in folders for p in sorted(folder.glob("*.toml"))):
         spec = load_spec_file(path)
         if spec.name in specs:
-            raise SpecError(f"{path.name}: task name {spec.name!r} also used by {specs[spec.name].path.name}")
+            other = specs[spec.name].path
+            raise SpecError(
+                f"{path.name}: task name {spec.name!r} also used by "
+                f"{other.name if other.parent == path.parent else other}"
+            )
         suite = spec["task"].get("suite_task")
         clash = next(
             (o for o in specs.values() if suite and o.kind == spec.kind and o["task"].get("suite_task") == suite), None
@@ -251,6 +259,19 @@ def all_specs() -> dict[str, TaskSpec]:
                 "its own methods"
             )
     return specs
+
+
+def register_kind(kind: TaskKind, tasks: str | Path | None = None) -> list[str]:
+    """Register a task kind (a :class:`~barc_bench.kindbase.TaskKind`) and, with ``tasks``, the folder of its
+    spec files; the folder's tasks are then registered with gymnasium too (their ids are returned). Calling
+    it again with the same kind and folder changes nothing. The built-in kinds call it at import
+    (:mod:`barc_bench.kinds`)."""
+    add_kind(kind, None if tasks is None else Path(tasks))
+    if tasks is None:
+        return []
+    folder = Path(tasks).resolve()
+    ids = register_all()
+    return [i for i in ids if load_spec(i).path.parent == folder]
 
 
 def load_spec(name_or_id: str | TaskSpec) -> TaskSpec:

@@ -3,7 +3,7 @@
 import pytest
 
 import barc_bench.spec as spec_module
-from barc_bench.spec import SpecError, all_specs, data_dir, load_spec, load_spec_file
+from barc_bench.spec import SpecError, data_dir, load_spec, load_spec_file
 
 
 def _write(tmp_path, name, text):
@@ -15,7 +15,7 @@ def _write(tmp_path, name, text):
 def _specs_in(monkeypatch, folder):
     """``all_specs`` read from ``folder`` instead of ``tasks/`` (the uncached body: the real cache is untouched)."""
     monkeypatch.setattr(spec_module, "data_dir", lambda name: folder if name == "tasks" else data_dir(name))
-    return all_specs.__wrapped__()
+    return spec_module._specs_in.__wrapped__((folder,))
 
 
 def test_two_spec_files_of_one_task_name_fail_to_load(tmp_path, monkeypatch):

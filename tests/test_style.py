@@ -48,7 +48,11 @@ def test_the_check_finds_a_missing_hint(tmp_path):
 def _imports(path: Path) -> set[str]:
     """The ``barc_bench`` modules a file imports (at the top or inside functions)."""
     found = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    tree = ast.parse(path.read_text())
+    for node in ast.walk(tree):  # typing-only imports (``if TYPE_CHECKING:``) are no arrows at run time
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
+            node.body = []
+    for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             found |= {node.module} | {f"{node.module}.{a.name}" for a in node.names}
         elif isinstance(node, ast.Import):
@@ -74,9 +78,10 @@ def test_no_import_points_up_to_the_paper_layer_or_from_viz_to_benchmark():
 
 # The package's layers, bottom to top: a module may import its own layer and those below, never above.
 LAYERS = (
-    ("specbase", "specchecks", "kinds", "spec", "numerics", "progress"),
+    ("specbase", "specchecks", "kindbase", "spec", "numerics", "progress"),
     ("sim",),
     ("envs", "models", "reach", "suite"),
+    ("kinds",),  # the task-kind plug-ins: each builds its simulator, task logic and models
     ("rl",),
     ("curricula",),
     ("experiment",),

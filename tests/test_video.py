@@ -148,13 +148,14 @@ def test_last_frame_is_held_and_the_goal_is_in_every_frame(runs):
 
 
 def test_caption_has_a_legend_line():
-    from barc_bench.viz.video import LEGENDS, caption
+    from barc_bench.spec import KINDS
+    from barc_bench.viz.video import caption
 
     blank = np.full((240, 240, 3), 255, dtype=np.uint8)
     one = caption(blank, "iteration 1  start 1/3")
-    two = caption(blank, "iteration 1  start 1/3", LEGENDS["car"])
+    two = caption(blank, "iteration 1  start 1/3", KINDS["car"].legend)
     dark = lambda f: int((f.max(axis=-1) < 40).any(axis=1).sum())  # noqa: E731  rows of the dark band
     assert dark(two) > dark(one) > 0
     legend_rows = two[dark(one) + 1 : dark(two)]
     assert ((legend_rows > 120) & (legend_rows < 230)).any()  # grey legend text in the band's second line
-    assert set(LEGENDS) == {s["task"]["kind"] for s in barc_bench.spec.all_specs().values()}
+    assert all(k.legend for k in KINDS.values())

@@ -1,12 +1,12 @@
 """Curricula: choose the start states ``rho`` the learner trains from.
 
 :data:`CURRICULA` is the one registry of curricula: the CLI's choices, record validation, the leaderboard page
-and the figures all read it. Adding a curriculum is one module here plus one entry below.
+and the figures all read it. Adding a curriculum is one module here plus one entry below (with its loader function).
 """
 
 from __future__ import annotations
 
-import importlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -14,32 +14,46 @@ if TYPE_CHECKING:
     import numpy as np
 
     from barc_bench.curricula.base import Curriculum
+    from barc_bench.kindbase import TaskLogic
     from barc_bench.spec import TaskSpec
 
 
 @dataclass(frozen=True)
 class CurriculumEntry:
-    """One registered curriculum: its class and config dataclass (``module:name``, imported on use) and how
-    pages and figures name it."""
+    """One registered curriculum: how to import its class and config dataclass (``load``, called on use: the
+    curricula import torch, the CLI's choices must not) and how pages and figures name it."""
 
     name: str
-    impl: str
-    config_impl: str
+    load: Callable[[], tuple[type[Curriculum], type]]
     label: str  # figure legends
     description: str  # the leaderboard page
     colour: str  # matplotlib colour on figures
 
-    def _load(self, path: str) -> Any:
-        module, attr = path.split(":")
-        return getattr(importlib.import_module(module), attr)
-
     @property
-    def cls(self) -> type:
-        return self._load(self.impl)
+    def cls(self) -> type[Curriculum]:
+        return self.load()[0]
 
     @property
     def config(self) -> type:
-        return self._load(self.config_impl)
+        return self.load()[1]
+
+
+def _barc() -> tuple[type[Curriculum], type]:
+    from barc_bench.curricula.barc import BaRC, BaRCConfig
+
+    return BaRC, BaRCConfig
+
+
+def _random() -> tuple[type[Curriculum], type]:
+    from barc_bench.curricula.random import RandomConfig, RandomCurriculum
+
+    return RandomCurriculum, RandomConfig
+
+
+def _none() -> tuple[type[Curriculum], type]:
+    from barc_bench.curricula.none import NoCurriculum, NoneConfig
+
+    return NoCurriculum, NoneConfig
 
 
 CURRICULA: dict[str, CurriculumEntry] = {
@@ -47,24 +61,21 @@ CURRICULA: dict[str, CurriculumEntry] = {
     for e in (
         CurriculumEntry(
             "barc",
-            "barc_bench.curricula.barc:BaRC",
-            "barc_bench.curricula.barc:BaRCConfig",
+            _barc,
             "BaRC",
             "BaRC (backward reachability curriculum, Algorithm 1 of the paper)",
             "tab:blue",
         ),
         CurriculumEntry(
             "random",
-            "barc_bench.curricula.random:RandomCurriculum",
-            "barc_bench.curricula.random:RandomConfig",
+            _random,
             "random curriculum",
             "random curriculum (Florensa et al. 2017: starts from random-action rollouts)",
             "tab:orange",
         ),
         CurriculumEntry(
             "none",
-            "barc_bench.curricula.none:NoCurriculum",
-            "barc_bench.curricula.none:NoneConfig",
+            _none,
             "PPO",
             "PPO only (from the task's own starts)",
             "tab:green",
@@ -92,7 +103,7 @@ def build_curriculum_config(name: str, config: dict | None = None) -> Any:
 
 
 def make_curriculum(
-    name: str, spec: TaskSpec, task: Any, rng: np.random.Generator, config: dict | None = None
+    name: str, spec: TaskSpec, task: TaskLogic, rng: np.random.Generator, config: dict | None = None
 ) -> Curriculum:
     """Curriculum ``name`` for a task, with config overrides (dict of its config dataclass's fields)."""
     return entry(name).cls(spec, task, build_curriculum_config(name, config), rng)

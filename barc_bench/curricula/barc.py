@@ -38,6 +38,7 @@ from barc_bench.curricula.base import (
     to_tensor,
     valid_starts,
 )
+from barc_bench.kindbase import TaskLogic
 from barc_bench.models import from_spec
 from barc_bench.reach import ReachableSet, expand_backwards
 from barc_bench.reach.certify import reaches_target
@@ -103,7 +104,7 @@ def contour_edges(
 class BaRC(GrowingCurriculum):
     name = "barc"
 
-    def __init__(self, spec: TaskSpec, task: Any, config: BaRCConfig, rng: np.random.Generator):
+    def __init__(self, spec: TaskSpec, task: TaskLogic, config: BaRCConfig, rng: np.random.Generator):
         super().__init__(spec, task, config, rng)
         self.model = from_spec(spec)
         table = spec["curriculum"]

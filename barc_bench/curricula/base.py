@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from barc_bench.kindbase import TaskLogic
 from barc_bench.rl.success import SuccessMap
 from barc_bench.spec import TaskSpec
 
@@ -60,7 +61,7 @@ class Curriculum:
 
     name = "base"
 
-    def __init__(self, spec: TaskSpec, task: Any, config: Any, rng: np.random.Generator):
+    def __init__(self, spec: TaskSpec, task: TaskLogic, config: Any, rng: np.random.Generator):
         self.spec, self.task, self.config, self.rng = spec, task, config, rng
 
     def outer_iteration(self, resume: dict[str, Any] | None = None) -> Round:
@@ -83,7 +84,7 @@ class GrowingCurriculum(Curriculum):
     """Shared state of BaRC and the random curriculum: ``starts`` (seeded with the task's goal state s_g)
     from which new starts are generated, and the ``old_starts`` replay buffer."""
 
-    def __init__(self, spec: TaskSpec, task: Any, config: Any, rng: np.random.Generator):
+    def __init__(self, spec: TaskSpec, task: TaskLogic, config: Any, rng: np.random.Generator):
         super().__init__(spec, task, config, rng)
         self.starts = np.atleast_2d(task.goal_state()).astype(np.float64)
         self.old_starts = np.empty((0, self.starts.shape[1]))
@@ -105,7 +106,7 @@ class GrowingCurriculum(Curriculum):
         self.starts, self.old_starts = from_tensor(state["starts"]), from_tensor(state["old_starts"])
 
 
-def valid_starts(task: Any, states: np.ndarray) -> np.ndarray:
+def valid_starts(task: TaskLogic, states: np.ndarray) -> np.ndarray:
     """Mask of states a reset accepts: finite, inside the task's state bounds, not blocked (collisions)."""
     states = np.asarray(states, dtype=np.float64)
     ok = np.all(np.isfinite(states), axis=1)

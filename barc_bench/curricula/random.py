@@ -5,12 +5,12 @@ whose training success rate lies in [R_min, R_max]; N_new new and N_old replayed
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from barc_bench.curricula.base import GrowingCurriculum, Round, RoundEnd, Train, sample_rows, select, valid_starts
 from barc_bench.envs.core import TaskSimulator
+from barc_bench.kindbase import TaskLogic
 from barc_bench.spec import TaskSpec
 
 
@@ -35,7 +35,7 @@ class RandomConfig:
 class RandomCurriculum(GrowingCurriculum):
     name = "random"
 
-    def __init__(self, spec: TaskSpec, task: Any, config: RandomConfig, rng: np.random.Generator):
+    def __init__(self, spec: TaskSpec, task: TaskLogic, config: RandomConfig, rng: np.random.Generator):
         super().__init__(spec, task, config, rng)
         self._sim = None
 

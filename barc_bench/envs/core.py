@@ -11,14 +11,15 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
+from barc_bench.kindbase import TaskLogic
 from barc_bench.sim.disturbances import make_disturbance
 from barc_bench.spec import TaskSpec, task_kind
 
 
-def task_class(spec: TaskSpec) -> type:
+def task_class(spec: TaskSpec) -> type[TaskLogic]:
     """The task logic class of the spec's kind (:data:`barc_bench.spec.KINDS`)."""
     try:
-        return task_kind(spec).load("task")
+        return task_kind(spec).task_class()
     except ValueError:
         raise ValueError(f"{spec.path.name}: no task implementation for kind {spec.kind!r}") from None
 
@@ -61,7 +62,7 @@ class TaskSimulator:
         self._substep_outcome = bool(cls.outcome_uses_substeps)
         self.row_group = np.repeat(np.arange(len(goals)), group_sizes)
         self._group_start = np.concatenate([[0], np.cumsum(group_sizes)])
-        self.physics = task_kind(spec).load("physics")(spec, num_envs, nthread)
+        self.physics = task_kind(spec).physics(spec, num_envs, nthread)
         self.disturbance = make_disturbance(spec["disturbance"])
         self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(num_envs)]
         self.state_dim = len(self.task.state_names)

@@ -169,7 +169,7 @@ def load(
     key = (domain_name, task_name)
     known = _specs()
     if key not in known:
-        raise ValueError(f"unknown barc-bench suite task {key}; choose from {list(ALL_TASKS)}")
+        raise ValueError(f"unknown barc-bench suite task {key}; choose from {sorted(known)}")
     spec = known[key]
     task = BarcTask(spec, **(task_kwargs or {}))
     model = task.sim.physics.model

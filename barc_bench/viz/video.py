@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from barc_bench.kindbase import task_kind
+
 
 @dataclass
 class Rollouts:
@@ -30,11 +32,6 @@ class Rollouts:
 LAYOUTS = ("sequence", "grid")
 TRAIL = 150  # past positions drawn, fading
 HOLD = 1.0  # s the video's last frame is held
-# The caption's second line, by task kind: what the colours of a frame mean.
-LEGENDS = {
-    "car": "green: goal (disc: tolerance, arrow: heading)  orange dots: path  red: arena wall",
-    "planar_quad": "green: goal box  red: obstacles  yellow: rangefinders  orange dots: path",
-}
 RolloutDone = Callable[[int, int, int, str], object]  # (start index from 0, starts, steps, outcome)
 
 
@@ -126,7 +123,7 @@ def render_rollouts(
         renderer = inner.renderer()
         horizon = spec["time"]["horizon"] if max_steps is None else min(max_steps, spec["time"]["horizon"])
         seed, chosen = int(policy.config["run"]["seed"]), inner.test_starts()[:starts]
-        legend = LEGENDS.get(spec["task"]["kind"], "orange: path")
+        legend = task_kind(spec).legend
         for i, state in enumerate(chosen):
             full, cs, rewards, ok, failed = _episode(env, policy, state, seed + i, horizon)
             framing = None if camera is not None else task.video_framing(cs)

@@ -1,0 +1,181 @@
+"""What a task kind is (:class:`TaskKind`, a ``typing.Protocol``) and the one registry of kinds (:data:`KINDS`).
+
+A task kind (``task.kind`` of a spec: ``car``, ``planar_quad``) is one plug-in object. It names its curriculum
+state layout, its spec tables and their value checks, and it builds its parts: the MuJoCo simulator (a
+:class:`~barc_bench.sim.core.BatchedPhysics`), the task logic (:class:`TaskLogic`: observation, reward, starts,
+episode end, video framing) and its analytic curriculum models (for the BRS). A kind registers itself where
+it is defined (:func:`barc_bench.spec.register_kind`), as dm_control's domains do; the built-in kinds are the
+modules of :mod:`barc_bench.kinds`, and a kind from outside is one module plus its task TOML and MJCF files.
+
+This module sits below every part: it imports nothing of barc-bench's but the spec helpers, so the
+simulators and task modules can read their kind's state layout from :data:`KINDS` at import.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+if TYPE_CHECKING:
+    import numpy as np
+    from gymnasium import spaces
+
+    from barc_bench.reach.system import DecomposedSystem
+    from barc_bench.sim.core import BatchedPhysics
+    from barc_bench.spec import TaskSpec
+
+
+class TaskLogic(Protocol):
+    """The task logic of one kind, for one goal: what the simulator, the curricula and the videos ask of it.
+
+    States are curriculum states, rows ``(k, len(state_names))`` in the kind's layout."""
+
+    spec: TaskSpec
+    state_names: tuple[str, ...]
+    outcome_uses_substeps: bool  # outcome() needs every substep's state (collisions), not only the step's end
+    observation_groups: Sequence[tuple[str, int | None]]  # named parts of the observation (None: the rest)
+    blocked_reason: str  # why start_blocked() refuses a state (error messages)
+    state_low: np.ndarray  # the curriculum-state box a reset accepts
+    state_high: np.ndarray
+    action_space: spaces.Box
+    observation_space: spaces.Box
+    goal: Any  # the goal this instance judges (None for a kind with one goal region)
+
+    def observe(self, physics: Any, rows: np.ndarray | None = None) -> np.ndarray: ...
+    def outcome(
+        self, cs: np.ndarray, substep_cs: np.ndarray | None, controls: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...  # (reward, success, failure)
+    def start_blocked(self, cs: np.ndarray) -> np.ndarray: ...
+    def default_starts(self) -> np.ndarray: ...
+    def test_starts(self) -> np.ndarray: ...
+    def goal_state(self) -> np.ndarray: ...
+    def configure_renderer(self, renderer: Any) -> None: ...
+    def world_point(self, cs: np.ndarray) -> np.ndarray: ...
+    def video_decorations(self) -> list[tuple]: ...
+    def video_framing(self, states: np.ndarray) -> tuple[list[float], float, float, float] | None: ...
+    def render(self, renderer: Any, state: np.ndarray) -> np.ndarray: ...
+
+
+@runtime_checkable
+class TaskKind(Protocol):
+    """One kind of task, as a plug-in: its data (read when a spec is validated, without importing MuJoCo) and
+    the builders of its parts (imported on use)."""
+
+    name: str  # ``task.kind`` of its specs; the suite's domain name
+    state: tuple[str, ...]  # curriculum state layout: simulator, task logic and models all use it
+    subsystems: tuple[str, ...]  # the BRS subsystems of its models: keys of ``[curriculum.grid]``
+    models: tuple[str, ...]  # the curriculum models it offers (``curriculum.model``)
+    default_task: str  # the task (spec name) a model is built from when none is given
+    tables: Mapping[str, Mapping[str, Any]]  # the spec tables it needs: required keys and their types
+    optional: frozenset[str]  # dotted keys a spec may add, beyond the common ones
+    legend: str  # a video caption's second line: what the colours of a frame mean
+
+    def check(self, where: str, data: dict) -> None:
+        """The kind's value checks of a merged spec (SpecError naming ``where`` and the key)."""
+        ...
+
+    def physics(self, spec: TaskSpec, num_envs: int, nthread: int | None) -> BatchedPhysics:
+        """The batched simulator of ``num_envs`` envs of ``spec``."""
+        ...
+
+    def task_class(self) -> type[TaskLogic]:
+        """The task logic class (constructed as ``cls(spec, goal=...)``)."""
+        ...
+
+    def model(self, name: str, spec: TaskSpec) -> DecomposedSystem:
+        """Curriculum model ``name`` (one of :attr:`models`) built from ``spec``."""
+        ...
+
+
+# The optional spec keys every kind with a curriculum model accepts (``optional_keys`` adds the per-state ones).
+CURRICULUM_OPTIONAL = frozenset(
+    {
+        "task.suite_task",
+        "ppo.gamma",
+        "curriculum.model",
+        "curriculum.horizon",
+        "curriculum.mode",
+        "curriculum.scheme",
+        "curriculum.dtype",
+        "curriculum.sampler",
+        "curriculum.certify",
+        "curriculum.target",
+    }
+)
+
+
+def optional_keys(
+    state: Sequence[str], subsystems: Sequence[str], extra: set[str] | frozenset[str] = frozenset()
+) -> frozenset[str]:
+    """The optional keys of a kind: the common curriculum keys, a radius per state component, a grid per
+    subsystem, and the kind's ``extra`` keys."""
+    return (
+        CURRICULUM_OPTIONAL
+        | {f"curriculum.radius.{n}" for n in state}
+        | {f"curriculum.grid.{n}" for n in subsystems}
+        | frozenset(extra)
+    )
+
+
+_MEMBERS = ("name", "state", "subsystems", "models", "default_task", "tables", "optional", "legend", "check")
+_MEMBERS += ("physics", "task_class", "model")  # what TaskKind asks for (error messages)
+
+
+@dataclass
+class _Registry:
+    kinds: dict[str, TaskKind] = field(default_factory=dict)
+    folders: list[Path] = field(default_factory=list)  # task folders beyond the package's own ``tasks/``
+
+
+_REGISTRY = _Registry()
+KINDS: Mapping[str, TaskKind] = _REGISTRY.kinds  # name -> kind, read-only view for callers
+
+
+def add_kind(kind: TaskKind, tasks: Path | None = None) -> bool:
+    """Put ``kind`` in the registry (and ``tasks``, a folder of its spec files); True if anything is new.
+    Use :func:`barc_bench.spec.register_kind`, which also registers the folder's tasks."""
+    if not isinstance(kind, TaskKind):
+        missing = [n for n in _MEMBERS if not hasattr(kind, n)]
+        raise TypeError(f"{type(kind).__name__} is not a TaskKind: it lacks {missing}")
+    if not (isinstance(kind.name, str) and kind.name.isidentifier()):
+        raise ValueError(f"a task kind's name must be an identifier, got {kind.name!r}")
+    for what in ("state", "subsystems", "models"):
+        names = getattr(kind, what)
+        if not (isinstance(names, tuple) and names and all(isinstance(n, str) for n in names)):
+            raise ValueError(f"task kind {kind.name!r}: {what} must be a non-empty tuple of names, got {names!r}")
+        if len(set(names)) != len(names):
+            raise ValueError(f"task kind {kind.name!r}: {what} has a name twice: {names}")
+    old = _REGISTRY.kinds.get(kind.name)
+    same = old is not None and (type(old).__module__, type(old).__qualname__) == (
+        type(kind).__module__,
+        type(kind).__qualname__,
+    )
+    if old is not None and not same:  # the same class again (a module imported anew) replaces it
+        raise ValueError(
+            f"task kind {kind.name!r} is already registered by {type(old).__module__}.{type(old).__name__}"
+        )
+    new = old is None
+    _REGISTRY.kinds[kind.name] = kind
+    if tasks is not None:
+        tasks = Path(tasks).resolve()
+        if not tasks.is_dir():
+            raise FileNotFoundError(f"task kind {kind.name!r}: task folder {tasks} does not exist")
+        if tasks not in _REGISTRY.folders:
+            _REGISTRY.folders.append(tasks)
+            new = True
+    return new
+
+
+def task_folders() -> tuple[Path, ...]:
+    """The task folders registered by kinds from outside the package (in registration order)."""
+    return tuple(_REGISTRY.folders)
+
+
+def task_kind(spec_or_kind: TaskSpec | str) -> TaskKind:
+    """The :class:`TaskKind` of a spec (or a kind name); ValueError naming the known kinds."""
+    name = spec_or_kind if isinstance(spec_or_kind, str) else spec_or_kind.kind
+    if name not in _REGISTRY.kinds:
+        raise ValueError(f"unknown task kind {name!r}; known: {sorted(_REGISTRY.kinds)}")
+    return _REGISTRY.kinds[name]
