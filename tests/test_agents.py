@@ -19,10 +19,10 @@ from barc_bench.benchmark.agents import build_agent_record, submit
 from barc_bench.benchmark.results import ResultsError, encode, read_results, validate_record
 from barc_bench.benchmark.verify import read_verified, verify
 from barc_bench.cli import main
+from barc_bench.experiment.rundir import export_run_policy
 from barc_bench.rl.mlp_file import (
     MlpPolicy,
     PolicyFileError,
-    export_run_policy,
     export_sb3,
     export_sequential,
     file_sha256,

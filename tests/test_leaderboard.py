@@ -197,7 +197,7 @@ def _seeds(task: str, method: str, successes: list[float], **over) -> list[dict]
 
 
 def test_rank_rule_counts_the_intervals_entirely_above():
-    from barc_bench.benchmark.page import ranked, ranks
+    from barc_bench.benchmark.ranking import ranked, ranks
 
     # a is clearly ahead of c only; b overlaps both: ranks 1, 1, 2 (a tie at the top)
     cis = {"a": (0.9, 0.8, 1.0), "b": (0.6, 0.3, 0.85), "c": (0.4, 0.2, 0.5)}
@@ -321,7 +321,7 @@ def test_to_solve_medians_count_solved_seeds_only():
 
 
 def test_all_tasks_table_compares_like_with_like():
-    from barc_bench.benchmark.page import compared_tasks
+    from barc_bench.benchmark.alltasks import compared_tasks
 
     board = _board(
         _seeds("Car", "barc", [1.0] * 5),

@@ -12,7 +12,6 @@ MAX_FUNCTION_LINES = 60
 
 # path -> lines today
 OVERSIZED_FILES = {
-    "barc_bench/benchmark/page.py": 406,
     "barc_bench/benchmark/results.py": 426,
 }
 # path:qualified name -> lines today (none left: every function is within the limit)

@@ -89,12 +89,8 @@ LAYERS = (
     ("paper", "demo"),
     ("cli", "__init__"),
 )
-# Known arrows up, each a lazy import inside one function, to be removed (issue 25): publishing a run folder
-# reads the benchmark protocol's solved threshold; exporting one of our runs as a policy file loads it.
-UPWARD_EXCEPTIONS = {
-    ("experiment/rundir.py", "barc_bench.benchmark.protocol"),
-    ("rl/mlp_file.py", "barc_bench.experiment.rundir"),
-}
+# Arrows up allowed as exceptions: none (issue 25 removed the last two).
+UPWARD_EXCEPTIONS: set[tuple[str, str]] = set()
 
 
 def _layer(name: str) -> int:

@@ -515,7 +515,7 @@ def test_demo_refuses_a_symlinked_out(tmp_path, capsys):
 
 # -- verify --retrain: training claims re-derived from the seed's own training ---------------------------------
 def _publish_and_record(tmp_path, src, name):
-    from barc_bench.experiment.rundir import publish_run
+    from barc_bench.benchmark.publish import publish_run
 
     dst = tmp_path / "pub" / name
     publish_run(src, dst)

@@ -35,11 +35,11 @@ The page is a pure function of the records (no clock, sorted rows), so rebuildin
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from barc_bench.benchmark import stats
+from barc_bench.benchmark.alltasks import aggregate_section
 from barc_bench.benchmark.provenance import (  # noqa: F401 (EXTERNAL re-exported)
     DASH,
     EXTERNAL,
@@ -49,21 +49,11 @@ from barc_bench.benchmark.provenance import (  # noqa: F401 (EXTERNAL re-exporte
     md_link,
     provenance,
 )
+from barc_bench.benchmark.ranking import CONFIDENCE, _fmt, _interval, _table, method_key, ranked
 from barc_bench.benchmark.results import latest, read_all
-from barc_bench.curricula import CURRICULA, NAMES
+from barc_bench.curricula import CURRICULA
 from barc_bench.experiment.checkpoint import atomic_write_bytes
 from barc_bench.spec import TaskSpec, load_spec, paper_claims
-
-CONFIDENCE = 0.95
-
-Interval = tuple[float, float, float]  # (point, low, high)
-
-
-def method_key(method: str) -> tuple:
-    """Sort key of a method name: registered curricula in registry order, variants after their base, then the
-    rest alphabetically."""
-    base = method.split("@")[0]
-    return (NAMES.index(base) if base in NAMES else len(NAMES), method)
 
 
 def describe_method(method: str, agent: dict[str, Any] | None = None) -> str:
@@ -90,34 +80,10 @@ def describe_method(method: str, agent: dict[str, Any] | None = None) -> str:
     return text
 
 
-def _interval(scores: Sequence[float], statistic: str) -> Interval:
-    return stats.bootstrap_ci(scores, stats.STATISTICS[statistic], confidence=CONFIDENCE)
-
-
-def _fmt(ci: Interval, fmt: str) -> str:
-    point, lo, hi = ci
-    return f"{point:{fmt}} [{lo:{fmt}}, {hi:{fmt}}]"
-
-
 def primary_scores(spec: TaskSpec, records: list[dict[str, Any]]) -> list[float]:
     """Per-seed scores of the task's primary metric: the success rate, or the mean return (``protocol.metric``)."""
     key = "mean_return" if spec["protocol"]["metric"] == "return" else "success_rate"
     return [float(r[key]) for r in records]
-
-
-def ranks(intervals: dict[str, Interval]) -> dict[str, int]:
-    """Rank per method: 1 + the number of methods whose interval lies entirely above this one's (low end above
-    this high end). Overlapping intervals can share a rank (a tie); ranks need not be consecutive."""
-    return {m: 1 + sum(o[1] > ci[2] for o in intervals.values()) for m, ci in intervals.items()}
-
-
-def ranked(intervals: dict[str, Interval]) -> list[tuple[str, str]]:
-    """(method, rank cell) best first: by rank, then by the point estimate (descending), then method order. A
-    rank shared with another method reads ``=N``."""
-    rank = ranks(intervals)
-    order = sorted(intervals, key=lambda m: (rank[m], -intervals[m][0], method_key(m)))
-    shared = {r for r in rank.values() if list(rank.values()).count(r) > 1}
-    return [(m, f"={rank[m]}" if rank[m] in shared else str(rank[m])) for m in order]
 
 
 def summarize(
@@ -178,22 +144,6 @@ def summarize(
     return row
 
 
-def _table(rows: list[dict[str, str]]) -> list[str]:
-    """A markdown table; the columns are the union of the rows' keys in first-seen order (missing cells: a dash,
-    a column no row has is absent, the to-solve columns follow *Solved*); a ``|`` in a cell is escaped."""
-    cols: list[str] = []
-    for r in rows:
-        cols += [c for c in r if c not in cols]
-    if any(c.endswith("(median of solved)") for c in cols):  # keep the to-solve columns next to Solved
-        solve = [c for c in cols if c.endswith("(median of solved)")]
-        cols = [c for c in cols if c not in solve]
-        at = cols.index("Solved") + 1 if "Solved" in cols else len(cols)
-        cols[at:at] = solve
-    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
-    lines += ["| " + " | ".join(r.get(c, DASH).replace("|", "\\|") for c in cols) + " |" for r in rows]
-    return lines
-
-
 def _protocol_line(spec: TaskSpec, n_starts: int) -> str:
     p = spec["protocol"]
     seeds = ", ".join(map(str, p["seeds"]))
@@ -232,83 +182,6 @@ def task_table(
         row = summarize(spec, method, methods[method], verified, page_dir)
         rows.append({"Rank": rank, **row})
     return _table(rows)
-
-
-def compared_tasks(by_task: dict[str, dict[str, list[dict[str, Any]]]]) -> tuple[list[str], list[str]]:
-    """(methods, tasks) of the all-tasks comparison: the methods with records on two or more tasks and the tasks
-    where each of them has records; while fewer than two such tasks remain, the method with the fewest tasks
-    (the last in method order among equals) leaves."""
-    tasks_of: dict[str, set[str]] = {}
-    for task, methods in by_task.items():
-        for m in methods:
-            tasks_of.setdefault(m, set()).add(task)
-    methods = sorted((m for m, ts in tasks_of.items() if len(ts) >= 2), key=method_key)
-
-    def common(ms: list[str]) -> set[str]:
-        return set.intersection(*(tasks_of[m] for m in ms)) if ms else set()
-
-    while len(methods) > 1 and len(common(methods)) < 2:
-        drop = min(reversed(methods), key=lambda m: len(tasks_of[m]))
-        methods.remove(drop)
-    tasks = sorted(common(methods))
-    return (methods, tasks) if len(tasks) >= 2 else ([], [])
-
-
-def aggregate(by_task: dict[str, dict[str, list[dict[str, Any]]]]) -> list[dict[str, str]]:
-    """Across the tasks of :func:`compared_tasks`, per compared method: success mean and IQM over its runs, with
-    intervals from the bootstrap stratified by task (runs are resampled within each task), ranked by the mean
-    with the rule of the task tables."""
-    methods, tasks = compared_tasks(by_task)
-    strata = {m: [[r["success_rate"] for r in by_task[t][m]] for t in tasks] for m in methods}
-    cis = {
-        m: {
-            name: stats.stratified_bootstrap(s, stats.STATISTICS[name], confidence=CONFIDENCE)
-            for name in ("mean", "iqm")
-        }
-        for m, s in strata.items()
-    }
-    rows = []
-    for method, rank in ranked({m: c["mean"] for m, c in cis.items()}):
-        rows.append(
-            {
-                "Rank": rank,
-                "Method": f"`{method}`",
-                "Tasks": str(len(tasks)),
-                "Runs": str(sum(map(len, strata[method]))),
-                "Success mean [95% CI]": _fmt(cis[method]["mean"], ".3f"),
-                "Success IQM [95% CI]": _fmt(cis[method]["iqm"], ".3f"),
-            }
-        )
-    return rows
-
-
-def _aggregate_section(by_task: dict[str, dict[str, list[dict[str, Any]]]]) -> list[str]:
-    rows = aggregate(by_task)
-    if not rows:
-        return []
-    methods, tasks = compared_tasks(by_task)
-    left = sorted({m for ms in by_task.values() for m in ms} - set(methods), key=method_key)
-    lines = [
-        "## All tasks (like with like, bootstrap stratified by task)",
-        "",
-        f"Success rate over the runs of each method on the same {len(tasks)} tasks, those where every method below",
-        f"has records: {', '.join(tasks)}. Averaging each method over the tasks it happens to have would",
-        "mix easy and hard tasks differently per method (a method run only on the easier tasks would look",
-        "better), so methods are compared on a common task set instead. Methods with records on two or more",
-        "tasks take part; while fewer than two common tasks remain, the method with the fewest tasks leaves.",
-        "The bootstrap resamples runs within each task separately (stratified, as rliable); ranks and ties as",
-        "in the task tables. The success rate is the one metric every task has (returns differ in scale).",
-        "",
-    ]
-    if left:
-        counts = {m: sum(m in ms for ms in by_task.values()) for m in left}
-        lines += [
-            "Not in this table: "
-            + ", ".join(f"`{m}` ({counts[m]} task{'s' if counts[m] != 1 else ''})" for m in left)
-            + ".",
-            "",
-        ]
-    return [*lines, *_table(rows), ""]
 
 
 def _header() -> list[str]:
@@ -387,7 +260,7 @@ def build_page(
         ]
         lines += task_table(spec, methods, verified, page_dir)
         lines.append("")
-    lines += _aggregate_section(by_task)
+    lines += aggregate_section(by_task)
     return "\n".join(lines)
 
 

@@ -3,7 +3,7 @@
 
 1. **Copy.** Every seed's run folder ``OUT/<job folder>/seed<k>`` is copied to ``BOARD/<dest>/<job
    folder>/seed<k>``: ``config.json`` and the log of a run in progress (for figures and tables); for a
-   finished run also its first, solving and final policies (:func:`barc_bench.experiment.rundir.publish_run`;
+   finished run also its first, solving and final policies (:func:`publish_run`;
    never a checkpoint).
 2. **Evaluate once.** A finished run whose final policy has no record yet (same ``run_dir`` and policy hash)
    is evaluated on the protocol into ``BOARD/results/<Task>.jsonl``; publishing again adds nothing.
@@ -20,8 +20,10 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
+from barc_bench.benchmark.protocol import benchmark_task
 from barc_bench.experiment.job import Job
-from barc_bench.experiment.rundir import read_config, read_log
+from barc_bench.experiment.rundir import policy_path, published_iterations, read_config, read_log
+from barc_bench.spec import load_spec
 
 
 def is_finished(run_dir: Path, rows: list[dict[str, Any]] | None = None) -> bool:
@@ -47,7 +49,6 @@ def publish_runs(
     run folder relative to ``root`` (absolute outside it). Returns the new records."""
     from barc_bench.benchmark.results import read_all
     from barc_bench.benchmark.scoring import evaluate_run
-    from barc_bench.experiment.rundir import publish_run
 
     known = {(r["run_dir"], r["policy_sha256"]) for recs in read_all(board / "results").values() for r in recs}
     new = []
@@ -91,3 +92,21 @@ def publish(
     failed = verify_records([board / "results"], root=root, update=True, out=say) if verify else 0
     write_leaderboard(board / "results", board / "README.md")
     return failed
+
+
+def publish_run(src: Path, dst: Path, rows: list[dict[str, Any]] | None = None) -> list[Path]:
+    """Copy a finished run folder for publishing: ``config.json``, the log (``rows``, default the folder's own)
+    and the policies of :func:`published_iterations` (no checkpoint); returns the copied policy files."""
+    src, dst = Path(src), Path(dst)
+    rows = read_log(src) if rows is None else rows
+    spec = load_spec(read_config(src)["run"]["task"])
+    threshold = benchmark_task(spec)["protocol"]["solved_threshold"]
+    (dst / "policies").mkdir(parents=True, exist_ok=True)
+    shutil.copy2(src / "config.json", dst / "config.json")
+    (dst / "log.jsonl").write_text("".join(json.dumps(r, sort_keys=True) + "\n" for r in rows))
+    copied = []
+    for it in published_iterations(rows, threshold):
+        path = policy_path(src, it)
+        shutil.copy2(path, dst / "policies" / path.name)
+        copied.append(dst / "policies" / path.name)
+    return copied

@@ -4,7 +4,7 @@ compare them with the published ones.
 Training is bit-identical run after run on one machine (alone or in a population), so a published run folder
 whose first iterations do not follow from its own config did not come from that training: a policy relabelled
 to another seed, or a solved policy transplanted into a fresh run, fails here although its record verifies.
-The published folder keeps the policies of those iterations (:func:`barc_bench.experiment.rundir.publish_run`
+The published folder keeps the policies of those iterations (:func:`barc_bench.benchmark.publish.publish_run`
 keeps the first).
 
 The limit depends on how the run was trained:

@@ -15,7 +15,7 @@ def _publish(p: argparse.ArgumentParser):
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
 
-        from barc_bench.experiment.rundir import publish_run
+        from barc_bench.benchmark.publish import publish_run
 
         src, dst = Path(args.run_dir), Path(args.dest)
         if not (src / "config.json").is_file():

@@ -132,28 +132,6 @@ def published_iterations(rows: list[dict[str, Any]], threshold: float) -> list[i
     return sorted({rows[0]["iteration"], rows[-1]["iteration"]} | ({solving["iteration"]} if solving else set()))
 
 
-def publish_run(src: Path, dst: Path, rows: list[dict[str, Any]] | None = None) -> list[Path]:
-    """Copy a finished run folder for publishing: ``config.json``, the log (``rows``, default the folder's own)
-    and the policies of :func:`published_iterations` (no checkpoint); returns the copied policy files."""
-    import shutil
-
-    src, dst = Path(src), Path(dst)
-    rows = read_log(src) if rows is None else rows
-    spec = load_spec(read_config(src)["run"]["task"])
-    from barc_bench.benchmark.protocol import benchmark_task
-
-    threshold = benchmark_task(spec)["protocol"]["solved_threshold"]
-    (dst / "policies").mkdir(parents=True, exist_ok=True)
-    shutil.copy2(src / "config.json", dst / "config.json")
-    (dst / "log.jsonl").write_text("".join(json.dumps(r, sort_keys=True) + "\n" for r in rows))
-    copied = []
-    for it in published_iterations(rows, threshold):
-        path = policy_path(src, it)
-        shutil.copy2(path, dst / "policies" / path.name)
-        copied.append(dst / "policies" / path.name)
-    return copied
-
-
 class FolderLock:
     """An exclusive ``flock`` on ``path`` (created if missing), held from :meth:`acquire` until
     :meth:`release`, the end of a ``with`` block, or the process's exit. Acquiring raises ``error(busy)`` when
@@ -273,3 +251,23 @@ def load_policy(run_dir: str | Path, iteration: int | None = None) -> LoadedPoli
         raise EvaluationError(f"{path}: frames {frames!r} is not a frame count")
     goal = None if goal is None else tuple(goal)
     return LoadedPolicy(agent, want_iter, path, digest, cfg, spec, goal, frames)
+
+
+def export_run_policy(run_dir: str | Path, path: str | Path, iteration: int | None = None) -> Path:
+    """Write one of our own runs' policies (``RUN_DIR/policies/iter_NNNN.pt``) as a policy file: the same
+    actions, bit for bit, as the protocol's :class:`~barc_bench.rl.exact.ExactPolicy` of it."""
+    from barc_bench.rl.mlp_file import MlpPolicy, save_mlp
+
+    exact = load_policy(run_dir, iteration).exact
+    layers = [(weight.T.copy(), bias) for weight, bias in exact.layers]
+    acts = ["tanh"] * (len(layers) - 1) + ["identity"]
+    policy = MlpPolicy(
+        layers,
+        acts,
+        obs_mean=exact.shift,
+        obs_std=exact.scale,
+        obs_clip=exact.clip,
+        act_shift=exact.centre,
+        act_scale=exact.half,
+    )
+    return save_mlp(policy, path)

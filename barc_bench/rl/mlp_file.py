@@ -338,23 +338,3 @@ def export_sb3(model: Any, path: str | Path, vec_normalize: Any = None) -> Path:
     else:
         options.update(act_low=low, act_high=high)
     return save_mlp(MlpPolicy(layers + head, acts + head_acts, **options), path)
-
-
-def export_run_policy(run_dir: str | Path, path: str | Path, iteration: int | None = None) -> Path:
-    """Write one of our own runs' policies (``RUN_DIR/policies/iter_NNNN.pt``) as a policy file: the same
-    actions, bit for bit, as the protocol's :class:`~barc_bench.rl.exact.ExactPolicy` of it."""
-    from barc_bench.experiment.rundir import load_policy
-
-    exact = load_policy(run_dir, iteration).exact
-    layers = [(weight.T.copy(), bias) for weight, bias in exact.layers]
-    acts = ["tanh"] * (len(layers) - 1) + ["identity"]
-    policy = MlpPolicy(
-        layers,
-        acts,
-        obs_mean=exact.shift,
-        obs_std=exact.scale,
-        obs_clip=exact.clip,
-        act_shift=exact.centre,
-        act_scale=exact.half,
-    )
-    return save_mlp(policy, path)
