@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from log_rows import log_row
 
 from barc_bench.benchmark.publish import is_finished
 from barc_bench.benchmark.results import read_all
@@ -117,14 +118,14 @@ def _fake_run(
     }
     (d / "config.json").write_text(json.dumps(cfg))
     rows = [
-        {
-            "iteration": i,
-            "frames": 40960 * (i + 1),
-            "test_success": s,
-            "test_return": s,
-            "solved": s >= threshold,
-            "wall_time": seconds * (i + 1),
-        }
+        log_row(
+            iteration=i,
+            frames=40960 * (i + 1),
+            test_success=s,
+            test_return=s,
+            solved=s >= threshold,
+            wall_time=seconds * (i + 1),
+        )
         for i, s in enumerate(successes)
     ]
     (d / "log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))

@@ -1,6 +1,7 @@
 """Result records: schema validation, JSONL reading with line numbers, atomic append."""
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -16,6 +17,8 @@ from barc_bench.benchmark.results import (
     read_results,
     validate_record,
 )
+
+REPO = Path(__file__).resolve().parent.parent
 
 FIXTURES = Path(__file__).parent / "fixtures" / "leaderboard_results"
 
@@ -130,3 +133,39 @@ def test_append_refuses_invalid_record_or_broken_file(results, good):
     with pytest.raises(ResultsError, match=r"Car\.jsonl:2"):
         append_record(results, good)
     assert path.read_bytes() == broken
+
+
+def test_the_record_types_and_the_field_checks_are_one_schema():
+    """Record and AgentRecord (the TypedDicts) name exactly the fields FIELDS and EXTERNAL_FIELDS check, and
+    every committed record is one of them."""
+    from barc_bench.benchmark.record import EXTERNAL_FIELDS, FIELDS, AgentRecord, Record
+    from barc_bench.benchmark.results import read_all
+
+    assert set(Record.__required_keys__) == set(FIELDS) and not Record.__optional_keys__
+    assert set(AgentRecord.__required_keys__) == set(EXTERNAL_FIELDS) and not AgentRecord.__optional_keys__
+    records = [r for rs in read_all(REPO / "leaderboard" / "results").values() for r in rs]
+    assert records and all(set(r) in (set(FIELDS), set(EXTERNAL_FIELDS)) for r in records)
+
+
+def test_a_log_row_is_one_schema_with_the_runner_and_the_reader(tmp_path):
+    """The runner's row (OpenIteration.row), the LogRow TypedDict and the reader's checks name the same
+    fields; the reader refuses a row with a field missing, unknown or of the wrong type, naming it."""
+    from barc_bench.experiment.logrow import LOG_KEYS, LOG_TYPES, LogRow
+    from barc_bench.experiment.rundir import EvaluationError, read_log
+
+    assert tuple(LogRow.__annotations__) == LOG_KEYS == tuple(LOG_TYPES)
+    assert set(LogRow.__required_keys__) == set(LOG_KEYS)
+    log = next((REPO / "leaderboard" / "runs").glob("**/log.jsonl"))
+    good = json.loads(log.read_text().splitlines()[0])
+    assert set(good) == set(LOG_KEYS)
+    for edit, message in (
+        (lambda r: r.pop("round_log"), "KeyError: 'round_log'"),
+        (lambda r: r.update(extra=1), "unknown field 'extra'"),
+        (lambda r: r.update(rounds=-1), "field 'rounds' is -1"),
+        (lambda r: r.update(time={"total": float("nan")}), "field 'time'"),
+    ):
+        row = json.loads(json.dumps(good))
+        edit(row)
+        (tmp_path / "log.jsonl").write_text(json.dumps(row) + "\n")
+        with pytest.raises(EvaluationError, match=re.escape(message)):
+            read_log(tmp_path)

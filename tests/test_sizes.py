@@ -10,10 +10,8 @@ PACKAGE = ROOT / "barc_bench"
 MAX_FILE_LINES = 400
 MAX_FUNCTION_LINES = 60
 
-# path -> lines today
-OVERSIZED_FILES = {
-    "barc_bench/benchmark/results.py": 426,
-}
+# path -> lines today (none left: every module is within the limit)
+OVERSIZED_FILES: dict[str, int] = {}
 # path:qualified name -> lines today (none left: every function is within the limit)
 OVERSIZED_FUNCTIONS: dict[str, int] = {}
 

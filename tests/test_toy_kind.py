@@ -7,6 +7,7 @@ tests read."""
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -91,7 +92,7 @@ def toy(tmp_path_factory):
         capture_output=True,
         text=True,
         timeout=600,
-        env={"OMP_NUM_THREADS": "1", "MUJOCO_GL": "egl", "PATH": "/usr/bin:/bin"},
+        env={**os.environ, "OMP_NUM_THREADS": "1", "MUJOCO_GL": "egl"},
         cwd=folder.parent,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from log_rows import log_row
 
 import barc_bench
 from barc_bench.benchmark.results import ResultsError, encode, read_results
@@ -282,7 +283,7 @@ def test_the_log_reader_names_damage_and_leaves_out_only_a_live_torn_line(tmp_pa
     assert read_log(tmp_path, missing_ok=True) == [] and read_log(tmp_path / "absent", missing_ok=True) == []
     with pytest.raises(EvaluationError, match="no log.jsonl"):
         read_log(tmp_path / "absent")
-    row = {"iteration": 0, "frames": 10, "solved": False, "wall_time": 1.0}
+    row = log_row(frames=10, wall_time=1.0)
     (tmp_path / "log.jsonl").write_text(json.dumps(row) + '\n{"iteration": 1, "fra')  # a run writing now
     assert read_log(tmp_path, live=True) == [row]
     with pytest.raises(EvaluationError, match=r"log.jsonl:2: malformed log row"):

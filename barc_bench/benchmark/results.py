@@ -5,202 +5,30 @@ validates the record, then appends the whole line with a single ``write`` and ``
 never rewritten. :func:`read_results` rejects a malformed line with the file name, line number and field.
 When a file holds several records for the same (task, method, seed), the last line wins (:func:`latest`).
 
-Record fields (schema ``barc-bench-result-v1``)::
-
-    schema               "barc-bench-result-v1"
-    task                 id of the task the policy was evaluated on (the leaderboard table it belongs to)
-    train_task           id of the task the run trained on (differs for baseline variants: PlanarQuadDense)
-    method               curriculum name (barc, random, none); "<curriculum>@<TrainTaskName>" when the run
-                         trained on a baseline variant of ``task`` (``none@PlanarQuadDense`` = PPO + smoothed reward)
-    curriculum           the run's curriculum (barc, random, none)
-    seed                 the run's seed
-    goal                 [theta_g, v_g] (car) or null (quad)
-    success_rate         fraction of the protocol's test starts that reached the goal (deterministic policy)
-    mean_return          mean undiscounted return over the test starts (of ``task``'s reward)
-    n_test_starts        number of test starts
-    solved               success_rate >= the protocol's solved threshold
-    evaluated_iteration  outer iteration (0-based) whose policy was evaluated
-    iterations_to_solve  outer iterations done when the run's log first reported solved (null: never)
-    frames_to_solve      environment frames at that point (null: never)
-    total_iterations     outer iterations in the run's log
-    total_frames         environment frames in the run's log
-    wall_time            seconds of training (the log's cumulative wall_time)
-    budget               {max_iters, max_frames, stop_when_solved, ppo_iters, protocol}; protocol is true when
-                         the run's budget is at least the task protocol's (max_outer_iters, max_frames)
-    policy_sha256        hash of the evaluated policy file
-    run_dir              the run folder as given to the evaluator
-    versions             {barc_bench, torch, torchrl, mujoco, gymnasium, numpy}
-    git_commit           commit of the source checkout ("-dirty" suffix: uncommitted changes; "unknown")
-    machine              {platform, cpu_count, cpu_model}
-    timestamp            UTC time of the evaluation, ISO 8601
-
-Records of outside agents (``docs/agents.md``) have ``curriculum`` "external" and their own strict fields
-(:data:`EXTERNAL_FIELDS`): the training fields the suite cannot know (train_task, evaluated_iteration,
-iterations_to_solve, frames_to_solve, total_iterations, total_frames, wall_time, budget, run_dir) are absent,
-``method`` is the agent's name (not a built-in curriculum), and an ``agent`` block says what was evaluated::
-
-    agent                {format: "barc-bench-mlp-v1", policy_file: path (relative: from the repository root),
-                          source: commit or URL of the method, declared: {frames: int, cpu_hours: number or null}}
-                         (frames and CPU-hours are the submitter's declaration: the suite cannot re-derive them)
+The record's fields and their checks are one schema, in :mod:`barc_bench.benchmark.record` (:class:`Record`,
+:class:`AgentRecord`).
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
-import re
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-from barc_bench.curricula import CURRICULA
-
-SCHEMA = "barc-bench-result-v1"
-VERSION_KEYS = ("barc_bench", "torch", "torchrl", "mujoco", "gymnasium", "numpy")
-
-
-class ResultsError(ValueError):
-    """A result record or results file is malformed; the message names the file, line and field."""
-
-
-def _int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _num(v: Any) -> bool:
-    return (isinstance(v, int | float) and not isinstance(v, bool)) and math.isfinite(v)
-
-
-def _nonneg_int(v: Any) -> bool:
-    return _int(v) and v >= 0
-
-
-def _opt(check: Callable[[Any], bool]) -> Callable[[Any], bool]:
-    return lambda v: v is None or check(v)
-
-
-def _str(v: Any) -> bool:
-    return isinstance(v, str) and v != ""
-
-
-def _goal(v: Any) -> bool:
-    return v is None or (isinstance(v, list) and len(v) == 2 and all(_num(x) for x in v))
-
-
-def _keys(required: dict[str, Callable[[Any], bool]]) -> Callable[[Any], bool]:
-    return lambda v: isinstance(v, dict) and set(v) == set(required) and all(c(v[k]) for k, c in required.items())
-
-
-def _task_id(v: Any) -> bool:
-    from barc_bench.spec import load_spec
-
-    try:
-        return isinstance(v, str) and load_spec(v).id == v
-    except KeyError:
-        return False
-
-
-# field -> (check, what a valid value looks like)
-FIELDS: dict[str, tuple[Callable[[Any], bool], str]] = {
-    "schema": (lambda v: v == SCHEMA, f"the string {SCHEMA!r}"),
-    "task": (_task_id, "a registered task id such as 'barc_bench/Car-v0'"),
-    "train_task": (_task_id, "a registered task id"),
-    "method": (_str, "a non-empty string"),
-    "curriculum": (lambda v: v in CURRICULA, f"one of {list(CURRICULA)}"),  # the curricula registry
-    "seed": (_int, "an integer"),
-    "goal": (_goal, "null or [theta_g, v_g] (finite numbers)"),
-    "success_rate": (lambda v: _num(v) and 0 <= v <= 1, "a number in [0, 1]"),
-    "mean_return": (_num, "a finite number"),
-    "n_test_starts": (lambda v: _int(v) and v > 0, "a positive integer"),
-    "solved": (lambda v: isinstance(v, bool), "true or false"),
-    "evaluated_iteration": (_nonneg_int, "a non-negative integer"),
-    "iterations_to_solve": (_opt(lambda v: _int(v) and v > 0), "null or a positive integer"),
-    "frames_to_solve": (_opt(_nonneg_int), "null or a non-negative integer"),
-    "total_iterations": (lambda v: _int(v) and v > 0, "a positive integer"),
-    "total_frames": (_nonneg_int, "a non-negative integer"),
-    "wall_time": (lambda v: _num(v) and v >= 0, "a non-negative number of seconds"),
-    "budget": (
-        _keys(
-            {
-                "max_iters": _nonneg_int,
-                "max_frames": _nonneg_int,
-                "stop_when_solved": lambda v: isinstance(v, bool),
-                "ppo_iters": _opt(_nonneg_int),
-                "protocol": lambda v: isinstance(v, bool),
-            }
-        ),
-        "an object {max_iters, max_frames, stop_when_solved, ppo_iters, protocol}",
-    ),
-    "policy_sha256": (
-        lambda v: isinstance(v, str) and len(v) == 64 and all(c in "0123456789abcdef" for c in v),
-        "64 lowercase hex digits",
-    ),
-    "run_dir": (_str, "a non-empty string"),
-    "versions": (_keys({k: _str for k in VERSION_KEYS}), f"an object of version strings {list(VERSION_KEYS)}"),
-    "git_commit": (_str, "a commit hash, optionally with '-dirty', or 'unknown'"),
-    "machine": (
-        _keys({"platform": _str, "cpu_count": lambda v: _int(v) and v > 0, "cpu_model": _str}),
-        "an object {platform, cpu_count, cpu_model}",
-    ),
-    "timestamp": (_str, "an ISO 8601 time string"),
-}
-
-
-EXTERNAL = "external"  # ``curriculum`` of an outside agent's record
-_METHOD_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}")
-
-
-def is_agent_method(v: Any) -> bool:
-    """Whether ``v`` may name an outside agent: a short plain name, not a built-in curriculum."""
-    return isinstance(v, str) and bool(_METHOD_NAME.fullmatch(v)) and v not in (*CURRICULA, EXTERNAL)
-
-
-def _benchmark_task_id(v: Any) -> bool:
-    from barc_bench.benchmark.protocol import benchmark_task
-    from barc_bench.spec import load_spec
-
-    return _task_id(v) and benchmark_task(load_spec(v)).id == v
-
-
-def _agent_block(v: Any) -> bool:
-    from barc_bench.rl.mlp_file import FORMAT
-
-    declared = _keys({"frames": _nonneg_int, "cpu_hours": _opt(lambda h: _num(h) and h >= 0)})
-    return _keys({"format": lambda f: f == FORMAT, "policy_file": _str, "source": _str, "declared": declared})(v)
-
-
-_EXTERNAL_KEYS = (
-    "schema",
-    "task",
-    "seed",
-    "goal",
-    "success_rate",
-    "mean_return",
-    "n_test_starts",
-    "solved",
-    "policy_sha256",
-    "versions",
-    "git_commit",
-    "machine",
-    "timestamp",
+from barc_bench.benchmark.record import (  # noqa: F401 (re-exported: the schema)
+    EXTERNAL,
+    EXTERNAL_FIELDS,
+    FIELDS,
+    SCHEMA,
+    VERSION_KEYS,
+    AgentRecord,
+    AnyRecord,
+    Record,
+    ResultsError,
+    is_agent_method,
 )
-# an outside agent's record: the evaluation and provenance fields of FIELDS, its name and the agent block
-EXTERNAL_FIELDS: dict[str, tuple[Callable[[Any], bool], str]] = {
-    **{k: FIELDS[k] for k in _EXTERNAL_KEYS},
-    "task": (_benchmark_task_id, "a registered task id that records are ranked on (not a baseline variant)"),
-    "seed": (_nonneg_int, "a non-negative integer"),
-    "method": (
-        is_agent_method,
-        f"the agent's name: letters, digits, '_.+-', at most 64, not a built-in curriculum ({', '.join(CURRICULA)})",
-    ),
-    "curriculum": (lambda v: v == EXTERNAL, repr(EXTERNAL)),
-    "agent": (
-        _agent_block,
-        "an object {format: 'barc-bench-mlp-v1', policy_file, source, declared: {frames, cpu_hours}} "
-        "(frames a non-negative integer, cpu_hours null or a non-negative number)",
-    ),
-}
 
 
 def _check_fields(record: dict[str, Any], fields: dict[str, tuple[Callable[[Any], bool], str]], where: str) -> None:
@@ -216,7 +44,7 @@ def _check_fields(record: dict[str, Any], fields: dict[str, tuple[Callable[[Any]
             raise ResultsError(f"{where}: field {key!r} must be {expected}, got {record[key]!r}")
 
 
-def validate_record(record: Any, where: str = "record") -> dict[str, Any]:
+def validate_record(record: Any, where: str = "record") -> AnyRecord:
     """Return ``record`` if it follows the schema; else :class:`ResultsError` naming ``where`` and the field.
     Records with ``curriculum`` "external" are checked against :data:`EXTERNAL_FIELDS` instead of FIELDS."""
     if not isinstance(record, dict):
@@ -339,7 +167,7 @@ def encode(record: dict[str, Any]) -> bytes:
     return (json.dumps(record, sort_keys=True, allow_nan=False, separators=(", ", ": ")) + "\n").encode()
 
 
-def read_results(path: str | Path) -> list[dict[str, Any]]:
+def read_results(path: str | Path) -> list[AnyRecord]:
     """Every record of one results file, validated; blank lines are skipped. A record whose task is not the
     file's task (``<task name>.jsonl``) is rejected too."""
     from barc_bench.spec import load_spec
@@ -378,7 +206,7 @@ def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     return dict(pairs)
 
 
-def read_all(results_dir: str | Path) -> dict[str, list[dict[str, Any]]]:
+def read_all(results_dir: str | Path) -> dict[str, list[AnyRecord]]:
     """Records of every ``*.jsonl`` file in ``results_dir``, by task name (file stem), sorted by name."""
     results_dir = Path(results_dir)
     if not results_dir.is_dir():
@@ -386,7 +214,7 @@ def read_all(results_dir: str | Path) -> dict[str, list[dict[str, Any]]]:
     return {p.stem: read_results(p) for p in sorted(results_dir.glob("*.jsonl"))}
 
 
-def latest(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+def latest(records: Iterable[AnyRecord]) -> list[AnyRecord]:
     """One record per (task, method, seed): the last one in file order (the most recently appended)."""
     keep: dict[tuple, dict[str, Any]] = {}
     for r in records:

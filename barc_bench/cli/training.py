@@ -122,9 +122,11 @@ def _reproduce(p: argparse.ArgumentParser):
     p.set_defaults(threads=1)
 
     def run(args: argparse.Namespace) -> int:
-        from barc_bench.paper.reproduce import reproduce
+        from dataclasses import fields
 
-        return reproduce(args)
+        from barc_bench.paper.reproduce import ReproduceSettings, reproduce
+
+        return reproduce(ReproduceSettings(**{f.name: getattr(args, f.name) for f in fields(ReproduceSettings)}))
 
     return run
 

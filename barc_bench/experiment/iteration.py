@@ -9,12 +9,8 @@ from typing import Any
 import numpy as np
 
 from barc_bench.curricula.base import Round, RoundEnd
+from barc_bench.experiment.logrow import TIME_KEYS, LogRow  # noqa: F401 (TIME_KEYS re-exported)
 from barc_bench.rl.success import SuccessMap
-
-# the row's "time" split, seconds: "curriculum" is reachability + BRS sampling + selection for BaRC (random
-# rollouts for the random curriculum), "evaluation" the test starts + BaRC's Evaluate(rho), "evaluate_rho"
-# BaRC's Evaluate(rho) alone
-TIME_KEYS = ("total", "simulation", "learning", "curriculum", "evaluation", "evaluate_rho")
 
 
 @dataclass
@@ -66,22 +62,22 @@ class OpenIteration:
         self.rounds.append(entry)
         return entry
 
-    def row(self, iteration: int, frames: int, test: Any, solved: bool, wall_time: float) -> dict[str, Any]:
+    def row(self, iteration: int, frames: int, test: Any, solved: bool, wall_time: float) -> LogRow:
         """The iteration's log row; ``test``: the test-start evaluation (success_rate, mean_return)."""
         last = self.rounds[-1]
-        return {
-            "iteration": iteration,
-            "frames": frames,
-            "test_success": test.success_rate,
-            "test_return": test.mean_return,
-            "train_episode_return": self.returns / max(self.episodes, 1),
-            "train_episodes": self.episodes,
-            "rounds": len(self.rounds),
-            "round_log": self.rounds,
-            "n_starts": last.get("n_starts"),
-            "n_old_starts": last.get("n_old_starts"),
-            "brs_bounds": self.stage.get("brs_bounds"),
-            "solved": solved,
-            "wall_time": wall_time,
-            "time": dict(self.time),
-        }
+        return LogRow(
+            iteration=iteration,
+            frames=frames,
+            test_success=test.success_rate,
+            test_return=test.mean_return,
+            train_episode_return=self.returns / max(self.episodes, 1),
+            train_episodes=self.episodes,
+            rounds=len(self.rounds),
+            round_log=self.rounds,
+            n_starts=last.get("n_starts"),
+            n_old_starts=last.get("n_old_starts"),
+            brs_bounds=self.stage.get("brs_bounds"),
+            solved=solved,
+            wall_time=wall_time,
+            time=dict(self.time),
+        )

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import re
 from collections.abc import Iterator
@@ -21,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from barc_bench.experiment import checkpoint
+from barc_bench.experiment.logrow import LOG_KEYS, LogRow, check_row  # noqa: F401 (LOG_KEYS re-exported)
 from barc_bench.spec import TaskSpec, load_spec
 
 POLICY_FIELDS = ("task", "iteration", "goal", "obs_dim", "act_dim", "ppo", "agent")
@@ -50,28 +50,7 @@ def read_config(run_dir: Path) -> dict[str, Any]:
     return cfg
 
 
-LOG_KEYS = ("iteration", "frames", "solved", "wall_time")  # every log row has them
-
-
-def _count(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool) and v >= 0
-
-
-def _finite(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
-# The value each field a record is derived from must have (checked on every row that carries it).
-_LOG_TYPES = {
-    "iteration": (_count, "a non-negative integer"),
-    "frames": (_count, "a non-negative integer"),
-    "solved": (lambda v: isinstance(v, bool), "true or false"),
-    "wall_time": (lambda v: _finite(v) and v >= 0, "a finite number of seconds"),
-    "test_success": (lambda v: _finite(v) and 0 <= v <= 1, "a fraction in [0, 1]"),
-}
-
-
-def read_log(run_dir: Path, *, missing_ok: bool = False, live: bool = False) -> list[dict[str, Any]]:
+def read_log(run_dir: Path, *, missing_ok: bool = False, live: bool = False) -> list[LogRow]:
     """The rows of ``run_dir/log.jsonl``, one per outer iteration; the one reader of run logs.
 
     A missing or empty log is an :class:`EvaluationError` unless ``missing_ok`` (then ``[]``). ``live``: the
@@ -87,12 +66,7 @@ def read_log(run_dir: Path, *, missing_ok: bool = False, live: bool = False) -> 
     rows = []
     for i, (lineno, line) in enumerate(lines):
         try:
-            row = json.loads(line)
-            for key in LOG_KEYS:
-                row[key]  # noqa: B018  (presence check)
-            for key, (ok, what) in _LOG_TYPES.items():
-                if key in row and not ok(row[key]):
-                    raise TypeError(f"field {key!r} is {row[key]!r}, not {what}")
+            row = check_row(json.loads(line))
         except (json.JSONDecodeError, KeyError, TypeError) as exc:
             if live and i == len(lines) - 1:
                 break

@@ -21,12 +21,38 @@ exists, marked "in progress").
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 from barc_bench.paper.spec import Experiment, load_paper
+
+
+@dataclass
+class ReproduceSettings:
+    """What ``barc-bench reproduce`` does (its options): the experiment, where its runs and the board go, which
+    steps run, and the settings the sweep trains every population with."""
+
+    experiment: str
+    out: str = "runs/reproduce"
+    board: str = "leaderboard"
+    root: str | None = None  # the records' run_dir fields start here (default: the board's parent)
+    seeds: list[int] | None = None  # default: the experiment's
+    methods: list[str] | None = None  # default: all of the experiment's
+    train: bool = True
+    verify: bool = True
+    brs: bool = True
+    workers: int = 1
+    launcher: str = "local"
+    address: str | None = None
+    retries: int = 3
+    threads: int | None = 1
+    ppo: dict[str, Any] | None = None
+    curriculum_config: dict[str, Any] | None = None
+    max_iters: int | None = None
+    max_frames: int | None = None
+    stop_when_solved: bool | None = None
 
 
 def chosen(exp: Experiment, methods: list[str] | None, seeds: list[int] | None) -> Experiment:
@@ -40,7 +66,7 @@ def chosen(exp: Experiment, methods: list[str] | None, seeds: list[int] | None) 
     return replace(exp, jobs=jobs)
 
 
-def train(args: argparse.Namespace, exp: Experiment, out: Path) -> int:
+def train(args: ReproduceSettings, exp: Experiment, out: Path) -> int:
     """Step 1: the experiment's populations through the sweep launchers; returns 1 if any failed."""
     from barc_bench.experiment.sweep import SweepSettings, launch
 
@@ -61,7 +87,7 @@ def train(args: argparse.Namespace, exp: Experiment, out: Path) -> int:
     return launch(sweep_args, [(job.task, job.curriculum) for job in exp.jobs])
 
 
-def reproduce(args: argparse.Namespace, say: Callable[[str], object] = print) -> int:
+def reproduce(args: ReproduceSettings, say: Callable[[str], object] = print) -> int:
     """The command: train (unless ``--no-train``), publish, verify, rebuild the page, figures and claims."""
     from barc_bench.benchmark.publish import publish
     from barc_bench.paper.figures import brs_figures, figures
