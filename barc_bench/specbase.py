@@ -11,6 +11,8 @@ from pathlib import Path
 from typing import Any
 
 NAMESPACE = "barc_bench"
+# the source checkout (of an editable install): its leaderboard/ holds the published runs, its git the commit
+SOURCE_ROOT = Path(__file__).resolve().parents[1]
 
 
 def data_dir(name: str) -> Path:

@@ -10,8 +10,7 @@ from typing import Any
 
 from barc_bench.benchmark.results import latest, read_results, results_path
 from barc_bench.spec import load_spec
-
-SOURCE_ROOT = Path(__file__).resolve().parents[2]  # the checkout (its leaderboard/ holds the published runs)
+from barc_bench.specbase import SOURCE_ROOT
 
 
 @dataclass(frozen=True)

@@ -29,8 +29,7 @@ from barc_bench.benchmark.protocol import benchmark_task, method_name, protocol_
 from barc_bench.benchmark.results import append_record, validate_record
 from barc_bench.experiment.rundir import EvaluationError, first_solving_row, load_policy, read_log
 from barc_bench.experiment.runner import stops
-
-SOURCE_ROOT = Path(__file__).resolve().parents[2]  # the checkout (for the record's git commit)
+from barc_bench.specbase import SOURCE_ROOT
 
 
 def default_results_dir() -> Path:
