@@ -28,6 +28,7 @@ RUNS: dict[str, tuple[str, list[str], list[str]]] = {
     "eval_cost": ("eval_cost.py", [], ["--repeats", "1"]),
     "portable_cost": ("portable_cost.py", [], ["--repeats", "1", "--ppo-iters", "1"]),
     "reach_speed": ("reach_speed.py", [], ["--repeats", "1"]),
+    "update_profile": ("update_profile.py", [], ["--steps", "5", "--repeats", "1"]),
     "memory": ("memory.py", [], ["--num-envs", "4", "--steps", "5", "--tasks", CAR]),
 }
 
