@@ -6,6 +6,10 @@ Headless rendering uses EGL unless ``MUJOCO_GL`` is already set (it must be set 
 Names that need torch or mujoco (:func:`load_policy`, :func:`evaluate_agent`, ...) are imported on first use
 (module ``__getattr__``), so ``import barc_bench`` and ``barc-bench --help`` stay fast.
 ``from barc_bench import suite`` is the dm_control suite.
+
+Task kinds from outside the package (CONTRIBUTING, "A new kind") are modules that register themselves when
+imported. ``BARC_BENCH_KINDS`` names them for every process, the CLI's and a sweep's included: a list of
+``.py`` files or module names, separated by ``os.pathsep`` (``:``); ``import barc_bench`` imports each.
 """
 
 import importlib
@@ -50,3 +54,28 @@ def __dir__() -> list[str]:
 
 
 register_all()
+
+
+def _load_kind_modules() -> None:
+    """Import the task-kind modules ``BARC_BENCH_KINDS`` names (files or module names); each registers itself."""
+    for item in filter(None, os.environ.get("BARC_BENCH_KINDS", "").split(os.pathsep)):
+        if item.endswith(".py"):
+            import importlib.util
+            import sys
+            from pathlib import Path
+
+            path = Path(item).resolve()
+            if not path.is_file():
+                raise ImportError(f"BARC_BENCH_KINDS: task-kind module {item} does not exist")
+            loaded = sys.modules.get(path.stem)
+            if loaded is not None and getattr(loaded, "__file__", None) == str(path):
+                continue
+            spec = importlib.util.spec_from_file_location(path.stem, path)
+            module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+            sys.modules[path.stem] = module  # before it runs: its dataclasses look it up
+            spec.loader.exec_module(module)  # type: ignore[union-attr]
+        else:
+            importlib.import_module(item)
+
+
+_load_kind_modules()

@@ -119,3 +119,28 @@ def test_the_toy_kind_has_a_brs_and_trains_one_barc_round(toy):
     assert row["iteration"] == 0 and row["frames"] > 0 and 0.0 <= row["test_success"] <= 1.0
     assert 1 <= row["rounds"] <= 2 and row["brs_bounds"] is not None  # BaRC expanded a BRS of the toy model
     assert toy["policies"] == ["iter_0000.pt"]
+
+
+def test_the_cli_trains_the_toy_kind_named_by_barc_bench_kinds(tmp_path):
+    """``BARC_BENCH_KINDS`` names the module for every process: the CLI lists and trains its task."""
+    folder = tmp_path / "point_mass"
+    shutil.copytree(EXAMPLE, folder)
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MUJOCO_GL": "egl", "BARC_BENCH_KINDS": str(folder / "point_mass.py")}
+    cli = [sys.executable, "-m", "barc_bench.cli"]
+    tasks = subprocess.run([*cli, "tasks"], capture_output=True, text=True, env=env, timeout=120)
+    assert tasks.returncode == 0 and "barc_bench/PointMass-v0" in tasks.stdout
+    ppo = '{"frames_per_iter": 128, "num_envs": 2, "epochs": 1, "minibatch_size": 64}'
+    train = [*cli, "train", "--task", "barc_bench/PointMass-v0", "--curriculum", "none", "--seeds", "0"]
+    train += ["--out", str(tmp_path / "run"), "--max-iters", "1", "--threads", "1", "--ppo", ppo]
+    train += ["--curriculum-config", '{"ppo_iters": 1}']
+    done = subprocess.run(train, capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert (tmp_path / "run" / "seed0" / "policies" / "iter_0000.pt").is_file()
+    missing = subprocess.run(
+        [*cli, "tasks"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**env, "BARC_BENCH_KINDS": str(tmp_path / "absent.py")},
+    )
+    assert missing.returncode != 0 and "BARC_BENCH_KINDS: task-kind module" in missing.stderr
