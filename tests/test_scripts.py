@@ -91,7 +91,9 @@ def test_the_behaviour_check_passes_twice_the_same_code_and_fails_an_edited_row(
     res = subprocess.run([*script, "compare", str(tmp_path / "a"), str(tmp_path / "b")], capture_output=True, text=True)
     assert res.returncode == 0 and "identical behaviour" in res.stdout, res.stdout + res.stderr
     log = tmp_path / "b" / "car_none" / "log.jsonl"
-    log.write_text(log.read_text().replace('"iteration": 2', '"iteration": 2, "extra": 1'))
+    rows = [json.loads(line) for line in log.read_text().splitlines()]
+    rows[2]["train_episodes"] += 1  # a valid row (the reader refuses a malformed one) that differs
+    log.write_text("".join(json.dumps(r) + "\n" for r in rows))
     res = subprocess.run([*script, "compare", str(tmp_path / "a"), str(tmp_path / "b")], capture_output=True, text=True)
     assert res.returncode == 1 and "car_none: log rows differ" in res.stdout, res.stdout + res.stderr
 

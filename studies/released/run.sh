@@ -3,14 +3,17 @@
 #   studies/released/run.sh            start, or resume after a kill or on a fresh machine
 #   studies/released/run.sh --save     copy the runs' progress (config, log, checkpoint, first/last policy)
 #                                      into studies/released/progress/ to commit before a session ends
-# The runs use the code of commit 68cead3 (branch `released`), from a detached worktree with its own venv,
-# so that main's later changes cannot change them mid-run. One core: --threads 1, one process.
+# The runs use the code of commit 095f9f3, from a detached worktree with its own venv (the ablations' own,
+# studies/released/ablate.sh), so that main's later changes cannot change them mid-run. barc_released and the
+# first iterations of barc_released_goals ran from 68cead3; 095f9f3 retrains barc_released's records bit for
+# bit (verify --retrain 1, which ablate.sh runs first) and adds checkpoints between the rounds of a stage, so
+# a stage that never passes no longer loses its rounds when a session ends. One core: --threads 1, one process.
 #   1. barc_released        barc_bench/CarReleased-v0, seeds 0-4, the released single goal (finished)
 #   2. barc_released_goals  barc_bench/CarReleasedGoals-v0, seeds 0-4, the protocol's five goals
 set -eu
 REPO=$(cd "$(dirname "$0")/../.." && pwd)
-CODE=${CODE:-/work/released-code}
-COMMIT=68cead3
+CODE=${CODE:-/work/ablation-code}
+COMMIT=095f9f3
 ROOT=${ROOT:-/work/runs/released}
 PROGRESS="$REPO/studies/released/progress"
 if [ "${1:-}" = "--save" ]; then
@@ -18,10 +21,11 @@ if [ "${1:-}" = "--save" ]; then
         [ -f "$run/checkpoint.pt" ] || continue
         dst="$PROGRESS/barc_released_goals/$(basename "$run")"
         mkdir -p "$dst/policies"
-        cp "$run/config.json" "$run/log.jsonl" "$run/checkpoint.pt" "$dst/"
-        first=$(ls "$run"/policies/iter_*.pt | head -n 1); last=$(ls "$run"/policies/iter_*.pt | tail -n 1)
+        cp "$run/config.json" "$run/checkpoint.pt" "$dst/"   # a stage in progress has a run-open checkpoint
+        [ -f "$run/log.jsonl" ] && cp "$run/log.jsonl" "$dst/"
         rm -f "$dst"/policies/iter_*.pt
-        cp "$first" "$last" "$dst/policies/"
+        kept=$(ls "$run"/policies/iter_*.pt 2>/dev/null | sed -n '1p;$p' | sort -u)
+        [ -z "$kept" ] || cp $kept "$dst/policies/"
     done
     echo "saved into $PROGRESS"; exit 0
 fi
