@@ -138,3 +138,24 @@ def test_time_limit_truncates(env_id):
         steps += 1
     assert (steps, term, trunc) == (horizon, False, True)
     env.close()
+
+
+def test_every_kind_is_a_task_kind_and_its_task_class_has_the_task_logic_members():
+    """The built-in kinds implement the TaskKind protocol, and their task classes every member of TaskLogic
+    (what the simulator, the curricula and the videos ask of them); each kind's state layout is its parts'."""
+    from barc_bench.kindbase import KINDS, TaskKind, TaskLogic
+    from barc_bench.spec import all_specs
+
+    members = set(TaskLogic.__annotations__) | {n for n in vars(TaskLogic) if not n.startswith("_")}
+    assert {"observe", "outcome", "test_starts", "video_framing", "state_low"} <= members
+    for kind in KINDS.values():
+        assert isinstance(kind, TaskKind)
+        spec = next(s for s in all_specs().values() if s.kind == kind.name)
+        task = kind.task_class()(spec)
+        missing = sorted(m for m in members if not hasattr(task, m))
+        assert not missing, f"{kind.name}: {type(task).__name__} lacks {missing}"
+        physics = kind.physics(spec, 2, 0)
+        assert task.state_names == kind.state == physics.state_names
+        assert kind.model(kind.models[0], spec).state_names == kind.state
+        assert physics.curriculum_state().shape == (2, len(kind.state))
+        physics.close()

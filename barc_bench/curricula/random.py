@@ -44,7 +44,7 @@ class RandomCurriculum(GrowingCurriculum):
         cfg = self.config
         n = max(1, -(-cfg.visited // cfg.brownian_steps))
         if self._sim is None or self._sim.num_envs != n:
-            self._sim = TaskSimulator(self.spec, n, goal=getattr(self.task, "goal", None))
+            self._sim = TaskSimulator(self.spec, n, goal=self.task.goal)
         # fresh noise seeds from the curriculum's RNG every call: a resumed run draws the same noise
         self._sim.seed(range(n), self.rng.integers(2**63, size=n).tolist())
         seeds = sample_rows(self.starts, n, self.rng)

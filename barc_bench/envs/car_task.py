@@ -147,6 +147,7 @@ class CarTask:
 
     state_names = KINDS["car"].state
     outcome_uses_substeps = False  # outcome() judges the step's end state only
+    blocked_reason = "no car start is blocked (start_blocked is all False)"
     # the observation's named parts, in order (dm_control suite observations: ``barc_bench.envs.suite``)
     observation_groups = (("position", 2), ("heading", 2), ("speed", 1), ("curvature", 1))
 

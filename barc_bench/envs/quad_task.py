@@ -148,7 +148,7 @@ class QuadTask:
     def __init__(self, spec: TaskSpec, goal: Sequence[float] | None = None):  # no goal: any raises
         if goal is not None:
             raise ValueError(f"{spec.name} has a fixed goal region; got goal={goal!r}")
-        self.spec = spec
+        self.spec, self.goal = spec, None  # one goal region for every seed
         arena, rew, start = spec["arena"], spec["reward"], spec["start"]
         self.walls = tuple(arena["walls"])
         self.obstacles = np.asarray(arena["obstacles"], dtype=np.float64).reshape(-1, 3)

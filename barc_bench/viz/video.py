@@ -174,7 +174,7 @@ def _draw(task, renderer, full, cs, rewards, outcome: str, head: str, horizon: i
 
 def _mocap(task) -> dict:
     """The mocap pose a task's own render would set (the car's goal marker)."""
-    if hasattr(task, "goal") and task.goal is not None:
+    if task.goal is not None:
         half = task.goal[0] / 2
         return {"mocap_quat": [np.cos(half), 0.0, 0.0, np.sin(half)]}
     return {}
