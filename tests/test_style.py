@@ -108,3 +108,17 @@ def test_no_import_points_up_the_layers():
                 if (rel, module) not in UPWARD_EXCEPTIONS and (rel, module.rsplit(".", 1)[0]) not in UPWARD_EXCEPTIONS:
                     problems.append(f"{rel} imports {module} (layer {_layer(top)} above {mine})")
     assert not problems, "\n".join(sorted(set(problems)))
+
+
+def test_contributing_draws_the_layers_of_this_test():
+    """CONTRIBUTING's drawing of the layers (its ``text`` block after "The layers") is LAYERS, top to bottom."""
+    text = (PACKAGE.parent / "CONTRIBUTING.md").read_text()
+    block = text.split("**The layers**", 1)[1].split("```text\n", 1)[1].split("```", 1)[0]
+    rows, names = [], []
+    for line in block.splitlines():
+        left = line[:47].strip()
+        names += [n.strip() for n in left.split(",") if n.strip()]
+        if not left.endswith(","):
+            rows.append(tuple(names))
+            names = []
+    assert tuple(reversed(rows)) == LAYERS
