@@ -14,8 +14,8 @@ simulators and task modules can read their kind's state layout from :data:`KINDS
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 if TYPE_CHECKING:
@@ -119,25 +119,17 @@ def optional_keys(
     )
 
 
-_MEMBERS = ("name", "state", "subsystems", "models", "default_task", "tables", "optional", "legend", "check")
-_MEMBERS += ("physics", "task_class", "model")  # what TaskKind asks for (error messages)
+_KINDS: dict[str, TaskKind] = {}
+_FOLDERS: list[Path] = []  # task folders beyond the package's own ``tasks/``
+KINDS: Mapping[str, TaskKind] = MappingProxyType(_KINDS)  # name -> kind, a read-only view for callers
 
 
-@dataclass
-class _Registry:
-    kinds: dict[str, TaskKind] = field(default_factory=dict)
-    folders: list[Path] = field(default_factory=list)  # task folders beyond the package's own ``tasks/``
-
-
-_REGISTRY = _Registry()
-KINDS: Mapping[str, TaskKind] = _REGISTRY.kinds  # name -> kind, read-only view for callers
-
-
-def add_kind(kind: TaskKind, tasks: Path | None = None) -> bool:
-    """Put ``kind`` in the registry (and ``tasks``, a folder of its spec files); True if anything is new.
-    Use :func:`barc_bench.spec.register_kind`, which also registers the folder's tasks."""
+def add_kind(kind: TaskKind, tasks: Path | None = None) -> None:
+    """Put ``kind`` in the registry (and ``tasks``, a folder of its spec files). Use
+    :func:`barc_bench.spec.register_kind`, which also registers the folder's tasks."""
     if not isinstance(kind, TaskKind):
-        missing = [n for n in _MEMBERS if not hasattr(kind, n)]
+        members = {**TaskKind.__annotations__, **vars(TaskKind)}  # the protocol's data and methods
+        missing = [n for n in members if not n.startswith("_") and not hasattr(kind, n)]
         raise TypeError(f"{type(kind).__name__} is not a TaskKind: it lacks {missing}")
     if not (isinstance(kind.name, str) and kind.name.isidentifier()):
         raise ValueError(f"a task kind's name must be an identifier, got {kind.name!r}")
@@ -147,7 +139,7 @@ def add_kind(kind: TaskKind, tasks: Path | None = None) -> bool:
             raise ValueError(f"task kind {kind.name!r}: {what} must be a non-empty tuple of names, got {names!r}")
         if len(set(names)) != len(names):
             raise ValueError(f"task kind {kind.name!r}: {what} has a name twice: {names}")
-    old = _REGISTRY.kinds.get(kind.name)
+    old = _KINDS.get(kind.name)
     same = old is not None and (type(old).__module__, type(old).__qualname__) == (
         type(kind).__module__,
         type(kind).__qualname__,
@@ -156,26 +148,22 @@ def add_kind(kind: TaskKind, tasks: Path | None = None) -> bool:
         raise ValueError(
             f"task kind {kind.name!r} is already registered by {type(old).__module__}.{type(old).__name__}"
         )
-    new = old is None
-    _REGISTRY.kinds[kind.name] = kind
+    _KINDS[kind.name] = kind
     if tasks is not None:
-        tasks = Path(tasks).resolve()
         if not tasks.is_dir():
             raise FileNotFoundError(f"task kind {kind.name!r}: task folder {tasks} does not exist")
-        if tasks not in _REGISTRY.folders:
-            _REGISTRY.folders.append(tasks)
-            new = True
-    return new
+        if tasks not in _FOLDERS:
+            _FOLDERS.append(tasks)
 
 
 def task_folders() -> tuple[Path, ...]:
     """The task folders registered by kinds from outside the package (in registration order)."""
-    return tuple(_REGISTRY.folders)
+    return tuple(_FOLDERS)
 
 
 def task_kind(spec_or_kind: TaskSpec | str) -> TaskKind:
     """The :class:`TaskKind` of a spec (or a kind name); ValueError naming the known kinds."""
     name = spec_or_kind if isinstance(spec_or_kind, str) else spec_or_kind.kind
-    if name not in _REGISTRY.kinds:
-        raise ValueError(f"unknown task kind {name!r}; known: {sorted(_REGISTRY.kinds)}")
-    return _REGISTRY.kinds[name]
+    if name not in _KINDS:
+        raise ValueError(f"unknown task kind {name!r}; known: {sorted(_KINDS)}")
+    return _KINDS[name]

@@ -266,12 +266,12 @@ def register_kind(kind: TaskKind, tasks: str | Path | None = None) -> list[str]:
     spec files; the folder's tasks are then registered with gymnasium too (their ids are returned). Calling
     it again with the same kind and folder changes nothing. The built-in kinds call it at import
     (:mod:`barc_bench.kinds`)."""
-    add_kind(kind, None if tasks is None else Path(tasks))
-    if tasks is None:
+    folder = None if tasks is None else Path(tasks).resolve()
+    add_kind(kind, folder)
+    if folder is None:
         return []
-    folder = Path(tasks).resolve()
-    ids = register_all()
-    return [i for i in ids if load_spec(i).path.parent == folder]
+    register_all()
+    return [s.id for s in all_specs().values() if s.path.parent == folder]
 
 
 def load_spec(name_or_id: str | TaskSpec) -> TaskSpec:

@@ -6,10 +6,8 @@ under 0.3 s per model. Run: ``python bench/reach_speed.py``.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
-from _summary import summary  # bench/ is on sys.path when a bench script runs
+from _summary import median_time, summary  # bench/ is on sys.path when a bench script runs
 
 from barc_bench import models
 from barc_bench.reach import expand_backwards, solve
@@ -18,15 +16,6 @@ from barc_bench.spec import load_spec
 
 TARGET_S = 0.3
 REPEATS = 5
-
-
-def median_time(fn, repeats: int = REPEATS) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
 
 
 def starts_for(name: str) -> np.ndarray:

@@ -26,10 +26,9 @@ Usage: ``python bench/update_profile.py [--population 5] [--steps 2000] [--repea
 from __future__ import annotations
 
 import argparse
-import time
 
 import torch
-from _summary import summary  # bench/ is on sys.path when a bench script runs
+from _summary import median_time, summary  # bench/ is on sys.path when a bench script runs
 
 from barc_bench.rl import PPOConfig
 from barc_bench.rl.ppo import Minibatch, StackedAdam, clip_grad_norm, ppo_losses_and_grads
@@ -61,13 +60,12 @@ def _setup(k: int):
 def _time(fn, steps: int) -> float:
     """Median of three runs of ``steps`` calls, seconds per call."""
     fn()  # warm-up
-    runs = []
-    for _ in range(3):
-        t0 = time.perf_counter()
+
+    def run() -> None:
         for _ in range(steps):
             fn()
-        runs.append((time.perf_counter() - t0) / steps)
-    return sorted(runs)[1]
+
+    return median_time(run, 3) / steps
 
 
 def _matmuls(policy: StackedPolicy, k: int):

@@ -7,12 +7,13 @@ types. A record is one evaluated run (one JSON line, keys sorted).
 
 from __future__ import annotations
 
-import math
 import re
 from collections.abc import Callable
 from typing import Any, TypedDict
 
 from barc_bench.curricula import CURRICULA
+from barc_bench.experiment.logrow import is_count as _nonneg_int
+from barc_bench.experiment.logrow import is_finite as _num
 
 
 class Budget(TypedDict):
@@ -81,14 +82,6 @@ class ResultsError(ValueError):
 
 def _int(v: Any) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _num(v: Any) -> bool:
-    return (isinstance(v, int | float) and not isinstance(v, bool)) and math.isfinite(v)
-
-
-def _nonneg_int(v: Any) -> bool:
-    return _int(v) and v >= 0
 
 
 def _opt(check: Callable[[Any], bool]) -> Callable[[Any], bool]:

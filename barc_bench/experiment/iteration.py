@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from barc_bench.curricula.base import Round, RoundEnd
-from barc_bench.experiment.logrow import TIME_KEYS, LogRow  # noqa: F401 (TIME_KEYS re-exported)
+from barc_bench.experiment.logrow import TIME_KEYS, LogRow
 from barc_bench.rl.success import SuccessMap
 
 

@@ -36,36 +36,37 @@ class LogRow(TypedDict):
 LOG_KEYS = tuple(LogRow.__annotations__)  # every row has exactly these
 
 
-def _count(v: Any) -> bool:
+def is_count(v: Any) -> bool:
+    """A non-negative integer (not a bool): the value check shared with the record schema."""
     return isinstance(v, int) and not isinstance(v, bool) and v >= 0
 
 
-def _finite(v: Any) -> bool:
+def is_finite(v: Any) -> bool:
+    """A finite number (not a bool): the value check shared with the record schema."""
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def _opt_count(v: Any) -> bool:
-    return v is None or _count(v)
+    return v is None or is_count(v)
 
 
 # The value each field must have (what a record is derived from, and what figures read).
 LOG_TYPES: dict[str, tuple[Callable[[Any], bool], str]] = {
-    "iteration": (_count, "a non-negative integer"),
-    "frames": (_count, "a non-negative integer"),
-    "test_success": (lambda v: _finite(v) and 0 <= v <= 1, "a fraction in [0, 1]"),
-    "test_return": (_finite, "a finite number"),
-    "train_episode_return": (_finite, "a finite number"),
-    "train_episodes": (_count, "a non-negative integer"),
-    "rounds": (_count, "a non-negative integer"),
+    "iteration": (is_count, "a non-negative integer"),
+    "frames": (is_count, "a non-negative integer"),
+    "test_success": (lambda v: is_finite(v) and 0 <= v <= 1, "a fraction in [0, 1]"),
+    "test_return": (is_finite, "a finite number"),
+    "train_episode_return": (is_finite, "a finite number"),
+    "train_episodes": (is_count, "a non-negative integer"),
+    "rounds": (is_count, "a non-negative integer"),
     "round_log": (lambda v: isinstance(v, list) and all(isinstance(e, dict) for e in v), "a list of objects"),
     "n_starts": (_opt_count, "null or a non-negative integer"),
     "n_old_starts": (_opt_count, "null or a non-negative integer"),
     "brs_bounds": (lambda v: True, "anything"),
     "solved": (lambda v: isinstance(v, bool), "true or false"),
-    "wall_time": (lambda v: _finite(v) and v >= 0, "a finite number of seconds"),
-    "time": (lambda v: isinstance(v, dict) and all(_finite(x) for x in v.values()), "an object of seconds"),
+    "wall_time": (lambda v: is_finite(v) and v >= 0, "a finite number of seconds"),
+    "time": (lambda v: isinstance(v, dict) and all(is_finite(x) for x in v.values()), "an object of seconds"),
 }
-assert tuple(LOG_TYPES) == LOG_KEYS  # one schema: a field added to LogRow needs its check here
 
 
 def check_row(row: Any) -> LogRow:

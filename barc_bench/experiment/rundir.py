@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from barc_bench.experiment import checkpoint
-from barc_bench.experiment.logrow import LOG_KEYS, LogRow, check_row  # noqa: F401 (LOG_KEYS re-exported)
+from barc_bench.experiment.logrow import LogRow, check_row
 from barc_bench.spec import TaskSpec, load_spec
 
 POLICY_FIELDS = ("task", "iteration", "goal", "obs_dim", "act_dim", "ppo", "agent")
