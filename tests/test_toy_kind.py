@@ -39,6 +39,9 @@ module = importlib.util.module_from_spec(spec)
 sys.modules["point_mass"] = module
 spec.loader.exec_module(module)  # registers the kind and its task
 result["after"] = sorted(barc_bench.task_ids())
+toml = barc_bench.load_spec("PointMass")
+result["spec"] = {"control_dt": toml["time"]["control_dt"], "horizon": toml["time"]["horizon"],
+                  "mass": toml["dynamics"]["mass"], "success": toml["reward"]["success"]}
 
 import gymnasium as gym
 
@@ -107,10 +110,11 @@ def test_the_toy_kind_registers_its_task_from_its_own_folder(toy):
 
 def test_the_toy_kind_steps_in_gymnasium_and_in_the_suite(toy):
     assert len(toy["obs"]) == 2 and toy["obs"][1] == 0.0  # a test start: at rest
-    assert toy["pd"]["terminated"] and toy["pd"]["reward"] == 1.0 and toy["pd"]["steps"] < 50
+    spec = toy["spec"]  # the task's numbers, read from its TOML
+    assert toy["pd"]["terminated"] and toy["pd"]["reward"] == spec["success"] and toy["pd"]["steps"] < spec["horizon"]
     assert toy["vec_obs_shape"] == [3, 2]
     assert list(toy["suite_obs"]) == ["position", "velocity"] and toy["suite_obs"]["velocity"] == [0.0]
-    assert toy["suite_step"] == pytest.approx(0.05, rel=1e-6)  # 0.5 N on 1 kg for 0.1 s
+    assert toy["suite_step"] == pytest.approx(0.5 * spec["control_dt"] / spec["mass"], rel=1e-6)  # 0.5 N, one step
 
 
 def test_the_toy_kind_has_a_brs_and_trains_one_barc_round(toy):
