@@ -66,8 +66,8 @@ def test_train_portable_reexecutes_pinned_and_records_it(tmp_path):
 
 def test_the_option_leaves_earlier_runs_hashes_alone():
     """Checkpoints carry the config hash; a run from before ``portable`` existed must still resume."""
-    seed = REPO / "studies" / "released" / "progress" / "barc_released_goals" / "seed4"
-    run = json.loads((seed / "config.json").read_text())["run"]
+    old = Path(__file__).parent / "fixtures" / "pre_portable"
+    run = json.loads((old / "config.json").read_text())["run"]
     assert "portable" not in run
-    state = checkpoint.load(seed / "checkpoint.pt", "run", required=("identity",))
-    assert config_hash(RunConfig(**run)) == state["identity"]["config_hash"]
+    identity = json.loads((old / "identity.json").read_text())
+    assert config_hash(RunConfig(**run)) == identity["config_hash"]
