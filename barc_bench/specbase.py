@@ -30,6 +30,9 @@ class SpecError(ValueError):
 
 _NUM = (int, float)
 _LIST = list
+# a curriculum-model bound a spec sets to "derived" is derived from the other sets, as when the key is left out
+# (a variant cannot delete a key it inherits; CarReleasedPaperBRS switches the released fixed bounds back)
+DERIVED = "derived"
 
 
 def _positive(where: str, data: dict, keys: list[str], allow_zero: bool = False) -> None:

@@ -213,3 +213,51 @@ def test_log_extremes_records_the_largest_actions_and_observations():
     assert len(stats["max_abs_action"]) == 2 and len(stats["max_abs_obs"]) == 6
     assert 0 < max(stats["max_abs_action"]) < 10  # std-1 noise: far from the +-10 bound
     assert stats["max_abs_obs"][0] >= 3.0  # x starts at -3
+
+
+PAPER_ENV, PAPER_BRS = (barc_bench.load_spec(n) for n in ("CarReleasedPaperEnv", "CarReleasedPaperBRS"))
+ENV_TABLES = ("time", "dynamics", "arena")
+
+
+def test_each_ablation_variant_switches_exactly_its_group_back():
+    """CarReleasedPaperEnv is CarReleased with car.toml's env tables; CarReleasedPaperBRS is CarReleased with
+    Car-v0's BRS model (the same value function as Car-v0's, node for node)."""
+    tables = [t for t in RELEASED.data if t not in ("task", "paper")]
+    for table in tables:
+        want = CAR if table in ENV_TABLES else RELEASED
+        assert {k: PAPER_ENV[table][k] for k in want[table]} == want[table], table
+        if table != "curriculum":
+            assert PAPER_BRS[table] == RELEASED[table], table
+    assert PAPER_ENV["arena"]["failure"] is True and PAPER_ENV.substeps == CAR.substeps
+    goal = CarTask(RELEASED, goal=RELEASED_GOAL).goal_state()[None]
+    mine, car = expand_backwards(from_spec(PAPER_BRS), goal), expand_backwards(from_spec(CAR), goal)
+    assert from_spec(PAPER_BRS).mode == "tube" and from_spec(PAPER_BRS).target == "ellipsoid"
+    for a, b in zip(mine.parts, car.parts, strict=True):
+        assert np.array_equal(a.values, b.values)
+    assert not np.array_equal(expand_backwards(from_spec(RELEASED), goal).parts[2].values, car.parts[2].values)
+
+
+def test_derived_names_car_v0s_bounds_and_nothing_else_is_a_string(tmp_path):
+    lo, hi = _planar_bounds(
+        _variant(tmp_path, '[curriculum]\nspeed_range = "derived"\nheading_rate_limit = "derived"\n')
+    )
+    np.testing.assert_allclose([lo, hi], _planar_bounds(CAR))
+    for key in ("speed_range", "heading_rate_limit"):
+        with pytest.raises(SpecError, match=f"curriculum.{key}"):
+            _variant(tmp_path, f'[curriculum]\n{key} = "bogus"\n')
+
+
+def test_the_quads_released_variant_is_the_released_step_and_the_set_mode():
+    quad, released = barc_bench.load_spec("PlanarQuad"), barc_bench.load_spec("PlanarQuadReleased")
+    assert released["time"]["control_dt"] == 0.099 and released.substeps == quad.substeps == 20
+    assert from_spec(released).mode == "set" and from_spec(quad).mode == "tube"
+    for table in quad.data:
+        if table not in ("task", "paper", "time", "curriculum"):
+            assert released[table] == quad[table], table
+    assert {**released["curriculum"], "mode": "tube"} == quad["curriculum"]
+    env = barc_bench.make(released.id)
+    obs, _ = env.reset(seed=0)
+    obs2, *_ = env.step(np.zeros(2))
+    # a = 0 is the released exact hover: the start stays put
+    assert obs.shape == (15,) and np.allclose(obs2[:4], obs[:4], atol=1e-6)
+    env.close()

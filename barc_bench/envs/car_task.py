@@ -113,6 +113,8 @@ class CarTask:
     | CarWideControl-v0 | ``dynamics``: ``accel_limit`` 10, ``kappa_rate_limit`` 10, ``kappa_limit`` 4 (3) |
     | CarReleased-v0 | the released code's car (5): wide bounds, 0.099 s step, no arena failure, its goal |
     | CarReleasedGoals-v0 | CarReleased with car.toml's five protocol goals |
+    | CarReleasedPaperEnv-v0 | CarReleased with car.toml's bounds, step and arena failure (an ablation) |
+    | CarReleasedPaperBRS-v0 | CarReleased with Car-v0's BRS model (an ablation) |
 
     (1) added to the speed for each step's propagation and removed after it: it moves x, y, theta but is
     never seen in v. (2) one draw per action component and step, in that component's unit. (3) the

@@ -45,9 +45,10 @@ def disc_collides(
 class QuadTask:
     """Planar quadrotor with rangefinders flying through clutter into a goal box.
 
-    Ids: ``barc_bench/PlanarQuad-v0`` and ``barc_bench/PlanarQuadDense-v0``. Task numbers are cited by
-    their key in ``tasks/planar_quad.toml`` (planar_quad_dense.toml overrides one), with planar_quad.toml's
-    value in parentheses.
+    Ids: ``barc_bench/PlanarQuad-v0``, ``barc_bench/PlanarQuadDense-v0`` and
+    ``barc_bench/PlanarQuadReleased-v0``. Task numbers are cited by their key in ``tasks/planar_quad.toml``
+    (planar_quad_dense.toml overrides one; planar_quad_released.toml the step and the BRS mode), with
+    planar_quad.toml's value in parentheses.
 
     **Dynamics.** A MuJoCo body (``assets/planar_quad.xml``, compiled by
     :func:`barc_bench.sim.quad.build_quad_model`) in the vertical plane: the task's (x, y) is MuJoCo's (x, z),
@@ -136,7 +137,8 @@ class QuadTask:
     **Version history.**
 
     - v0: initial release. PlanarQuad-v0 is the paper's planar quadrotor (section V-B); PlanarQuadDense-v0 is
-      its "PPO + smoothed reward" baseline (the dense distance-to-goal cost).
+      its "PPO + smoothed reward" baseline (the dense distance-to-goal cost); PlanarQuadReleased-v0 is the
+      task side of the released code's quad profile (issue 24: its 0.099 s step, the BRS at exactly T).
     """
 
     state_names = KINDS["planar_quad"].state

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 from barc_bench.kindbase import optional_keys
 from barc_bench.spec import register_kind
-from barc_bench.specbase import _LIST, _NUM, SpecError, _numbers, _positive
+from barc_bench.specbase import _LIST, _NUM, DERIVED, SpecError, _numbers, _positive
 
 if TYPE_CHECKING:
     from barc_bench.envs.car_task import CarTask
@@ -88,10 +88,13 @@ def _check_car(where: str, data: dict) -> None:
         known = list(CAR_TEST_START_SAMPLERS)
         raise SpecError(f"{where}: key 'test_starts.sampler' is {sampler!r}; known: {known}")
     cur = data.get("curriculum", {})
+    # "derived" says Car-v0's choice explicitly (a variant of CarReleased cannot delete an inherited key)
     for key in ("v_limit", "heading_rate_limit"):
+        if key == "heading_rate_limit" and cur.get(key) == DERIVED:
+            continue
         if key in cur and not (isinstance(cur[key], _NUM) and not isinstance(cur[key], bool) and cur[key] > 0):
             raise SpecError(f"{where}: key 'curriculum.{key}' must be a positive number, got {cur[key]!r}")
-    if "speed_range" in cur:
+    if "speed_range" in cur and cur["speed_range"] != DERIVED:
         lo, hi = _numbers(where, "curriculum.speed_range", cur["speed_range"], 2)
         if lo > hi:
             raise SpecError(f"{where}: key 'curriculum.speed_range' must be [lo, hi] with lo <= hi, got {[lo, hi]}")

@@ -8,7 +8,7 @@ Decomposition (x, theta), (y, theta), v, kappa: v and kappa are solved first; in
 ``v`` and the heading rate ``w = v kappa`` are fictitious controls, bounded by the v-tube's range and by the
 interval product of the v and kappa ranges (within ``+-max|v| max|kappa|``). A spec may replace both bounds by
 the released code's fixed ones (``curriculum.speed_range``, ``curriculum.heading_rate_limit``: CarReleased) and
-give the model its own v range (``curriculum.v_limit``).
+give the model its own v range (``curriculum.v_limit``); the value ``"derived"`` names the default bounds.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from barc_bench.models.base import CurriculumModel, curriculum_settings, need, s
 from barc_bench.reach.dynamics import ControlAffine
 from barc_bench.reach.system import Ranges, Subsystem
 from barc_bench.spec import KINDS, TaskSpec
+from barc_bench.specbase import DERIVED
 
 STATE = KINDS["car"].state  # the task kind's state layout (defined once, in the spec registry)
 X, Y, THETA, V, KAPPA = (STATE.index(n) for n in ("x", "y", "theta", "v", "kappa"))
@@ -72,9 +73,10 @@ def build_car5d(spec: TaskSpec) -> CurriculumModel:
     v_lim = float(cur.get("v_limit", need(spec, "dynamics.v_limit")))
     k_lim = float(cur.get("kappa_limit", need(spec, "dynamics.kappa_limit")))
     # the released code's BRS model (CarReleased): a fixed speed range and heading-rate bound in the 2-D
-    # subsystems instead of bounds derived from the v and kappa sets (None: derived, the default)
-    speed = tuple(float(b) for b in cur["speed_range"]) if "speed_range" in cur else None
-    heading_rate = float(cur["heading_rate_limit"]) if "heading_rate_limit" in cur else None
+    # subsystems instead of bounds derived from the v and kappa sets ("derived" or no key: the default)
+    speed_range, rate = cur.get("speed_range", DERIVED), cur.get("heading_rate_limit", DERIVED)
+    speed = None if speed_range == DERIVED else tuple(float(b) for b in speed_range)
+    heading_rate = None if rate == DERIVED else float(rate)
     half = float(need(spec, "arena.half_width"))
     names = STATE
     settings = curriculum_settings(spec, names)

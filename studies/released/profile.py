@@ -1,9 +1,11 @@
 """The released profile of issue 24: BaRC as the authors' released code ran the car, every item a switch.
 
 Env side: the task ``barc_bench/CarReleased-v0`` (``tasks/car_released.toml``, the released single goal) and
-``barc_bench/CarReleasedGoals-v0`` (the protocol's five goals). BRS side: the ``[curriculum]`` keys of those
-files. Curriculum and PPO sides: :data:`BARC` and :data:`PPO` below, passed as ``--curriculum-config`` and
-``--ppo``. Each key is one item; dropping it switches that item back to Car-v0's choice.
+``barc_bench/CarReleasedGoals-v0`` (the protocol's five goals); the quad's is ``barc_bench/PlanarQuadReleased-v0``.
+BRS side: the ``[curriculum]`` keys of those files. Curriculum and PPO sides: :data:`BARC` and :data:`PPO`
+below, passed as ``--curriculum-config`` and ``--ppo``. Each key is one item; dropping it switches that item
+back to Car-v0's choice. The ablations of groups 1 and 2 are task variants (``CarReleasedPaperEnv-v0``,
+``CarReleasedPaperBRS-v0``).
 ``studies/released/README.md`` has the table.
 
 Usage::
@@ -19,6 +21,7 @@ import sys
 from pathlib import Path
 
 from barc_bench.experiment.sweep import run_queue, train_command
+from barc_bench.spec import load_spec
 
 # the curriculum side: the released contour_edges sampler; its pass test |selected| / |unique starts of rho|
 # >= 0.5 from the training episodes, with no round cap. (Select by mean training return in [0.5, 1.0] and
@@ -35,29 +38,33 @@ PPO = {
     "init": "normc",
     "log_extremes": True,  # not a released item: the evidence that the wide bounds are never reached
 }
-SEEDS = "0-4"
-
-# name -> task; each at the task's protocol budget (100 outer iterations, 8 M frames), stopping when solved
+# name -> task; each at the task's protocol budget and its protocol seeds, stopping when solved (the car: 100
+# outer iterations, 8 M frames, seeds 0-4; the quad: 40, 4 M, seeds 0-9)
 EXPERIMENTS: dict[str, str] = {
     "barc_released": "barc_bench/CarReleased-v0",
     "barc_released_goals": "barc_bench/CarReleasedGoals-v0",
+    "quad_released": "barc_bench/PlanarQuadReleased-v0",  # the quad's profile: its task side, BARC and PPO
 }
 # Ablations on the released single goal: one group of released items switched back to Car-v0's choice at a
-# time (the issue's groups 3-5; groups 1 and 2, env and BRS model, need task variants). The claim reads
-# outer iterations 1-30, so they stop at 30. name -> (what is switched back, --curriculum-config, --ppo).
-ABLATIONS: dict[str, tuple[str, dict, dict]] = {
+# time. The claim reads outer iterations 1-30, so they stop at 30.
+# name -> (what is switched back, task, --curriculum-config, --ppo).
+RELEASED = EXPERIMENTS["barc_released"]
+ABLATIONS: dict[str, tuple[str, str, dict, dict]] = {
     "ablate_ppo": (
         "PPO (group 5): 16 envs, no Adam reset, bootstrapped timeouts, orthogonal init",
+        RELEASED,
         BARC,
         {"log_extremes": True},
     ),
     "ablate_loop": (
         "loop (group 4): the Evaluate(rho) pass test with at most 10 rounds",
+        RELEASED,
         {"sampler": "contour_edges"},
         PPO,
     ),
     "ablate_sampler": (
         "sampling (group 3): rejection sampling of the BRS",
+        RELEASED,
         {"pass_criterion": "selected", "max_rounds": 0},
         PPO,
     ),
@@ -71,29 +78,66 @@ def _without(*keys: str) -> dict:
 # The PPO group item by item: one released PPO item switched back at a time (ablate_ppo switched all four).
 ABLATIONS.update(
     {
-        "ablate_ppo_init": ("PPO item: orthogonal init (sqrt(2) hidden, 0.01 mean layer)", BARC, _without("init")),
-        "ablate_ppo_adam": ("PPO item: no Adam reset", BARC, _without("reset_adam")),
-        "ablate_ppo_timeouts": ("PPO item: bootstrapped timeouts", BARC, _without("timeout_terminal")),
-        "ablate_ppo_envs": ("PPO item: 16 envs of Car-v0's batch", BARC, _without("num_envs", "frames_per_iter")),
+        "ablate_ppo_init": (
+            "PPO item: orthogonal init (sqrt(2) hidden, 0.01 mean layer)",
+            RELEASED,
+            BARC,
+            _without("init"),
+        ),
+        "ablate_ppo_adam": ("PPO item: no Adam reset", RELEASED, BARC, _without("reset_adam")),
+        "ablate_ppo_timeouts": ("PPO item: bootstrapped timeouts", RELEASED, BARC, _without("timeout_terminal")),
+        "ablate_ppo_envs": (
+            "PPO item: 16 envs of Car-v0's batch",
+            RELEASED,
+            BARC,
+            _without("num_envs", "frames_per_iter"),
+        ),
+    }
+)
+# Groups 1 and 2 are task variants (tasks/car_released_paper_env.toml, car_released_paper_brs.toml); the goal
+# item of group 1 is barc_released_goals.
+ABLATIONS.update(
+    {
+        "ablate_env": (
+            "env (group 1 without the goal): Car-v0's bounds, 0.1 s step and arena failure",
+            "barc_bench/CarReleasedPaperEnv-v0",
+            BARC,
+            PPO,
+        ),
+        "ablate_brs": (
+            "BRS model (group 2): derived speed and heading-rate bounds, kappa grid +-1, tube mode, ellipsoid target",
+            "barc_bench/CarReleasedPaperBRS-v0",
+            BARC,
+            PPO,
+        ),
     }
 )
 ABLATION_ITERS = 30
 
 
+def seeds(task: str) -> str:
+    """The task's protocol seeds as a seed string (``"0-4"``)."""
+    got = load_spec(task)["protocol"]["seeds"]
+    if got != list(range(got[0], got[-1] + 1)):
+        raise ValueError(f"{task}: protocol seeds {got} are not a range")
+    return f"{got[0]}-{got[-1]}"
+
+
 def command(name: str, root: Path) -> list[str]:
     if name in ABLATIONS:
-        _, barc, ppo = ABLATIONS[name]
+        _, task, barc, ppo = ABLATIONS[name]
         return train_command(
-            EXPERIMENTS["barc_released"],
+            task,
             "barc",
-            SEEDS,
+            seeds(task),
             root / name,
             threads=1,
             ppo=ppo,
             curriculum_config=barc,
             max_iters=ABLATION_ITERS,
         )
-    return train_command(EXPERIMENTS[name], "barc", SEEDS, root / name, threads=1, ppo=PPO, curriculum_config=BARC)
+    task = EXPERIMENTS[name]
+    return train_command(task, "barc", seeds(task), root / name, threads=1, ppo=PPO, curriculum_config=BARC)
 
 
 def run(names: list[str], root: Path) -> int:
