@@ -1,0 +1,66 @@
+#!/usr/bin/env bash
+# Issue 24: the released profile's two background lanes, resumable across sessions (studies/released/README.md).
+#   studies/released/lane.sh LANE          start, or resume after a kill or on a fresh machine
+#   studies/released/lane.sh LANE --save   copy the lane's progress into studies/released/progress/ (config,
+#                                          log, checkpoint, first and last policy, train.out) to commit
+# A lane is a queue of studies/released/profile.py experiments, one process on one core (--threads 1):
+#   ablate   the ablations of the released single goal (ablate.sh)
+#   run      the quad's released profile, then the car's five-goal population (run.sh)
+# NAMES="a b" replaces a lane's queue. Both lanes run the code of commit $COMMIT from one detached worktree with
+# its own venv, so that main's later changes cannot change them mid-run. Before training, a lane retrains the
+# first outer iteration of the five published barc_released records with that code (barc-bench verify
+# --retrain 1, on the CPU type that trained them): the experiments begun under older commits (68cead3,
+# f8e4b0a, 095f9f3) resume only if the code still gives their rows bit for bit.
+set -eu
+LANE=${1:?usage: studies/released/lane.sh ablate|run [--save]}
+case "$LANE" in
+    ablate) QUEUE="ablate_loop ablate_sampler ablate_ppo ablate_ppo_adam ablate_ppo_timeouts ablate_ppo_envs ablate_env ablate_brs" ;;
+    run) QUEUE="quad_released barc_released_goals" ;;
+    *) echo "unknown lane '$LANE'; choose ablate or run" >&2; exit 2 ;;
+esac
+NAMES=${NAMES:-$QUEUE}
+REPO=$(cd "$(dirname "$0")/../.." && pwd)
+COMMIT=0df5d8f
+CODE=${CODE:-/work/released-code-$COMMIT}
+ROOT=${ROOT:-/work/runs/released}
+PROGRESS="$REPO/studies/released/progress"
+if [ "${2:-}" = "--save" ]; then
+    for name in $NAMES; do
+        [ -d "$ROOT/$name" ] || continue
+        mkdir -p "$PROGRESS/$name"
+        # the population's output: its round lines are the only record of rounds before a33e8ee's checkpoints
+        [ -f "$ROOT/$name/train.out" ] && cp "$ROOT/$name/train.out" "$PROGRESS/$name/train.out"
+        for run in "$ROOT"/$name/seed*; do
+            [ -f "$run/checkpoint.pt" ] || continue
+            dst="$PROGRESS/$name/$(basename "$run")"
+            mkdir -p "$dst/policies"
+            cp "$run/config.json" "$run/checkpoint.pt" "$dst/"   # a stage in progress has a run-open checkpoint
+            [ -f "$run/log.jsonl" ] && cp "$run/log.jsonl" "$dst/"
+            rm -f "$dst"/policies/iter_*.pt
+            kept=$(ls "$run"/policies/iter_*.pt 2>/dev/null | sed -n '1p;$p' | sort -u)
+            [ -z "$kept" ] || cp $kept "$dst/policies/"
+        done
+    done
+    echo "saved into $PROGRESS"; exit 0
+fi
+if [ ! -d "$CODE" ]; then
+    git -C "$REPO" worktree add --detach "$CODE" "$COMMIT"
+    python3 -m venv "$CODE/.venv" && "$CODE/.venv/bin/pip" install -q -e "$CODE[dev]"
+fi
+if [ "$(git -C "$CODE" rev-parse --short=7 HEAD)" != "$COMMIT" ]; then echo "$CODE is not at $COMMIT" >&2; exit 1; fi
+mkdir -p "$ROOT"
+for name in $NAMES; do   # a fresh machine: continue from the committed progress
+    if [ -d "$PROGRESS/$name" ] && [ ! -d "$ROOT/$name" ]; then cp -r "$PROGRESS/$name" "$ROOT/"; fi
+done
+PID="$ROOT/$LANE.pid"
+if [ -f "$PID" ] && kill -0 "$(cat "$PID")" 2>/dev/null; then
+    echo "lane $LANE already running: pid $(cat "$PID")" >&2; exit 1
+fi
+export PYTHONPATH="$CODE" OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MUJOCO_GL=egl
+cd "$CODE"
+setsid nohup bash -c "
+  .venv/bin/barc-bench verify leaderboard/results/CarReleased.jsonl --retrain 1 &&
+  .venv/bin/python studies/released/profile.py run --root '$ROOT' --only $NAMES" \
+    >> "$ROOT/$LANE.out" 2>&1 < /dev/null &
+echo $! > "$PID"
+echo "lane $LANE started: pid $(cat "$PID"); queue log $ROOT/$LANE.out; runs $ROOT/<name>/seed<k>/log.jsonl"
