@@ -165,3 +165,45 @@ def test_unknown_curriculum_and_config_key():
         make_curriculum("barc", spec, task, np.random.default_rng(0), {"n_new": "3"})
     with pytest.raises(ValueError, match="sampler must be one of"):
         make_curriculum("barc", spec, task, np.random.default_rng(0), {"sampler": "magic"})
+
+
+def test_barc_horizon_schedule_grows_t_per_outer_iteration_and_resumes_with_its_t():
+    spec, task = barc_bench.load_spec("Car"), _task("Car")
+    sched = {"horizon_schedule": [0.1, 0.5, 4], "max_rounds": 2}
+    cur = make_curriculum("barc", spec, task, np.random.default_rng(4), sched)
+    assert [cur.horizon(k) for k in (0, 1, 2, 4, 9)] == pytest.approx([0.1, 0.2, 0.3, 0.5, 0.5])
+    run, seen = Driver(cur), []
+    for _ in range(2):  # two outer iterations (nothing passes: each ends after max_rounds)
+        for _ in range(2):
+            rho = run.propose()
+            seen.append(cur.brs.horizon)
+            run.answer(_fake_map(rho, np.zeros(len(rho))), lambda s: np.zeros(len(s), dtype=bool))
+    assert seen == pytest.approx([0.1, 0.1, 0.2, 0.2])
+    # interrupted after the first round of the third iteration: the resume keeps that iteration's T
+    run.propose()
+    held, state = cur.open_state(), cur.state_dict()
+    assert held["horizon"] == pytest.approx(0.3) and state["expansions"] == 3
+    again = make_curriculum("barc", spec, task, np.random.default_rng(4), sched)
+    again.load_state_dict(state)
+    next(again.outer_iteration(resume=held))
+    assert again.brs.horizon == pytest.approx(0.3)
+    assert again.expansions == 3 and again.horizon(again.expansions) == pytest.approx(0.4)  # the next one's T
+    # a fixed T writes no schedule state (old checkpoints keep their contents)
+    plain = make_curriculum("barc", spec, task, np.random.default_rng(4))
+    Driver(plain).propose()
+    assert "horizon" not in plain.open_state() and "expansions" not in plain.state_dict()
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"horizon_schedule": [0.1, 0.5]},
+        {"horizon_schedule": [0.0, 0.5, 20]},
+        {"horizon_schedule": [0.1, 0.5, 2.5]},
+        {"horizon_schedule": [0.1, 0.5, 20], "horizon": 0.2},
+    ],
+)
+def test_barc_horizon_schedule_refuses_bad_values(bad):
+    spec, task = barc_bench.load_spec("Car"), _task("Car")
+    with pytest.raises(ValueError, match="horizon"):
+        make_curriculum("barc", spec, task, np.random.default_rng(0), bad)

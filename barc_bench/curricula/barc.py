@@ -53,6 +53,10 @@ class BaRCConfig:
     """N_old: starts replayed from old_starts per round (uniform, with replacement)."""
     horizon: float | None = None
     """T (s): BRS horizon per expansion; None takes the task's ``curriculum.horizon`` (0.1 s)."""
+    horizon_schedule: list[float] | None = None
+    """[T_first, T_last, n]: a growing T instead of ``horizon``. The k-th outer iteration (k = 0, 1, ...) expands
+    by T_first + (T_last - T_first) min(k, n) / n, so T_last from iteration n on (a fork of the released code
+    grew T from 0.1 s to 0.5 s over 20 iterations). None: the fixed ``horizon``. Not in the paper."""
     c_pass: float = 0.5
     """C_pass: fraction of rho from which the policy reaches the goal needed to end the outer iteration."""
     c_select: float = 0.5
@@ -101,6 +105,16 @@ def contour_edges(
     return cand[rng.choice(len(cand), size=n, replace=True, p=w / w.sum())]
 
 
+def _check_schedule(config: BaRCConfig) -> None:
+    sched = config.horizon_schedule
+    ok = isinstance(sched, (list, tuple)) and len(sched) == 3
+    ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in sched)
+    if not ok or not (sched[0] > 0 and sched[1] > 0 and sched[2] >= 1 and float(sched[2]).is_integer()):
+        raise ValueError(f"BaRC horizon_schedule must be [T_first > 0, T_last > 0, iterations >= 1], got {sched!r}")
+    if config.horizon is not None:
+        raise ValueError("BaRC takes horizon or horizon_schedule, not both")
+
+
 class BaRC(GrowingCurriculum):
     name = "barc"
 
@@ -116,6 +130,9 @@ class BaRC(GrowingCurriculum):
             raise ValueError(f"BaRC pass_criterion must be one of {PASS_CRITERIA}, got {config.pass_criterion!r}")
         if config.max_rounds < 0:
             raise ValueError(f"BaRC max_rounds must be >= 0 (0: no cap), got {config.max_rounds}")
+        if config.horizon_schedule is not None:
+            _check_schedule(config)
+        self.expansions = 0  # outer iterations begun (the schedule's k)
         self.brs = None  # the current outer iteration's starts_set
         self._open: dict[str, Any] | None = None  # the running iteration: the BRS's starts, rounds done
 
@@ -126,11 +143,15 @@ class BaRC(GrowingCurriculum):
         cfg = self.config
         brs_from = self.starts if resume is None else from_tensor(resume["brs_from"])
         done = 0 if resume is None else int(resume["rounds"])
+        if resume is None:
+            horizon, self.expansions = self.horizon(self.expansions), self.expansions + 1
+        else:  # an interrupted iteration keeps its T (the schedule's counter already counts it)
+            horizon = float(resume["horizon"]) if "horizon" in resume else cfg.horizon
         # starts_set <- ExpandBackwards(starts, T)
-        self.brs = expand_backwards(self.model, brs_from, cfg.horizon)
+        self.brs = expand_backwards(self.model, brs_from, horizon)
         lo, hi = self.brs.bounds
         stage = {"brs_bounds": [lo.tolist(), hi.tolist()], "brs_from": len(brs_from)}
-        self._open = {"brs_from": brs_from, "rounds": done}
+        self._open = {"brs_from": brs_from, "rounds": done, "horizon": horizon}
         for rounds in itertools.count(done + 1):
             # rho <- Sample(starts_set, N_new) u Sample(old_starts, N_old)
             new, info = self.sample_starts_set(cfg.n_new)
@@ -161,10 +182,30 @@ class BaRC(GrowingCurriculum):
             self._open["rounds"] = rounds
             yield RoundEnd(log, done=passed or (cfg.max_rounds > 0 and rounds >= cfg.max_rounds), stage=stage)
 
+    def horizon(self, k: int) -> float | None:
+        """T of the k-th outer iteration (k = 0, 1, ...); None: the task's ``curriculum.horizon``."""
+        if self.config.horizon_schedule is None:
+            return self.config.horizon
+        first, last, n = self.config.horizon_schedule
+        return first + (last - first) * min(k, int(n)) / int(n)
+
     def open_state(self) -> dict[str, Any] | None:
         if self._open is None:
             return None
-        return {"brs_from": to_tensor(self._open["brs_from"]), "rounds": self._open["rounds"]}
+        held = {"brs_from": to_tensor(self._open["brs_from"]), "rounds": self._open["rounds"]}
+        if self.config.horizon_schedule is not None:  # (fixed-T checkpoints keep their old contents)
+            held["horizon"] = self._open["horizon"]
+        return held
+
+    def state_dict(self) -> dict[str, Any]:
+        state = super().state_dict()
+        if self.config.horizon_schedule is not None:
+            state["expansions"] = self.expansions
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        super().load_state_dict(state)
+        self.expansions = int(state.get("expansions", 0))
 
     def sample_starts_set(self, n: int) -> tuple[np.ndarray, dict]:
         """``n`` new starts from the current BRS (by the configured sampler; only valid starts), and the log

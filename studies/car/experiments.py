@@ -122,6 +122,62 @@ EXPERIMENTS: dict[str, Job] = {
             ppo={"reset_adam": True},
         ),
         study("ppo_default", CAR, "none", what="PPO alone from the test starts"),
+        # issue 24's rows still untested: C_pass below 0.5, longer and growing BRS horizons, the released sampler
+        # with the released control authority, and two guards against PPO's late collapses (not the defaults)
+        *(
+            study(
+                f"barc_cpass_{c:.1f}".replace(".", ""),
+                CAR,
+                "barc",
+                what=f"C_pass {c}",
+                hypothesis="H6",
+                curriculum_config={"c_pass": c},
+            )
+            for c in (0.3, 0.4)
+        ),
+        *(
+            study(
+                f"barc_horizon_{t:.1f}".replace(".", ""),
+                CAR,
+                "barc",
+                what=f"BRS horizon T = {t} s",
+                hypothesis="H7",
+                curriculum_config={"horizon": t},
+            )
+            for t in (0.2, 0.5)
+        ),
+        study(
+            "barc_horizon_schedule",
+            CAR,
+            "barc",
+            what="T grows linearly from 0.1 s to 0.5 s over 20 outer iterations (a fork of the released code)",
+            hypothesis="H7",
+            curriculum_config={"horizon_schedule": [0.1, 0.5, 20]},
+        ),
+        study(
+            "barc_wide_contour_edges",
+            WIDE,
+            "barc",
+            what="released control authority and the released contour_edges sampler together",
+            hypothesis="H1+H3",
+            curriculum_config={"sampler": "contour_edges"},
+        ),
+        study(
+            "barc_target_kl",
+            CAR,
+            "barc",
+            what="PPO's epochs stop at approximate KL 0.02 (SB3's rule): against late collapses",
+            hypothesis="H8",
+            ppo={"target_kl": 0.02},
+        ),
+        study(
+            "barc_lr_1e-4",
+            CAR,
+            "barc",
+            what="PPO step size 1e-4 instead of 3e-4: against late collapses",
+            hypothesis="H8",
+            ppo={"lr": 1e-4},
+        ),
         # the quadrotor, same spirit, smaller (3 seeds): hypotheses 3 and 4
         study("quad_barc_default", QUAD, "barc", what="quad: the default"),
         study(
