@@ -104,3 +104,25 @@ def test_the_seed_count_study_runs():
     )
     assert res.returncode == 0, res.stderr[-2000:]
     assert "4/5: [0.28, 0.99]" in res.stdout  # the Clopper-Pearson interval of 4 solved seeds of 5
+
+
+def test_the_released_summary_reads_the_committed_runs(tmp_path):
+    """``studies/released/summary.py`` with nothing under ``--root`` reads the published barc_released runs
+    and the committed progress: the released profile's 4 of 5 seeds solved within 30 outer iterations."""
+    out = tmp_path / "summary.md"
+    script = REPO / "studies" / "released" / "summary.py"
+    res = subprocess.run(
+        [sys.executable, str(script), "--root", str(tmp_path / "none"), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert res.returncode == 0, res.stderr[-3000:]
+    rows = {line.split(" | ")[0].strip("| `"): line for line in out.read_text().splitlines()[2:]}
+    assert " 4 of 5 " in rows["barc_released"] and "0: **9** (0.61 M)" in rows["barc_released"]
+    assert " 2 of 5 " in rows["ablate_ppo_init"]
+    assert set(rows) == set(runpy.run_path(str(script.parent / "profile.py"))["ABLATIONS"]) | {
+        "barc_released",
+        "barc_released_goals",
+        "quad_released",
+    }

@@ -1,0 +1,110 @@
+"""The released profile's table (issue 24): per experiment of ``studies/released/profile.py``, per seed, when it
+reached the task's solved threshold, its best test success within 30 outer iterations, and how many rounds its
+stages took, read from the run folders (log rows, and a run-open checkpoint for a stage still running).
+
+    python studies/released/summary.py [--root /work/runs/released] [--out studies/released/summary.md]
+
+A folder missing under ``--root`` is read from the committed copies instead: ``studies/released/progress/<name>``
+and, for the published ``barc_released``, ``leaderboard/runs/released/CarReleased/barc``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import runpy
+import sys
+from pathlib import Path
+
+from barc_bench.experiment import checkpoint
+from barc_bench.experiment.rundir import read_log
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parents[1]
+PROFILE = runpy.run_path(str(HERE / "profile.py"))
+WITHIN = 30  # the claim's outer iterations
+COMMITTED = {"barc_released": REPO / "leaderboard" / "runs" / "released" / "CarReleased" / "barc"}
+
+
+def folder(name: str, root: Path) -> Path | None:
+    for where in (root / name, HERE / "progress" / name, COMMITTED.get(name)):
+        if where is not None and any(where.glob("seed*/log.jsonl")) | any(where.glob("seed*/checkpoint.pt")):
+            return where
+    return None
+
+
+def open_rounds(seed_dir: Path) -> int | None:
+    """Rounds done in the stage a run-open checkpoint holds (None: the last checkpoint ended an iteration)."""
+    path = seed_dir / "checkpoint.pt"
+    if not path.is_file():
+        return None
+    state = checkpoint.load(path, ("run", "run-open"), required=("iteration",))
+    held = state.get("open")
+    return int(held["curriculum"]["rounds"]) if held else None
+
+
+def seed_line(seed_dir: Path) -> dict:
+    rows = read_log(seed_dir, missing_ok=True)
+    first = [r for r in rows if r["iteration"] < WITHIN]
+    solved = next((r for r in rows if r["solved"]), None)
+    stages = [r["rounds"] for r in rows]
+    running = open_rounds(seed_dir)
+    return {
+        "seed": int(seed_dir.name[4:]),
+        "iterations": len(rows),
+        "frames": rows[-1]["frames"] if rows else None,
+        "solved_at": None if solved is None else (solved["iteration"] + 1, solved["frames"]),
+        "best": max((r["test_success"] for r in first), default=None),
+        "final": rows[-1]["test_success"] if rows else None,
+        "stage0": stages[0] if stages else None,
+        "most_rounds": max([*stages, running or 0]) if stages or running else None,
+        "running": running,
+    }
+
+
+def _cell(line: dict) -> str:
+    if line["solved_at"] is not None:
+        it, frames = line["solved_at"]
+        return f"**{it}** ({frames / 1e6:.2f} M)"
+    state = f"{line['iterations']} it." + (
+        f", stage {line['iterations']} at round {line['running']}" if line["running"] else ""
+    )
+    best = "-" if line["best"] is None else f"{line['best']:.2f}"
+    return f"no ({state}; best {best})"
+
+
+def table(root: Path) -> str:
+    names = [*PROFILE["EXPERIMENTS"], *PROFILE["ABLATIONS"]]
+    out = [
+        "| experiment | switched back | seeds | solved within 30 | solved at outer iteration (frames), or not yet |"
+        " stage-0 rounds | most rounds in one stage |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name in names:
+        where = folder(name, root)
+        what = PROFILE["ABLATIONS"][name][0] if name in PROFILE["ABLATIONS"] else PROFILE["EXPERIMENTS"][name]
+        if where is None:
+            out.append(f"| `{name}` | {what} | - | not run yet | | | |")
+            continue
+        lines = [seed_line(d) for d in sorted(where.glob("seed*"), key=lambda d: int(d.name[4:]))]
+        within = sum(1 for ln in lines if ln["solved_at"] and ln["solved_at"][0] <= WITHIN)
+        cells = "; ".join(f"{ln['seed']}: {_cell(ln)}" for ln in lines)
+        stage0 = ", ".join("-" if ln["stage0"] is None else str(ln["stage0"]) for ln in lines)
+        most = ", ".join("-" if ln["most_rounds"] is None else str(ln["most_rounds"]) for ln in lines)
+        out.append(f"| `{name}` | {what} | {len(lines)} | {within} of {len(lines)} | {cells} | {stage0} | {most} |")
+    return "\n".join(out) + "\n"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--root", type=Path, default=Path("/work/runs/released"))
+    ap.add_argument("--out", type=Path, help="write the table there too (markdown)")
+    args = ap.parse_args()
+    text = table(args.root)
+    print(text, end="")
+    if args.out:
+        args.out.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
