@@ -14,7 +14,9 @@
 set -eu
 LANE=${1:?usage: studies/released/lane.sh ablate|run [--save]}
 case "$LANE" in
-    ablate) QUEUE="ablate_loop ablate_sampler ablate_ppo ablate_ppo_adam ablate_ppo_timeouts ablate_ppo_envs ablate_env ablate_brs" ;;
+    # ablate_ppo last: its verdict is in (0 of 5 so far), and its seeds 2 and 3 would spend up to their 8 M
+    # frames in a stage 0 that has not passed in 122 rounds (the released pass test has no round cap)
+    ablate) QUEUE="ablate_loop ablate_sampler ablate_ppo_adam ablate_ppo_timeouts ablate_ppo_envs ablate_env ablate_brs ablate_ppo" ;;
     run) QUEUE="quad_released barc_released_goals" ;;
     *) echo "unknown lane '$LANE'; choose ablate or run" >&2; exit 2 ;;
 esac
