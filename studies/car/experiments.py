@@ -126,25 +126,18 @@ EXPERIMENTS: dict[str, Job] = {
         # with the released control authority, and two guards against PPO's late collapses (not the defaults)
         *(
             study(
-                f"barc_cpass_{c:.1f}".replace(".", ""),
+                f"barc_{short}_{v:.1f}".replace(".", ""),
                 CAR,
                 "barc",
-                what=f"C_pass {c}",
-                hypothesis="H6",
-                curriculum_config={"c_pass": c},
+                what=f"{label} {v}",
+                hypothesis=hypothesis,
+                curriculum_config={key: v},
             )
-            for c in (0.3, 0.4)
-        ),
-        *(
-            study(
-                f"barc_horizon_{t:.1f}".replace(".", ""),
-                CAR,
-                "barc",
-                what=f"BRS horizon T = {t} s",
-                hypothesis="H7",
-                curriculum_config={"horizon": t},
+            for short, key, label, hypothesis, values in (
+                ("cpass", "c_pass", "C_pass", "H6", (0.3, 0.4)),
+                ("horizon", "horizon", "BRS horizon T (s)", "H7", (0.2, 0.5)),
             )
-            for t in (0.2, 0.5)
+            for v in values
         ),
         study(
             "barc_horizon_schedule",
