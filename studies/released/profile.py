@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import NamedTuple
 
 from barc_bench.experiment.sweep import run_queue, train_command
 from barc_bench.spec import load_spec
@@ -47,71 +48,50 @@ EXPERIMENTS: dict[str, str] = {
 }
 # Ablations on the released single goal: one group of released items switched back to Car-v0's choice at a
 # time. The claim reads outer iterations 1-30, so they stop at 30.
-# name -> (what is switched back, task, --curriculum-config, --ppo).
 RELEASED = EXPERIMENTS["barc_released"]
-ABLATIONS: dict[str, tuple[str, str, dict, dict]] = {
-    "ablate_ppo": (
-        "PPO (group 5): 16 envs, no Adam reset, bootstrapped timeouts, orthogonal init",
-        RELEASED,
-        BARC,
-        {"log_extremes": True},
-    ),
-    "ablate_loop": (
-        "loop (group 4): the Evaluate(rho) pass test with at most 10 rounds",
-        RELEASED,
-        {"sampler": "contour_edges"},
-        PPO,
-    ),
-    "ablate_sampler": (
-        "sampling (group 3): rejection sampling of the BRS",
-        RELEASED,
-        {"pass_criterion": "selected", "max_rounds": 0},
-        PPO,
-    ),
-}
+
+
+class Ablation(NamedTuple):
+    what: str  # what is switched back
+    barc: dict  # --curriculum-config
+    ppo: dict  # --ppo
+    task: str = RELEASED
 
 
 def _without(*keys: str) -> dict:
     return {k: v for k, v in PPO.items() if k not in keys}
 
 
-# The PPO group item by item: one released PPO item switched back at a time (ablate_ppo switched all four).
-ABLATIONS.update(
-    {
-        "ablate_ppo_init": (
-            "PPO item: orthogonal init (sqrt(2) hidden, 0.01 mean layer)",
-            RELEASED,
-            BARC,
-            _without("init"),
-        ),
-        "ablate_ppo_adam": ("PPO item: no Adam reset", RELEASED, BARC, _without("reset_adam")),
-        "ablate_ppo_timeouts": ("PPO item: bootstrapped timeouts", RELEASED, BARC, _without("timeout_terminal")),
-        "ablate_ppo_envs": (
-            "PPO item: 16 envs of Car-v0's batch",
-            RELEASED,
-            BARC,
-            _without("num_envs", "frames_per_iter"),
-        ),
-    }
-)
-# Groups 1 and 2 are task variants (tasks/car_released_paper_env.toml, car_released_paper_brs.toml); the goal
-# item of group 1 is barc_released_goals.
-ABLATIONS.update(
-    {
-        "ablate_env": (
-            "env (group 1 without the goal): Car-v0's bounds, 0.1 s step and arena failure",
-            "barc_bench/CarReleasedPaperEnv-v0",
-            BARC,
-            PPO,
-        ),
-        "ablate_brs": (
-            "BRS model (group 2): derived speed and heading-rate bounds, kappa grid +-1, tube mode, ellipsoid target",
-            "barc_bench/CarReleasedPaperBRS-v0",
-            BARC,
-            PPO,
-        ),
-    }
-)
+ABLATIONS: dict[str, Ablation] = {
+    "ablate_ppo": Ablation(
+        "PPO (group 5): 16 envs, no Adam reset, bootstrapped timeouts, orthogonal init", BARC, {"log_extremes": True}
+    ),
+    "ablate_loop": Ablation(
+        "loop (group 4): the Evaluate(rho) pass test with at most 10 rounds", {"sampler": "contour_edges"}, PPO
+    ),
+    "ablate_sampler": Ablation(
+        "sampling (group 3): rejection sampling of the BRS", {"pass_criterion": "selected", "max_rounds": 0}, PPO
+    ),
+    # the PPO group item by item: one released PPO item switched back at a time (ablate_ppo switched all four)
+    "ablate_ppo_init": Ablation("PPO item: orthogonal init (sqrt(2) hidden, 0.01 mean layer)", BARC, _without("init")),
+    "ablate_ppo_adam": Ablation("PPO item: no Adam reset", BARC, _without("reset_adam")),
+    "ablate_ppo_timeouts": Ablation("PPO item: bootstrapped timeouts", BARC, _without("timeout_terminal")),
+    "ablate_ppo_envs": Ablation("PPO item: 16 envs of Car-v0's batch", BARC, _without("num_envs", "frames_per_iter")),
+    # groups 1 and 2 are task variants (tasks/car_released_paper_env.toml, car_released_paper_brs.toml); the
+    # goal item of group 1 is barc_released_goals
+    "ablate_env": Ablation(
+        "env (group 1 without the goal): Car-v0's bounds, 0.1 s step and arena failure",
+        BARC,
+        PPO,
+        "barc_bench/CarReleasedPaperEnv-v0",
+    ),
+    "ablate_brs": Ablation(
+        "BRS model (group 2): derived speed and heading-rate bounds, kappa grid +-1, tube mode, ellipsoid target",
+        BARC,
+        PPO,
+        "barc_bench/CarReleasedPaperBRS-v0",
+    ),
+}
 ABLATION_ITERS = 30
 
 
@@ -125,15 +105,15 @@ def seeds(task: str) -> str:
 
 def command(name: str, root: Path) -> list[str]:
     if name in ABLATIONS:
-        _, task, barc, ppo = ABLATIONS[name]
+        ab = ABLATIONS[name]
         return train_command(
-            task,
+            ab.task,
             "barc",
-            seeds(task),
+            seeds(ab.task),
             root / name,
             threads=1,
-            ppo=ppo,
-            curriculum_config=barc,
+            ppo=ab.ppo,
+            curriculum_config=ab.barc,
             max_iters=ABLATION_ITERS,
         )
     task = EXPERIMENTS[name]

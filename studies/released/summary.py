@@ -27,7 +27,7 @@ COMMITTED = {"barc_released": REPO / "leaderboard" / "runs" / "released" / "CarR
 
 def folder(name: str, root: Path) -> Path | None:
     for where in (root / name, HERE / "progress" / name, COMMITTED.get(name)):
-        if where is not None and any(where.glob("seed*/log.jsonl")) | any(where.glob("seed*/checkpoint.pt")):
+        if where is not None and (any(where.glob("seed*/log.jsonl")) or any(where.glob("seed*/checkpoint.pt"))):
             return where
     return None
 
@@ -81,7 +81,7 @@ def table(root: Path) -> str:
     ]
     for name in names:
         where = folder(name, root)
-        what = PROFILE["ABLATIONS"][name][0] if name in PROFILE["ABLATIONS"] else PROFILE["EXPERIMENTS"][name]
+        what = PROFILE["ABLATIONS"][name].what if name in PROFILE["ABLATIONS"] else PROFILE["EXPERIMENTS"][name]
         if where is None:
             out.append(f"| `{name}` | {what} | - | not run yet | | | |")
             continue
