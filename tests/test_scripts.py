@@ -126,3 +126,18 @@ def test_the_released_summary_reads_the_committed_runs(tmp_path):
         "barc_released_goals",
         "quad_released",
     }
+
+
+def test_the_init_probe_runs_and_shows_the_orthogonal_first_layer_preserves_norms():
+    """``studies/released/init_probe.py`` builds each seed's initial networks as a run does. With orthogonal
+    columns (gain sqrt(2)) the first layer maps every observation x to |W x| = sqrt(2) |x|, so its RMS
+    pre-activation is the same for every seed; normc's rows of norm 1 give a seed-dependent one."""
+    script = REPO / "studies" / "released" / "init_probe.py"
+    res = subprocess.run([sys.executable, str(script), "--seeds", "0,1"], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-3000:]
+    rows = [line.split(" | ") for line in res.stdout.splitlines() if line.startswith(("| normc", "| orthogonal"))]
+    assert len(rows) == 8  # 2 inits x 2 seeds x 2 observation sets
+    pre1 = {(r[0].strip("| "), r[1], i // 4): float(r[2]) for i, r in enumerate(rows)}
+    for where in (0, 1):
+        assert pre1[("orthogonal", "0", where)] == pre1[("orthogonal", "1", where)]
+        assert pre1[("normc", "0", where)] != pre1[("normc", "1", where)]

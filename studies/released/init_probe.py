@@ -1,0 +1,116 @@
+"""Issue 24: what differs between the released ``normc`` and the default orthogonal initial networks, per seed.
+
+No training: each protocol seed's initial networks are built exactly as a run builds them
+(``StackedPolicy.init_seed``: ``Agent`` after ``torch.manual_seed(seed)``) for both ``PPOConfig.init`` values,
+and read at two sets of observations of ``CarReleased-v0`` with the initial observation normalization
+(identity, clipped to +-obs_clip): the 153 test starts and the goal region (the first stage's starts lie
+there). Per network it prints:
+
+- ``pre1``, ``pre2``: the RMS pre-activation of the policy's hidden layers 1 and 2;
+- ``sat1``, ``sat2``: the fraction of hidden units with |tanh| > 0.9 (saturated: gradient below 0.19);
+- ``|mean|``: the RMS initial mean action (the initial action field; the noise has std 1);
+- ``V``: the critic's initial values, mean and spread (std) over the observations.
+
+These are the three properties the issue names (tanh saturation, the initial action field, the critic's initial
+values). Which of them decides a seed needs training runs; this script shows how the two inits differ in them.
+
+Usage::
+
+    python studies/released/init_probe.py [--task barc_bench/CarReleased-v0] [--seeds 0-4]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+# this folder's profile.py (the lanes' experiment list) would shadow the standard library's profile module,
+# which torch imports through cProfile
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from barc_bench.rl.agent import Agent  # noqa: E402
+from barc_bench.rl.config import PPOConfig  # noqa: E402
+
+TASK = "barc_bench/CarReleased-v0"
+
+
+def observations(task_id: str) -> dict[str, np.ndarray]:
+    """Observations at the test starts and at 200 states of the goal region (within the goal tolerances)."""
+    import gymnasium as gym
+
+    import barc_bench  # noqa: F401  (registers the tasks)
+
+    env = gym.make(task_id)
+    task = env.unwrapped.task
+    starts = task.test_starts()
+    rng = np.random.default_rng(0)
+    goal = np.zeros((200, starts.shape[1]))
+    pos_tol, th_tol, v_tol = task.tol
+    r, phi = pos_tol * np.sqrt(rng.random(200)), rng.uniform(-np.pi, np.pi, 200)
+    goal[:, 0], goal[:, 1] = r * np.cos(phi), r * np.sin(phi)
+    goal[:, 2] = task.goal[0] + rng.uniform(-th_tol, th_tol, 200)
+    goal[:, 3] = task.goal[1] + rng.uniform(-v_tol, v_tol, 200)
+    env.close()
+    return {"test starts": task.observation(starts), "goal region": task.observation(goal)}
+
+
+def initial_agent(seed: int, init: str, obs_dim: int, act_dim: int) -> Agent:
+    """The seed's initial networks, built as ``StackedPolicy.init_seed`` builds them."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        return Agent(obs_dim, act_dim, PPOConfig(init=init))
+
+
+@torch.no_grad()
+def properties(agent: Agent, obs: np.ndarray) -> dict[str, float]:
+    x = agent.norm(torch.as_tensor(obs, dtype=torch.float32))
+    net = agent.head.net
+    pre1 = net[0](x)
+    h1 = torch.tanh(pre1)
+    pre2 = net[2](h1)
+    h2 = torch.tanh(pre2)
+    mean = net[4](h2)
+    v = agent.value_net(torch.as_tensor(obs, dtype=torch.float32))[:, 0]
+    return {
+        "pre1": pre1.square().mean().sqrt().item(),
+        "pre2": pre2.square().mean().sqrt().item(),
+        "sat1": (h1.abs() > 0.9).float().mean().item(),
+        "sat2": (h2.abs() > 0.9).float().mean().item(),
+        "|mean|": mean.square().mean().sqrt().item(),
+        "V mean": v.mean().item(),
+        "V std": v.std().item(),
+    }
+
+
+def parse_seeds(text: str) -> list[int]:
+    if "-" in text:
+        a, b = (int(s) for s in text.split("-"))
+        return list(range(a, b + 1))
+    return [int(s) for s in text.split(",")]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--task", default=TASK)
+    ap.add_argument("--seeds", default="0-4")
+    args = ap.parse_args()
+    sets = observations(args.task)
+    obs_dim = next(iter(sets.values())).shape[1]
+    cols = ["pre1", "pre2", "sat1", "sat2", "|mean|", "V mean", "V std"]
+    for where, obs in sets.items():
+        print(f"\n{args.task}, initial networks at the {where} ({len(obs)} observations)\n")
+        print("| init | seed | " + " | ".join(cols) + " |")
+        print("|---|---:|" + "---:|" * len(cols))
+        for init in ("normc", "orthogonal"):
+            for seed in parse_seeds(args.seeds):
+                p = properties(initial_agent(seed, init, obs_dim, 2), obs)
+                print(f"| {init} | {seed} | " + " | ".join(f"{p[c]:.3f}" for c in cols) + " |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
