@@ -161,6 +161,35 @@ def test_normc_init_statistics():
         PPOConfig(init="xavier")
 
 
+def test_critic_init_splits_the_init_between_the_networks():
+    """critic_init initializes the value MLP alone: the policy's weights stay those of ``init`` (it is drawn
+    first), the critic's are those of the other init; None or init's own value changes nothing, and to_dict
+    leaves it out while None (earlier runs' config.json keep their content)."""
+
+    def build(**kw):
+        torch.manual_seed(3)
+        return {k: v.detach() for k, v in Agent(6, 2, PPOConfig(**kw)).state_dict().items()}
+
+    ortho, normc = build(), build(init="normc")
+    split = build(critic_init="normc")
+    for key in (k for k in split if k.startswith("head.")):
+        assert torch.equal(split[key], ortho[key]), key
+    w = split["value_net.net.2.weight"]
+    np.testing.assert_allclose(w.norm(dim=1).numpy(), 1.0, rtol=1e-5)  # normc's rows, not orthogonal's
+    assert not torch.allclose(w @ w.T, 2 * torch.eye(64), atol=1e-3)
+    for key, value in build(critic_init="orthogonal").items():
+        assert torch.equal(value, ortho[key]), key
+    assert not torch.equal(
+        build(init="normc", critic_init="orthogonal")["value_net.net.0.weight"], normc["value_net.net.0.weight"]
+    )
+    assert (
+        "critic_init" not in PPOConfig().to_dict()
+        and PPOConfig(critic_init="normc").to_dict()["critic_init"] == "normc"
+    )
+    with pytest.raises(ValueError, match="critic_init"):
+        PPOConfig(critic_init="xavier")
+
+
 def test_timeout_terminal_stops_the_bootstrap(monkeypatch):
     """With timeout_terminal the GAE sees horizon cuts as terminal; by default they bootstrap."""
     import barc_bench.rl.train as train

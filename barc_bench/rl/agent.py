@@ -86,7 +86,8 @@ class ValueNet(nn.Module):
     def __init__(self, norm: RunningNorm, obs_dim: int, cfg: PPOConfig):
         super().__init__()
         self.norm = norm
-        self.net = mlp([obs_dim, *cfg.hidden, 1], out_scale=1.0, init=cfg.init, normc_out=1.0)
+        init = cfg.init if cfg.critic_init is None else cfg.critic_init
+        self.net = mlp([obs_dim, *cfg.hidden, 1], out_scale=1.0, init=init, normc_out=1.0)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.net(self.norm(obs))

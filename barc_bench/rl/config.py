@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 INITS = ("orthogonal", "normc")
-LATER_OPTIONS = ("target_kl",)  # left out of to_dict while None
+LATER_OPTIONS = ("target_kl", "critic_init")  # left out of to_dict while None
 
 
 @dataclass
@@ -52,6 +52,9 @@ class PPOConfig:
     layers, 0.01 for the policy's mean layer and 1 for the value layer. "normc": the released code's (ppo1's
     ``normc_initializer``): Gaussian weights with each unit's incoming weight vector scaled to norm 1 in the
     hidden and value layers and to 0.01 in the mean layer."""
+    critic_init: str | None = None
+    """Initial weights of the value MLP alone, one of the ``init`` values. None (default): ``init``'s. Splits
+    the initialization between the two networks (issue 24: whose released normc init matters)."""
     log_extremes: bool = False
     """True: each round's PPO log also holds the largest magnitude of every sampled action component
     (``max_abs_action``, before the env's clipping) and observation component (``max_abs_obs``) over the
@@ -81,6 +84,8 @@ class PPOConfig:
             raise ValueError(f"PPO target_kl must be positive (or null: no early stop), got {self.target_kl!r}")
         if self.init not in INITS:
             raise ValueError(f"PPO init must be one of {INITS}, got {self.init!r}")
+        if self.critic_init is not None and self.critic_init not in INITS:
+            raise ValueError(f"PPO critic_init must be one of {INITS} (or null: init's), got {self.critic_init!r}")
         self.hidden = tuple(self.hidden)
 
     @property

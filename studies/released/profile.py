@@ -74,6 +74,16 @@ ABLATIONS: dict[str, Ablation] = {
     ),
     # the PPO group item by item: one released PPO item switched back at a time (ablate_ppo switched all four)
     "ablate_ppo_init": Ablation("PPO item: orthogonal init (sqrt(2) hidden, 0.01 mean layer)", BARC, _without("init")),
+    # the init item split by network (PPOConfig.critic_init): at initialization both inits give the same
+    # action field and critic scale; their hidden layers differ (studies/released/init_probe.py)
+    "ablate_ppo_init_policy": Ablation(
+        "PPO init, the policy's only: orthogonal policy, normc critic",
+        BARC,
+        {**PPO, "init": "orthogonal", "critic_init": "normc"},
+    ),
+    "ablate_ppo_init_critic": Ablation(
+        "PPO init, the critic's only: normc policy, orthogonal critic", BARC, {**PPO, "critic_init": "orthogonal"}
+    ),
     "ablate_ppo_adam": Ablation("PPO item: no Adam reset", BARC, _without("reset_adam")),
     "ablate_ppo_timeouts": Ablation("PPO item: bootstrapped timeouts", BARC, _without("timeout_terminal")),
     "ablate_ppo_envs": Ablation("PPO item: 16 envs of Car-v0's batch", BARC, _without("num_envs", "frames_per_iter")),
