@@ -10,19 +10,20 @@
 # its own venv, so that main's later changes cannot change them mid-run. Before training, a lane retrains the
 # first outer iteration of the five published barc_released records with that code (barc-bench verify
 # --retrain 1, on the CPU type that trained them): the experiments begun under older commits (68cead3,
-# f8e4b0a, 095f9f3) resume only if the code still gives their rows bit for bit.
+# f8e4b0a, 095f9f3, 0df5d8f) resume only if the code still gives their rows bit for bit.
 set -eu
 LANE=${1:?usage: studies/released/lane.sh ablate|run [--save]}
 case "$LANE" in
     # ablate_ppo last: its verdict is in (0 of 5 so far), and its seeds 2 and 3 would spend up to their 8 M
     # frames in a stage 0 that has not passed in 122 rounds (the released pass test has no round cap)
-    ablate) QUEUE="ablate_loop ablate_sampler ablate_ppo_adam ablate_ppo_timeouts ablate_ppo_envs ablate_env ablate_brs ablate_ppo" ;;
+    # the init item split by network (ablate_ppo_init_policy, _critic) after the table's items
+    ablate) QUEUE="ablate_loop ablate_sampler ablate_ppo_adam ablate_ppo_timeouts ablate_ppo_envs ablate_env ablate_brs ablate_ppo_init_policy ablate_ppo_init_critic ablate_ppo" ;;
     run) QUEUE="quad_released barc_released_goals" ;;
     *) echo "unknown lane '$LANE'; choose ablate or run" >&2; exit 2 ;;
 esac
 NAMES=${NAMES:-$QUEUE}
 REPO=$(cd "$(dirname "$0")/../.." && pwd)
-COMMIT=0df5d8f
+COMMIT=79961e9
 CODE=${CODE:-/work/released-code-$COMMIT}
 ROOT=${ROOT:-/work/runs/released}
 PROGRESS="$REPO/studies/released/progress"
