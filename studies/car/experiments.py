@@ -45,17 +45,19 @@ def study(
     hypothesis: str = "-",
     ppo: dict | None = None,
     curriculum_config: dict | None = None,
+    protocol: bool = False,
 ) -> Job:
     """One experiment of the study: a population on the study's budget (the car's 5 protocol seeds; the quad,
-    smaller, 3), its run folders ``ROOT/<name>/seed<k>``."""
+    smaller, 3), its run folders ``ROOT/<name>/seed<k>``. ``protocol``: the task's protocol budget instead (the
+    paper grid's: the car's 100 outer iterations and 8 M frames), where the grid's late collapses happened."""
     return Job(
         task,
         curriculum,
         seeds=(0, 1, 2) if task == QUAD else None,
         ppo=ppo or {},
         curriculum_config=curriculum_config or {},
-        max_iters=MAX_ITERS[curriculum],
-        max_frames=MAX_FRAMES,
+        max_iters=None if protocol else MAX_ITERS[curriculum],
+        max_frames=None if protocol else MAX_FRAMES,
         name=name,
         what=what,
         hypothesis=hypothesis,
@@ -170,6 +172,23 @@ EXPERIMENTS: dict[str, Job] = {
             what="PPO step size 1e-4 instead of 3e-4: against late collapses",
             hypothesis="H8",
             ppo={"lr": 1e-4},
+        ),
+        # the two guards at the protocol budget, against the grid's barc on Car-v0 (leaderboard/runs/reproduce/
+        # Car/barc: seed 3 peaked at 0.87 at outer iteration 46 and fell to 0.00 by 77, at 4.4 M frames)
+        *(
+            study(
+                f"{name}_protocol",
+                CAR,
+                "barc",
+                what=f"{what}, at the protocol budget (the grid's)",
+                hypothesis="H8",
+                ppo=ppo,
+                protocol=True,
+            )
+            for name, what, ppo in (
+                ("barc_target_kl", "PPO's epochs stop at approximate KL 0.02", {"target_kl": 0.02}),
+                ("barc_lr_1e-4", "PPO step size 1e-4", {"lr": 1e-4}),
+            )
         ),
         # the quadrotor, same spirit, smaller (3 seeds): hypotheses 3 and 4
         study("quad_barc_default", QUAD, "barc", what="quad: the default"),
