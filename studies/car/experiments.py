@@ -226,6 +226,12 @@ def read_logs(folder: Path) -> dict[int, list[dict]]:
     return {int(d.name[4:]): rows for d in sorted(folder.glob("seed*")) if (rows := read_log(d, missing_ok=True))}
 
 
+def percentile(xs: list[float], q: float) -> float:
+    import numpy as np
+
+    return float(np.percentile(xs, q)) if xs else float("nan")
+
+
 def summarize(root: Path) -> None:
     logs_dir = HERE / "logs"
     rows = []
@@ -248,6 +254,7 @@ def summarize(root: Path) -> None:
         cert = [r.get("certified_fraction") for rs in logs.values() for row in rs for r in row["round_log"]]
         cert = [c for c in cert if c is not None]
         passed = [r.get("passed") for rs in logs.values() for row in rs for r in row["round_log"] if "passed" in r]
+        ppo = [r["ppo"] for rs in logs.values() for row in rs for r in row["round_log"] if "ppo" in r]
         rows.append(
             {
                 "name": name,
@@ -261,13 +268,17 @@ def summarize(root: Path) -> None:
                 "solved": sum(f >= 0.95 for f in best),
                 "certified_fraction": sum(cert) / len(cert) if cert else None,
                 "round_pass_rate": sum(passed) / len(passed) if passed else None,
+                # PPO's step sizes over every round of every seed (issue 24's instability: KL up to 0.38)
+                "kl_p95": percentile([p["kl_approx"] for p in ppo], 95),
+                "clip_p95": percentile([p["clip_fraction"] for p in ppo], 95),
             }
         )
     (HERE / "summary.json").write_text(json.dumps(rows, indent=1) + "\n")
     lines = [
         "| experiment | hypothesis | change | seeds | final test success per seed | best | solved (>= 0.95) "
-        "| iterations | frames (M) | rounds passed | BRS samples certified |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| iterations | frames (M) | rounds passed | BRS samples certified | PPO KL, 95th pct. of rounds "
+        "| PPO clip fraction, 95th pct. |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         fmt = lambda xs: " ".join(f"{x:.2f}" for x in xs)  # noqa: E731
@@ -276,7 +287,8 @@ def summarize(root: Path) -> None:
             f"{fmt(r['best'])} | {r['solved']}/{len(r['seeds'])} | {' '.join(map(str, r['iterations']))} | "
             f"{sum(r['frames']) / len(r['frames']) / 1e6:.2f} | "
             f"{'-' if r['round_pass_rate'] is None else format(r['round_pass_rate'], '.2f')} | "
-            f"{'-' if r['certified_fraction'] is None else format(r['certified_fraction'], '.2f')} |"
+            f"{'-' if r['certified_fraction'] is None else format(r['certified_fraction'], '.2f')} | "
+            f"{r['kl_p95']:.3f} | {r['clip_p95']:.2f} |"
         )
     (HERE / "summary.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
