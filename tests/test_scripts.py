@@ -60,7 +60,7 @@ def _study_commands(study: str) -> list[list[str]]:
     return out
 
 
-@pytest.mark.parametrize("study", ["car/experiments.py", "released/profile.py"])
+@pytest.mark.parametrize("study", ["car/experiments.py", "released/experiments.py"])
 def test_study_commands_parse_into_valid_run_configs(study):
     for cmd in _study_commands(study):
         i = cmd.index("train")
@@ -121,7 +121,7 @@ def test_the_released_summary_reads_the_committed_runs(tmp_path):
     rows = {line.split(" | ")[0].strip("| `"): line for line in out.read_text().splitlines()[2:]}
     assert " 4 of 5 " in rows["barc_released"] and "0: **9** (0.61 M)" in rows["barc_released"]
     assert " 2 of 5 " in rows["ablate_ppo_init"]
-    assert set(rows) == set(runpy.run_path(str(script.parent / "profile.py"))["ABLATIONS"]) | {
+    assert set(rows) == set(runpy.run_path(str(script.parent / "experiments.py"))["ABLATIONS"]) | {
         "barc_released",
         "barc_released_goals",
         "quad_released",
@@ -141,3 +141,14 @@ def test_the_init_probe_runs_and_shows_the_orthogonal_first_layer_preserves_norm
     for where in (0, 1):
         assert pre1[("orthogonal", "0", where)] == pre1[("orthogonal", "1", where)]
         assert pre1[("normc", "0", where)] != pre1[("normc", "1", where)]
+
+
+def test_the_released_publish_refuses_ablations_and_unfinished_runs(tmp_path):
+    """``experiments.py publish`` puts only finished profile runs on the board: an ablation or a seed still
+    training is refused with its reason, and nothing is written."""
+    script = [sys.executable, str(REPO / "studies" / "released" / "experiments.py"), "publish", "--root", str(tmp_path)]
+    res = subprocess.run([*script, "--only", "ablate_loop"], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 1 and "ablate_loop is an ablation" in res.stderr, res.stderr[-2000:]
+    res = subprocess.run([*script, "--only", "quad_released"], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 1 and "seeds [0, 1, 2, 3, 4, 5, 6, 7, 8, 9] have not finished" in res.stderr, res.stderr
+    assert not any(tmp_path.iterdir())

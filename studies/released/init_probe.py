@@ -22,18 +22,12 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
-# this folder's profile.py (the lanes' experiment list) would shadow the standard library's profile module,
-# which torch imports through cProfile
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+import numpy as np
+import torch
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-
-from barc_bench.rl.agent import Agent  # noqa: E402
-from barc_bench.rl.config import PPOConfig  # noqa: E402
+from barc_bench.rl.agent import Agent
+from barc_bench.rl.config import PPOConfig
 
 TASK = "barc_bench/CarReleased-v0"
 

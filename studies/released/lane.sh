@@ -3,7 +3,7 @@
 #   studies/released/lane.sh LANE          start, or resume after a kill or on a fresh machine
 #   studies/released/lane.sh LANE --save   copy the lane's progress into studies/released/progress/ (config,
 #                                          log, checkpoint, first and last policy, train.out) to commit
-# A lane is a queue of studies/released/profile.py experiments, one process on one core (--threads 1):
+# A lane is a queue of studies/released/experiments.py experiments, one process on one core (--threads 1):
 #   ablate   the ablations of the released single goal (ablate.sh)
 #   run      the quad's released profile, then the car's five-goal population (run.sh)
 # NAMES="a b" replaces a lane's queue. Both lanes run the code of commit $COMMIT from one detached worktree with
@@ -63,7 +63,7 @@ export PYTHONPATH="$CODE" OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 OPENBLAS_NUM_THREA
 cd "$CODE"
 setsid nohup bash -c "
   .venv/bin/barc-bench verify leaderboard/results/CarReleased.jsonl --retrain 1 &&
-  .venv/bin/python studies/released/profile.py run --root '$ROOT' --only $NAMES" \
+  .venv/bin/python studies/released/experiments.py run --root '$ROOT' --only $NAMES" \
     >> "$ROOT/$LANE.out" 2>&1 < /dev/null &
 echo $! > "$PID"
 echo "lane $LANE started: pid $(cat "$PID"); queue log $ROOT/$LANE.out; runs $ROOT/<name>/seed<k>/log.jsonl"

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 24: the released profile's protocol-budget runs (studies/released/profile.py EXPERIMENTS), resumable:
+# Issue 24: the released profile's protocol-budget runs (studies/released/experiments.py EXPERIMENTS), resumable:
 #   studies/released/run.sh            start, or resume after a kill or on a fresh machine
 #   studies/released/run.sh --save     copy progress into studies/released/progress/ before a session ends
 #   1. quad_released        barc_bench/PlanarQuadReleased-v0, seeds 0-9, the quad's released profile

@@ -1,4 +1,4 @@
-"""The released profile's table (issue 24): per experiment of ``studies/released/profile.py``, per seed, when it
+"""The released profile's table (issue 24): per experiment of ``studies/released/experiments.py``, per seed, when it
 reached the task's solved threshold, its best test success within 30 outer iterations, and how many rounds its
 stages took, read from the run folders (log rows, and a run-open checkpoint for a stage still running).
 
@@ -20,7 +20,7 @@ from barc_bench.experiment.rundir import read_log
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
-PROFILE = runpy.run_path(str(HERE / "profile.py"))
+PROFILE = runpy.run_path(str(HERE / "experiments.py"))
 WITHIN = 30  # the claim's outer iterations
 COMMITTED = {"barc_released": REPO / "leaderboard" / "runs" / "released" / "CarReleased" / "barc"}
 

@@ -10,8 +10,9 @@ back to Car-v0's choice. The ablations of groups 1 and 2 are task variants (``Ca
 
 Usage::
 
-    python studies/released/profile.py list                  # the command lines
-    python studies/released/profile.py run --root /work/runs/released [--only NAME ...]
+    python studies/released/experiments.py list                  # the command lines
+    python studies/released/experiments.py run --root /work/runs/released [--only NAME ...]
+    python studies/released/experiments.py publish --only quad_released   # a finished profile run onto the board
 """
 
 from __future__ import annotations
@@ -135,9 +136,40 @@ def run(names: list[str], root: Path) -> int:
     return run_queue({name: command(name, root) for name in names}, root)
 
 
+REPO = Path(__file__).resolve().parents[2]
+
+
+def publish(names: list[str], root: Path, repo: Path = REPO) -> int:
+    """Publish finished profile experiments the benchmark's one way (:func:`barc_bench.benchmark.publish.publish`)
+    into ``leaderboard/runs/released/<Task>/barc`` (where ``barc_released`` went): config, log and the first,
+    solving and final policies of every seed, one record per final policy, then verify and rebuild the page.
+    Refuses ablations (they are not leaderboard methods) and an experiment with a seed still training. Returns
+    the number of records that do not verify."""
+    import tempfile
+
+    from barc_bench.benchmark.publish import is_finished
+    from barc_bench.benchmark.publish import publish as publish_jobs
+    from barc_bench.experiment.job import Job
+
+    jobs = []
+    for name in names:
+        if name not in EXPERIMENTS:
+            raise SystemExit(f"{name} is an ablation; only {list(EXPERIMENTS)} are published")
+        job = Job(EXPERIMENTS[name], "barc", ppo=PPO, curriculum_config=BARC)
+        open_seeds = [s for s in job.seed_list() if not is_finished(root / name / f"seed{s}")]
+        if open_seeds:
+            raise SystemExit(f"{name}: seeds {open_seeds} have not finished (under {root / name}); nothing published")
+        jobs.append((name, job))
+    with tempfile.TemporaryDirectory() as tmp:  # the sweep layout <Task>/barc over the lane's <name> folders
+        for name, job in jobs:
+            (Path(tmp) / job.folder()).parent.mkdir(parents=True, exist_ok=True)
+            (Path(tmp) / job.folder()).symlink_to((root / name).resolve())
+        return publish_jobs([job for _, job in jobs], Path(tmp), repo / "leaderboard", "runs/released", repo)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("action", choices=["list", "run"])
+    ap.add_argument("action", choices=["list", "run", "publish"])
     ap.add_argument("--only", nargs="*", help="experiment names (default: all, in order)")
     ap.add_argument("--root", type=Path, default=Path("/work/runs/released"))
     args = ap.parse_args()
@@ -150,6 +182,8 @@ def main() -> int:
         for n in names:
             print(n, " ".join(command(n, args.root)))
         return 0
+    if args.action == "publish":
+        return 1 if publish(names, args.root) else 0
     return run(names, args.root)
 
 
