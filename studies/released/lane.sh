@@ -23,7 +23,7 @@ case "$LANE" in
 esac
 NAMES=${NAMES:-$QUEUE}
 REPO=$(cd "$(dirname "$0")/../.." && pwd)
-COMMIT=79961e9
+COMMIT=c59c1b5
 CODE=${CODE:-/work/released-code-$COMMIT}
 ROOT=${ROOT:-/work/runs/released}
 PROGRESS="$REPO/studies/released/progress"
