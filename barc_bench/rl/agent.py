@@ -129,3 +129,11 @@ class Agent(nn.Module):
         """Mean action for a batch of observations (numpy in and out)."""
         loc, _ = self.head(torch.as_tensor(obs, dtype=torch.float32))
         return loc.numpy().astype(np.float64)
+
+
+def initial_agent(obs_dim: int, act_dim: int, cfg: PPOConfig, seed: int) -> Agent:
+    """Seed ``seed``'s initial networks: ``Agent`` built after ``torch.manual_seed(seed)``, leaving torch's global
+    RNG state as it was (a run's seeds start from these; ``StackedPolicy.init_seed``)."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        return Agent(obs_dim, act_dim, cfg)

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from barc_bench.rl.agent import Agent
+from barc_bench.rl.agent import Agent, initial_agent
 from barc_bench.rl.config import PPOConfig
 
 
@@ -283,11 +283,8 @@ class StackedPolicy:
         self.norms.refresh()
 
     def init_seed(self, k: int, seed: int) -> None:
-        """Seed ``k``'s initial networks: those of ``Agent`` built after ``torch.manual_seed(seed)``."""
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(seed)
-            agent = Agent(self.obs_dim, self.act_dim, self.cfg)
-        self.import_agent(k, agent.state_dict())
+        """Seed ``k``'s initial networks: those of :func:`~barc_bench.rl.agent.initial_agent`."""
+        self.import_agent(k, initial_agent(self.obs_dim, self.act_dim, self.cfg, seed).state_dict())
 
     @torch.no_grad()
     def act_deterministic(self, members: list[int], obs: torch.Tensor) -> torch.Tensor:

@@ -26,14 +26,16 @@ import argparse
 import numpy as np
 import torch
 
-from barc_bench.rl.agent import Agent
+from barc_bench.cli import seeds_arg
+from barc_bench.rl.agent import Agent, initial_agent
 from barc_bench.rl.config import PPOConfig
 
 TASK = "barc_bench/CarReleased-v0"
 
 
-def observations(task_id: str) -> dict[str, np.ndarray]:
-    """Observations at the test starts and at 200 states of the goal region (within the goal tolerances)."""
+def observations(task_id: str) -> tuple[dict[str, np.ndarray], int]:
+    """Observations at the test starts and at 200 states of the goal region (within the goal tolerances), and
+    the task's action dimension."""
     import gymnasium as gym
 
     import barc_bench  # noqa: F401  (registers the tasks)
@@ -48,15 +50,9 @@ def observations(task_id: str) -> dict[str, np.ndarray]:
     goal[:, 0], goal[:, 1] = r * np.cos(phi), r * np.sin(phi)
     goal[:, 2] = task.goal[0] + rng.uniform(-th_tol, th_tol, 200)
     goal[:, 3] = task.goal[1] + rng.uniform(-v_tol, v_tol, 200)
+    act_dim = env.action_space.shape[0]
     env.close()
-    return {"test starts": task.observation(starts), "goal region": task.observation(goal)}
-
-
-def initial_agent(seed: int, init: str, obs_dim: int, act_dim: int) -> Agent:
-    """The seed's initial networks, built as ``StackedPolicy.init_seed`` builds them."""
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(seed)
-        return Agent(obs_dim, act_dim, PPOConfig(init=init))
+    return {"test starts": task.observation(starts), "goal region": task.observation(goal)}, act_dim
 
 
 @torch.no_grad()
@@ -80,19 +76,12 @@ def properties(agent: Agent, obs: np.ndarray) -> dict[str, float]:
     }
 
 
-def parse_seeds(text: str) -> list[int]:
-    if "-" in text:
-        a, b = (int(s) for s in text.split("-"))
-        return list(range(a, b + 1))
-    return [int(s) for s in text.split(",")]
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--task", default=TASK)
-    ap.add_argument("--seeds", default="0-4")
+    ap.add_argument("--seeds", type=seeds_arg, default=seeds_arg("0-4"))
     args = ap.parse_args()
-    sets = observations(args.task)
+    sets, act_dim = observations(args.task)
     obs_dim = next(iter(sets.values())).shape[1]
     cols = ["pre1", "pre2", "sat1", "sat2", "|mean|", "V mean", "V std"]
     for where, obs in sets.items():
@@ -100,8 +89,8 @@ def main() -> int:
         print("| init | seed | " + " | ".join(cols) + " |")
         print("|---|---:|" + "---:|" * len(cols))
         for init in ("normc", "orthogonal"):
-            for seed in parse_seeds(args.seeds):
-                p = properties(initial_agent(seed, init, obs_dim, 2), obs)
+            for seed in args.seeds:
+                p = properties(initial_agent(obs_dim, act_dim, PPOConfig(init=init), seed), obs)
                 print(f"| {init} | {seed} | " + " | ".join(f"{p[c]:.3f}" for c in cols) + " |")
     return 0
 
