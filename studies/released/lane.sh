@@ -16,8 +16,9 @@ LANE=${1:?usage: studies/released/lane.sh ablate|run [--save]}
 case "$LANE" in
     # ablate_ppo last: its verdict is in (0 of 5 so far), and its seeds 2 and 3 would spend up to their 8 M
     # frames in a stage 0 that has not passed in 122 rounds (the released pass test has no round cap)
-    # the init item split by network (ablate_ppo_init_policy, _critic) after the table's items
-    ablate) QUEUE="ablate_loop ablate_sampler ablate_ppo_adam ablate_ppo_timeouts ablate_ppo_envs ablate_env ablate_brs ablate_ppo_init_policy ablate_ppo_init_critic ablate_ppo" ;;
+    # the env and BRS groups (rows of the item table) before the PPO group's sub-items, and the init item split
+    # by network (ablate_ppo_init_policy, _critic) after those
+    ablate) QUEUE="ablate_loop ablate_sampler ablate_ppo_adam ablate_env ablate_brs ablate_ppo_timeouts ablate_ppo_envs ablate_ppo_init_policy ablate_ppo_init_critic ablate_ppo" ;;
     run) QUEUE="quad_released barc_released_goals" ;;
     *) echo "unknown lane '$LANE'; choose ablate or run" >&2; exit 2 ;;
 esac
