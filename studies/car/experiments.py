@@ -157,6 +157,25 @@ EXPERIMENTS: dict[str, Job] = {
             hypothesis="H1+H3",
             curriculum_config={"sampler": "contour_edges"},
         ),
+        # the two released items whose ablation undid the released profile's result (studies/released:
+        # ablate_ppo_init and ablate_sampler, 2 of 5 each against 4 of 5), on the paper's car
+        study(
+            "barc_normc",
+            CAR,
+            "barc",
+            what="the released normc initialization (ppo1's) instead of orthogonal",
+            hypothesis="H5",
+            ppo={"init": "normc"},
+        ),
+        study(
+            "barc_normc_contour_edges",
+            CAR,
+            "barc",
+            what="the released normc initialization and the released contour_edges sampler together",
+            hypothesis="H3+H5",
+            ppo={"init": "normc"},
+            curriculum_config={"sampler": "contour_edges"},
+        ),
         study(
             "barc_target_kl",
             CAR,
