@@ -10,7 +10,8 @@
 # its own venv, so that main's later changes cannot change them mid-run. Before training, a lane retrains the
 # first outer iteration of the five published barc_released records with that code (barc-bench verify
 # --retrain 1, on the CPU type that trained them): the experiments begun under older commits (68cead3,
-# f8e4b0a, 095f9f3, 0df5d8f) resume only if the code still gives their rows bit for bit.
+# f8e4b0a, 095f9f3, 0df5d8f) resume only if the code still gives their rows bit for bit. VERIFY=0 skips that check:
+# only for a lane resumed from the same worktree on the machine whose last lane start passed it.
 set -eu
 LANE=${1:?usage: studies/released/lane.sh ablate|run [--save]}
 case "$LANE" in
@@ -62,8 +63,10 @@ if [ -f "$PID" ] && kill -0 "$(cat "$PID")" 2>/dev/null; then
 fi
 export PYTHONPATH="$CODE" OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MUJOCO_GL=egl
 cd "$CODE"
-setsid nohup bash -c "
-  .venv/bin/barc-bench verify leaderboard/results/CarReleased.jsonl --retrain 1 &&
+CHECK=".venv/bin/barc-bench verify leaderboard/results/CarReleased.jsonl --retrain 1 &&"
+[ "${VERIFY:-1}" = 0 ] && CHECK="echo 'verify skipped (VERIFY=0)' &&"
+setsid nohup nice -n "${NICE:-0}" bash -c "
+  $CHECK
   .venv/bin/python studies/released/experiments.py run --root '$ROOT' --only $NAMES" \
     >> "$ROOT/$LANE.out" 2>&1 < /dev/null &
 echo $! > "$PID"
