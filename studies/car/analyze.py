@@ -10,9 +10,10 @@ with the protocol's 100 test starts (at rest, behind the goal):
 - ``at rest``: fraction of selected starts with |v| < 0.1 m/s (the test starts all have v = 0),
 - ``in BRS``: fraction of test starts inside the BRS expanded from the last stage's starts.
 
-Writes ``studies/car/coverage.md`` (and prints it).
+Writes ``studies/car/coverage.md`` (and prints it), or ``--out FILE``.
 
-Usage: ``python studies/car/analyze.py [--root DIR]`` (default ``runs/car_study``, as in ``experiments.py``)
+Usage: ``python studies/car/analyze.py [--root DIR] [--out FILE]`` (default ``runs/car_study``, as in
+``experiments.py``); the released profile's runs: ``--root /work/runs/released --out studies/released/coverage.md``
 """
 
 from __future__ import annotations
@@ -82,6 +83,8 @@ def seed_stats(run: Path) -> dict | None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--root", type=Path, default=HERE.parent.parent / "runs" / "car_study")
+    ap.add_argument("--out", type=Path, default=HERE / "coverage.md")
+    ap.add_argument("--only", nargs="+", metavar="NAME", help="these experiment folders of --root (default: all)")
     args = ap.parse_args()
     lines = [
         "| experiment | seed | iterations | final (best) test success | selected starts | test starts covered "
@@ -89,7 +92,8 @@ def main() -> None:
         "| selected at rest | test starts in the last BRS |",
         "|---|---:|---:|---|---:|---:|---:|---|---:|---:|",
     ]
-    for exp in sorted(p for p in args.root.iterdir() if p.is_dir() and not p.name.startswith("quad_")):
+    folders = sorted(p for p in args.root.iterdir() if p.is_dir() and not p.name.startswith("quad_"))
+    for exp in [p for p in folders if args.only is None or p.name in args.only]:
         for run in sorted(exp.glob("seed*")):
             s = seed_stats(run)
             if s is None or "covered" not in s:
@@ -100,7 +104,7 @@ def main() -> None:
                 f"{s['reach90']:.2f} | {s['at_rest']:.2f} | "
                 f"{'-' if 'in_brs' not in s else format(s['in_brs'], '.2f')} |"
             )
-    (HERE / "coverage.md").write_text("\n".join(lines) + "\n")
+    args.out.write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 
