@@ -2,7 +2,7 @@
 
 For every experiment and seed of ``experiments.py`` with a checkpoint: the replay set ``old_starts`` (every
 start the curriculum selected, i.e. the policy mastered at the time) and the last stage's ``starts``, compared
-with the protocol's 100 test starts (at rest, behind the goal):
+with the task's test starts (Car-v0: the protocol's 100, at rest, behind the goal; CarReleased: 153):
 
 - ``covered``: fraction of test starts with a selected start near them (within 0.3 m, 0.3 rad and 0.3 m/s),
 - ``dist``: median distance (m) from a test start to the nearest selected start's position,
