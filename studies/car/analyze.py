@@ -93,6 +93,9 @@ def main() -> None:
         "|---|---:|---:|---|---:|---:|---:|---|---:|---:|",
     ]
     folders = sorted(p for p in args.root.iterdir() if p.is_dir() and not p.name.startswith("quad_"))
+    unknown = sorted(set(args.only or []) - {p.name for p in folders})
+    if unknown:
+        ap.error(f"--only: no car experiment folder {unknown} under {args.root}")
     for exp in [p for p in folders if args.only is None or p.name in args.only]:
         for run in sorted(exp.glob("seed*")):
             s = seed_stats(run)
