@@ -48,7 +48,7 @@ EXPERIMENTS: dict[str, str] = {
     "quad_released": "barc_bench/PlanarQuadReleased-v0",  # the quad's profile: its task side, BARC and PPO
 }
 # Ablations on the released single goal: one group of released items switched back to Car-v0's choice at a
-# time. The claim reads outer iterations 1-30, so they stop at 30.
+# time. The claim reads outer iterations 1-30, so they stop at 30, or at ABLATION_FRAMES.
 RELEASED = EXPERIMENTS["barc_released"]
 
 
@@ -104,6 +104,13 @@ ABLATIONS: dict[str, Ablation] = {
     ),
 }
 ABLATION_ITERS = 30
+# Since session 15, an ablation seed also stops at 4 M frames, half the car's protocol budget of 8 M. The released
+# pass test has no round cap, so a seed stuck in a stage otherwise runs to 8 M frames (100+ rounds, hours of a
+# core) without changing its ablation's verdict. No car seed of the profile or its ablations has solved after
+# 1.43 M frames (barc_released seed 1); ablate_ppo_init seed 0, which ran to 7.4 M, rose from 0.22 to 0.41 after
+# 4 M. The budget is a setting a resume may change (runconfig.CHANGEABLE): the log rows before it are unchanged,
+# and the ablations finished before session 15 keep the rows they ran to under 8 M.
+ABLATION_FRAMES = 4_000_000
 
 
 def seeds(task: str) -> str:
@@ -126,6 +133,7 @@ def command(name: str, root: Path) -> list[str]:
             ppo=ab.ppo,
             curriculum_config=ab.barc,
             max_iters=ABLATION_ITERS,
+            max_frames=ABLATION_FRAMES,
         )
     task = EXPERIMENTS[name]
     return train_command(task, "barc", seeds(task), root / name, threads=1, ppo=PPO, curriculum_config=BARC)

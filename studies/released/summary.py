@@ -32,14 +32,15 @@ def folder(name: str, root: Path) -> Path | None:
     return None
 
 
-def open_rounds(seed_dir: Path) -> int | None:
-    """Rounds done in the stage a run-open checkpoint holds (None: the last checkpoint ended an iteration)."""
+def open_stage(seed_dir: Path) -> tuple[int, int] | None:
+    """Rounds done in the stage a run-open checkpoint holds, and the frames spent up to its last round (None: the
+    last checkpoint ended an iteration)."""
     path = seed_dir / "checkpoint.pt"
     if not path.is_file():
         return None
     state = checkpoint.load(path, ("run", "run-open"), required=("iteration",))
     held = state.get("open")
-    return int(held["curriculum"]["rounds"]) if held else None
+    return (int(held["curriculum"]["rounds"]), int(state["trainer"]["frames"])) if held else None
 
 
 def seed_line(seed_dir: Path) -> dict:
@@ -47,11 +48,12 @@ def seed_line(seed_dir: Path) -> dict:
     first = [r for r in rows if r["iteration"] < WITHIN]
     solved = next((r for r in rows if r["solved"]), None)
     stages = [r["rounds"] for r in rows]
-    running = open_rounds(seed_dir)
+    held = open_stage(seed_dir)
+    running = held[0] if held else None
     return {
         "seed": int(seed_dir.name[4:]),
         "iterations": len(rows),
-        "frames": rows[-1]["frames"] if rows else None,
+        "frames": held[1] if held else (rows[-1]["frames"] if rows else None),
         "solved_at": None if solved is None else (solved["iteration"] + 1, solved["frames"]),
         "best": max((r["test_success"] for r in first), default=None),
         "final": rows[-1]["test_success"] if rows else None,
@@ -65,7 +67,8 @@ def _cell(line: dict) -> str:
     if line["solved_at"] is not None:
         it, frames = line["solved_at"]
         return f"**{it}** ({frames / 1e6:.2f} M)"
-    state = f"{line['iterations']} it." + (
+    frames = "" if line["frames"] is None else f", {line['frames'] / 1e6:.2f} M"
+    state = f"{line['iterations']} it.{frames}" + (
         f", stage {line['iterations']} at round {line['running']}" if line["running"] else ""
     )
     best = "-" if line["best"] is None else f"{line['best']:.2f}"
