@@ -6,30 +6,29 @@
 # A lane is a queue of studies/released/experiments.py experiments, one process on one core (--threads 1):
 #   ablate   the ablations of the released single goal (ablate.sh)
 #   run      the quad's released profile, then the car's five-goal population (run.sh)
-#   brs      the BRS group's ablation (ablate_brs), beside the other two where a core is free (since session 13)
+#   ablate2  a second ablation lane: the BRS group's (ablate_brs, on its own since session 13), then the init item
+#            split by network, beside the other two where a core is free (since session 15; "brs" before)
 # NAMES="a b" replaces a lane's queue. All lanes run the code of commit $COMMIT from one detached worktree with
 # its own venv, so that main's later changes cannot change them mid-run. Before training, a lane retrains the
 # first outer iteration of the five published barc_released records with that code (barc-bench verify
 # --retrain 1, on the CPU type that trained them): the experiments begun under older commits (68cead3,
-# f8e4b0a, 095f9f3, 0df5d8f) resume only if the code still gives their rows bit for bit. VERIFY=0 skips that check:
-# only for a lane resumed from the same worktree on the machine whose last lane start passed it.
+# f8e4b0a, 095f9f3, 0df5d8f, c59c1b5) resume only if the code still gives their rows bit for bit. VERIFY=0
+# skips that check: only for a lane resumed from the same worktree on the machine whose last lane start passed it.
 set -eu
-LANE=${1:?usage: studies/released/lane.sh ablate|run|brs [--save]}
+LANE=${1:?usage: studies/released/lane.sh ablate|run|ablate2 [--save]}
 case "$LANE" in
-    # ablate_ppo last: its verdict is in (0 of 5 so far), and its seeds 2 and 3 would spend up to their 8 M
-    # frames in a stage 0 that has not passed in 122 rounds (the released pass test has no round cap)
-    # the env and BRS groups (rows of the item table) before the PPO group's sub-items, and the init item split
-    # by network (ablate_ppo_init_policy, _critic) after those
-    # ablate_brs has a lane of its own: a second process on its seeds fails their folder locks, and a failure
-    # stops a lane, so it is in no other lane's queue
-    ablate) QUEUE="ablate_loop ablate_sampler ablate_ppo_adam ablate_env ablate_ppo_timeouts ablate_ppo_envs ablate_ppo_init_policy ablate_ppo_init_critic ablate_ppo" ;;
+    # the env group (a row of the item table) before the PPO group's single items; ablate_ppo last: its verdict
+    # is in (0 of 5). Each experiment is in one lane's queue only: a second process on its seeds fails their
+    # folder locks, and a failure stops a lane.
+    ablate) QUEUE="ablate_loop ablate_sampler ablate_ppo_adam ablate_env ablate_ppo_timeouts ablate_ppo_envs ablate_ppo" ;;
     run) QUEUE="quad_released barc_released_goals" ;;
-    brs) QUEUE="ablate_brs" ;;
-    *) echo "unknown lane '$LANE'; choose ablate, run or brs" >&2; exit 2 ;;
+    # the BRS group, then the init item split by network (ablate_ppo_init_policy, _critic)
+    ablate2) QUEUE="ablate_brs ablate_ppo_init_policy ablate_ppo_init_critic" ;;
+    *) echo "unknown lane '$LANE'; choose ablate, run or ablate2" >&2; exit 2 ;;
 esac
 NAMES=${NAMES:-$QUEUE}
 REPO=$(cd "$(dirname "$0")/../.." && pwd)
-COMMIT=c59c1b5
+COMMIT=3e44b8e
 CODE=${CODE:-/work/released-code-$COMMIT}
 ROOT=${ROOT:-/work/runs/released}
 PROGRESS="$REPO/studies/released/progress"
