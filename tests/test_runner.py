@@ -319,6 +319,28 @@ def test_resume_between_rounds_of_an_outer_iteration(tmp_path):
     assert torch.load(out / "checkpoint.pt", weights_only=True)["kind"] == "run"  # the run ended on an iteration
 
 
+def test_a_resume_that_lowers_the_frame_budget_below_an_open_stage_ends_that_stage(tmp_path):
+    """A run stopped in the middle of a stage and resumed with a frame budget it has already spent (max_frames is
+    a setting a resume may change) ends the stage where it stopped, without training: its row is the one a run
+    with that budget from the start writes, and the run is finished by the scoring's rule."""
+    from dataclasses import replace
+
+    from barc_bench.benchmark.publish import is_finished
+
+    two_rounds = 2 * TINY_PPO["frames_per_iter"]  # ppo_iters 1: one PPO batch per round
+    expected = [strip_timing(r) for r in _run(tmp_path / "budget", replace(BETWEEN_ROUNDS, max_frames=two_rounds))]
+    assert [(r["rounds"], r["frames"]) for r in expected] == [(2, two_rounds)]
+    out = tmp_path / "stopped"
+    _stop_after_rounds(out, BETWEEN_ROUNDS, 2)  # the protocol's budget: the stage goes on after round 2
+    assert read_log(out, missing_ok=True) == [] and not is_finished(out)
+    lowered = replace(BETWEEN_ROUNDS, max_frames=1)  # below the frames spent
+    rows = _run(out, lowered, resume=True)
+    assert [strip_timing(r) for r in rows] == expected
+    assert [strip_timing(r) for r in read_log(out)] == expected
+    assert torch.load(out / "checkpoint.pt", weights_only=True)["kind"] == "run" and is_finished(out)
+    assert _run(out, lowered, resume=True) == rows  # nothing left to do
+
+
 def test_an_open_iteration_checkpoint_is_refused_by_name_where_it_does_not_fit(tmp_path):
     """A between-rounds checkpoint of one run does not resume another (its config hash is checked as ever)."""
     cfg = BETWEEN_ROUNDS

@@ -188,8 +188,8 @@ class Population:
                 initial=sum(m.iteration for m in self.members),
                 desc=f"{self.members[0].config.curriculum} x{len(self.members)}",
             )
-        while self.active():
-            for j, row in self.round():
+        while self.active() or self._spent_open():
+            for j, row in self._close_spent() or self.round():
                 m = self.members[j]
                 if on_row is not None:
                     on_row(j, row)
@@ -237,6 +237,38 @@ class Population:
         for j in active:
             if j not in ended:
                 self._save_open(j)
+        return rows
+
+    def _spent_open(self) -> list[int]:
+        """Seeds resumed in the middle of an outer iteration whose frame budget is already spent (a resume that
+        lowered ``max_frames``, a setting a resume may change): their stage may not outlive the budget."""
+        return [
+            j
+            for j, m in enumerate(self.members)
+            if m.open is not None and m.iteration < m.config.max_iters and self.trainer.frames[j] >= m.config.max_frames
+        ]
+
+    def _close_spent(self) -> list[tuple[int, dict[str, Any]]]:
+        """End the outer iterations of :meth:`_spent_open` where they stopped, without training: the test starts
+        are evaluated with the policy of the stage's last round, and the row holds the frames spent, as when a
+        run spends its budget in the middle of a stage. Returns their log rows."""
+        spent = self._spent_open()
+        if not spent:
+            return []
+        for j in spent:
+            self.members[j].open.outer.close()
+        t0 = time.perf_counter()
+        tests = evaluate_population(
+            self.trainer.policy,
+            self.spec,
+            [(j, self.members[j].test_starts, self.members[j].goal, self.members[j].config.seed) for j in spent],
+        )
+        t_test = time.perf_counter() - t0
+        rows = []
+        for j, ev in zip(spent, tests, strict=True):
+            self.members[j].open.time["evaluation"] += t_test / len(spent)
+            self.members[j].open.time["total"] += t_test / len(spent)
+            rows.append((j, self._end_iteration(j, ev)))
         return rows
 
     def _request(self, j: int, own: dict[int, float]) -> Train:
