@@ -12,8 +12,9 @@
 # its own venv, so that main's later changes cannot change them mid-run. Before training, a lane retrains the
 # first outer iteration of the five published barc_released records with that code (barc-bench verify
 # --retrain 1, on the CPU type that trained them): the experiments begun under older commits (68cead3,
-# f8e4b0a, 095f9f3, 0df5d8f, c59c1b5, 3e44b8e) resume only if the code still gives their rows bit for bit. VERIFY=0
-# skips that check: only for a lane resumed from the same worktree on the machine whose last lane start passed it.
+# f8e4b0a, 095f9f3, 0df5d8f, c59c1b5, 3e44b8e) resume only if the code still gives their rows bit for bit.
+# VERIFY=0 skips that check: only for a lane resumed from the same worktree on the machine whose last lane start
+# passed it.
 set -eu
 LANE=${1:?usage: studies/released/lane.sh ablate|run|ablate2 [--save]}
 case "$LANE" in
