@@ -218,13 +218,7 @@ class Population:
         smaps = self._train(active, requests)
         rho_success = self._evaluate_rho(active, requests, smaps)
         ended = [j for i, j in enumerate(active) if self._answer(j, smaps[i], rho_success.get(i), own)]
-        t0 = time.perf_counter()
-        tests = evaluate_population(
-            self.trainer.policy,
-            self.spec,
-            [(j, self.members[j].test_starts, self.members[j].goal, self.members[j].config.seed) for j in ended],
-        )
-        t_test = time.perf_counter() - t0
+        tests, t_test = self._test(ended)
         # the round's wall time not spent in a seed's own curriculum work is split evenly
         shared = (time.perf_counter() - t_round - sum(own.values())) / len(active)
         for j in active:
@@ -248,6 +242,16 @@ class Population:
             if m.open is not None and m.iteration < m.config.max_iters and self.trainer.frames[j] >= m.config.max_frames
         ]
 
+    def _test(self, seeds: list[int]) -> tuple[list[Any], float]:
+        """The test-start evaluation of the seeds ``seeds`` (indices of the population), batched, and its time."""
+        t0 = time.perf_counter()
+        tests = evaluate_population(
+            self.trainer.policy,
+            self.spec,
+            [(j, self.members[j].test_starts, self.members[j].goal, self.members[j].config.seed) for j in seeds],
+        )
+        return tests, time.perf_counter() - t0
+
     def _close_spent(self) -> list[tuple[int, dict[str, Any]]]:
         """End the outer iterations of :meth:`_spent_open` where they stopped, without training: the test starts
         are evaluated with the policy of the stage's last round, and the row holds the frames spent, as when a
@@ -257,13 +261,7 @@ class Population:
             return []
         for j in spent:
             self.members[j].open.outer.close()
-        t0 = time.perf_counter()
-        tests = evaluate_population(
-            self.trainer.policy,
-            self.spec,
-            [(j, self.members[j].test_starts, self.members[j].goal, self.members[j].config.seed) for j in spent],
-        )
-        t_test = time.perf_counter() - t0
+        tests, t_test = self._test(spent)
         rows = []
         for j, ev in zip(spent, tests, strict=True):
             self.members[j].open.time["evaluation"] += t_test / len(spent)
