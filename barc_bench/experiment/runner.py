@@ -236,11 +236,8 @@ class Population:
     def _spent_open(self) -> list[int]:
         """Seeds resumed in the middle of an outer iteration whose frame budget is already spent (a resume that
         lowered ``max_frames``, a setting a resume may change): their stage may not outlive the budget."""
-        return [
-            j
-            for j, m in enumerate(self.members)
-            if m.open is not None and m.iteration < m.config.max_iters and self.trainer.frames[j] >= m.config.max_frames
-        ]
+        held = [j for j, m in enumerate(self.members) if m.open is not None and m.iteration < m.config.max_iters]
+        return [j for j in held if self.trainer.frames[j] >= self.members[j].config.max_frames]
 
     def _test(self, seeds: list[int]) -> tuple[list[Any], float]:
         """The test-start evaluation of the seeds ``seeds`` (indices of the population), batched, and its time."""
@@ -253,9 +250,8 @@ class Population:
         return tests, time.perf_counter() - t0
 
     def _close_spent(self) -> list[tuple[int, dict[str, Any]]]:
-        """End the outer iterations of :meth:`_spent_open` where they stopped, without training: the test starts
-        are evaluated with the policy of the stage's last round, and the row holds the frames spent, as when a
-        run spends its budget in the middle of a stage. Returns their log rows."""
+        """End the outer iterations of :meth:`_spent_open` where they stopped, without training, as when a run
+        spends its budget mid-stage: the last round's policy meets the test starts. Returns their log rows."""
         spent = self._spent_open()
         if not spent:
             return []
