@@ -8,6 +8,8 @@
 #   run      the quad's released profile, then the car's five-goal population (run.sh)
 #   ablate2  a second ablation lane: the BRS group's (ablate_brs, on its own since session 13), then the init item
 #            split by network, beside the other two where a core is free (since session 15; "brs" before)
+#   guards   issue 24's two PPO guards on Car-v0 at the protocol budget, from studies/car/experiments.py
+#            (since session 16): whether a KL stop or a lower step size stops the grid's late collapses
 # NAMES="a b" replaces a lane's queue. All lanes run the code of commit $COMMIT from one detached worktree with
 # its own venv, so that main's later changes cannot change them mid-run. Before training, a lane retrains the
 # first outer iteration of the five published barc_released records with that code (barc-bench verify
@@ -16,7 +18,8 @@
 # VERIFY=0 skips that check: only for a lane resumed from the same worktree on the machine whose last lane start
 # passed it.
 set -eu
-LANE=${1:?usage: studies/released/lane.sh ablate|run|ablate2 [--save]}
+LANE=${1:?usage: studies/released/lane.sh ablate|run|ablate2|guards [--save]}
+SCRIPT=studies/released/experiments.py
 case "$LANE" in
     # the env group (a row of the item table) before the PPO group's single items; ablate_ppo last: its verdict
     # is in (0 of 5). Each experiment is in one lane's queue only: a second process on its seeds fails their
@@ -25,7 +28,8 @@ case "$LANE" in
     run) QUEUE="quad_released barc_released_goals" ;;
     # the BRS group, then the init item split by network (ablate_ppo_init_policy, _critic)
     ablate2) QUEUE="ablate_brs ablate_ppo_init_policy ablate_ppo_init_critic" ;;
-    *) echo "unknown lane '$LANE'; choose ablate, run or ablate2" >&2; exit 2 ;;
+    guards) QUEUE="barc_target_kl_protocol barc_lr_1e-4_protocol"; SCRIPT=studies/car/experiments.py ;;
+    *) echo "unknown lane '$LANE'; choose ablate, run, ablate2 or guards" >&2; exit 2 ;;
 esac
 NAMES=${NAMES:-$QUEUE}
 REPO=$(cd "$(dirname "$0")/../.." && pwd)
@@ -71,7 +75,7 @@ CHECK=".venv/bin/barc-bench verify leaderboard/results/CarReleased.jsonl --retra
 [ "${VERIFY:-1}" = 0 ] && CHECK="echo 'verify skipped (VERIFY=0)' &&"
 setsid nohup nice -n "${NICE:-0}" bash -c "
   $CHECK
-  .venv/bin/python studies/released/experiments.py run --root '$ROOT' --only $NAMES" \
+  .venv/bin/python $SCRIPT run --root '$ROOT' --only $NAMES" \
     >> "$ROOT/$LANE.out" 2>&1 < /dev/null &
 echo $! > "$PID"
 echo "lane $LANE started: pid $(cat "$PID"); queue log $ROOT/$LANE.out; runs $ROOT/<name>/seed<k>/log.jsonl"
