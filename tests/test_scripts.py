@@ -98,12 +98,18 @@ def test_the_behaviour_check_passes_twice_the_same_code_and_fails_an_edited_row(
     assert res.returncode == 1 and "car_none: log rows differ" in res.stdout, res.stdout + res.stderr
 
 
-def test_the_seed_count_study_runs():
+def test_the_seed_count_study_reads_the_committed_runs(tmp_path):
+    """``studies/released/seeds.py`` over the committed runs: the profile's 4 of 5 with its Clopper-Pearson
+    interval, and the finished env ablation's 0 of 5 with its Fisher exact p-value against 4 of 5."""
+    script = REPO / "studies" / "released" / "seeds.py"
     res = subprocess.run(
-        [sys.executable, str(REPO / "studies" / "released" / "seeds.py")], capture_output=True, text=True, timeout=120
+        [sys.executable, str(script), "--root", str(tmp_path / "none")], capture_output=True, text=True, timeout=120
     )
     assert res.returncode == 0, res.stderr[-2000:]
-    assert "4/5: [0.28, 0.99]" in res.stdout  # the Clopper-Pearson interval of 4 solved seeds of 5
+    rows = {line.split()[0]: line.split()[1:] for line in res.stdout.splitlines() if line.startswith("  ")}
+    assert rows["barc_released"] == ["4/5", "[0.28,", "0.99]"], res.stdout
+    # 0 of 5 against 4 of 5: p = 2 * C(5,4) / C(10,4) = 10 / 210
+    assert rows["ablate_env"] == ["0/5", "[0.00,", "0.52]", f"{10 / 210:.3f}"], res.stdout
 
 
 def test_the_released_summary_reads_the_committed_runs(tmp_path):

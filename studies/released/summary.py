@@ -11,6 +11,8 @@ and, for the published ``barc_released``, ``leaderboard/runs/released/CarRelease
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import runpy
 import sys
 from pathlib import Path
@@ -50,16 +52,22 @@ def seed_line(seed_dir: Path) -> dict:
     stages = [r["rounds"] for r in rows]
     held = open_stage(seed_dir)
     running = held[0] if held else None
+    run = json.loads((seed_dir / "config.json").read_text())["run"] if (seed_dir / "config.json").is_file() else {}
+    frames = held[1] if held else (rows[-1]["frames"] if rows else None)
+    budget = (run.get("max_iters") or math.inf, run.get("max_frames") or math.inf)
+    ended = bool(rows) and not held and (len(rows) >= budget[0] or frames >= budget[1])
     return {
         "seed": int(seed_dir.name[4:]),
         "iterations": len(rows),
-        "frames": held[1] if held else (rows[-1]["frames"] if rows else None),
+        "frames": frames,
         "solved_at": None if solved is None else (solved["iteration"] + 1, solved["frames"]),
         "best": max((r["test_success"] for r in first), default=None),
         "final": rows[-1]["test_success"] if rows else None,
         "stage0": stages[0] if stages else None,
         "most_rounds": max([*stages, running or 0]) if stages or running else None,
         "running": running,
+        # the claim's verdict on this seed is known: solved within 30, past 30, or the run ended (its budget)
+        "decided": bool(solved and solved["iteration"] < WITHIN) or len(rows) >= WITHIN or ended,
     }
 
 
@@ -75,6 +83,16 @@ def _cell(line: dict) -> str:
     return f"no ({state}; best {best})"
 
 
+def seed_lines(name: str, root: Path) -> list[dict]:
+    """One ``seed_line`` per seed of experiment ``name`` (none where it has not run)."""
+    where = folder(name, root)
+    return [] if where is None else [seed_line(d) for d in sorted(where.glob("seed*"), key=lambda d: int(d.name[4:]))]
+
+
+def solved_within(lines: list[dict]) -> int:
+    return sum(1 for ln in lines if ln["solved_at"] and ln["solved_at"][0] <= WITHIN)
+
+
 def table(root: Path) -> str:
     names = [*PROFILE["EXPERIMENTS"], *PROFILE["ABLATIONS"]]
     out = [
@@ -83,13 +101,12 @@ def table(root: Path) -> str:
         "|---|---|---|---|---|---|---|",
     ]
     for name in names:
-        where = folder(name, root)
         what = PROFILE["ABLATIONS"][name].what if name in PROFILE["ABLATIONS"] else PROFILE["EXPERIMENTS"][name]
-        if where is None:
+        lines = seed_lines(name, root)
+        if not lines:
             out.append(f"| `{name}` | {what} | - | not run yet | | | |")
             continue
-        lines = [seed_line(d) for d in sorted(where.glob("seed*"), key=lambda d: int(d.name[4:]))]
-        within = sum(1 for ln in lines if ln["solved_at"] and ln["solved_at"][0] <= WITHIN)
+        within = solved_within(lines)
         cells = "; ".join(f"{ln['seed']}: {_cell(ln)}" for ln in lines)
         stage0 = ", ".join("-" if ln["stage0"] is None else str(ln["stage0"]) for ln in lines)
         most = ", ".join("-" if ln["most_rounds"] is None else str(ln["most_rounds"]) for ln in lines)
