@@ -4,6 +4,7 @@ test instead of rotting unseen. The numbers they print are not checked (timings 
 
 import json
 import runpy
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -110,6 +111,23 @@ def test_the_seed_count_study_reads_the_committed_runs(tmp_path):
     assert rows["barc_released"] == ["4/5", "[0.28,", "0.99]"], res.stdout
     # 0 of 5 against 4 of 5: p = 2 * C(5,4) / C(10,4) = 10 / 210
     assert rows["ablate_env"] == ["0/5", "[0.00,", "0.52]", f"{10 / 210:.3f}"], res.stdout
+
+
+def test_the_seed_count_study_marks_a_seed_without_its_verdict(tmp_path):
+    """A seed stopped before its 30 outer iterations and its budget (here: ablate_env seed 1's first 5 rows, no
+    checkpoint) leaves its experiment's count "so far"; the four finished seeds alone do not."""
+    src = REPO / "studies" / "released" / "progress" / "ablate_env"
+    for d in src.glob("seed*"):
+        shutil.copytree(d, tmp_path / "ablate_env" / d.name, ignore=shutil.ignore_patterns("policies"))
+    cut = tmp_path / "ablate_env" / "seed1"
+    (cut / "checkpoint.pt").unlink()
+    (cut / "log.jsonl").write_text("".join((cut / "log.jsonl").read_text().splitlines(keepends=True)[:5]))
+    script = REPO / "studies" / "released" / "seeds.py"
+    res = subprocess.run([sys.executable, str(script), "--root", str(tmp_path)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-2000:]
+    rows = {line.split()[0]: line.split()[1:] for line in res.stdout.splitlines() if line.startswith("  ")}
+    assert rows["ablate_env"][:2] == ["0/5", "so"], res.stdout
+    assert rows["ablate_loop"][:2] == ["5/5", "[0.48,"], res.stdout  # read from the committed copy: finished
 
 
 def test_the_released_summary_reads_the_committed_runs(tmp_path):
