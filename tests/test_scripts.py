@@ -99,35 +99,39 @@ def test_the_behaviour_check_passes_twice_the_same_code_and_fails_an_edited_row(
     assert res.returncode == 1 and "car_none: log rows differ" in res.stdout, res.stdout + res.stderr
 
 
-def test_the_seed_count_study_reads_the_committed_runs(tmp_path):
-    """``studies/released/seeds.py`` over the committed runs: the profile's 4 of 5 with its Clopper-Pearson
-    interval, and the finished env ablation's 0 of 5 with its Fisher exact p-value against 4 of 5."""
+def _seed_counts(root: Path) -> tuple[dict[str, list[str]], str]:
+    """``studies/released/seeds.py --root root``: its per-experiment rows (name -> the row's other fields), and
+    its output."""
     script = REPO / "studies" / "released" / "seeds.py"
     res = subprocess.run(
-        [sys.executable, str(script), "--root", str(tmp_path / "none")], capture_output=True, text=True, timeout=120
+        [sys.executable, str(script), "--root", str(root)], capture_output=True, text=True, timeout=120
     )
     assert res.returncode == 0, res.stderr[-2000:]
     rows = {line.split()[0]: line.split()[1:] for line in res.stdout.splitlines() if line.startswith("  ")}
-    assert rows["barc_released"] == ["4/5", "[0.28,", "0.99]"], res.stdout
+    return rows, res.stdout
+
+
+def test_the_seed_count_study_reads_the_committed_runs(tmp_path):
+    """``studies/released/seeds.py`` over the committed runs: the profile's 4 of 5 with its Clopper-Pearson
+    interval, and the finished env ablation's 0 of 5 with its Fisher exact p-value against 4 of 5."""
+    rows, out = _seed_counts(tmp_path / "none")
+    assert rows["barc_released"] == ["4/5", "[0.28,", "0.99]"], out
     # 0 of 5 against 4 of 5: p = 2 * C(5,4) / C(10,4) = 10 / 210
-    assert rows["ablate_env"] == ["0/5", "[0.00,", "0.52]", f"{10 / 210:.3f}"], res.stdout
+    assert rows["ablate_env"] == ["0/5", "[0.00,", "0.52]", f"{10 / 210:.3f}"], out
 
 
 def test_the_seed_count_study_marks_a_seed_without_its_verdict(tmp_path):
     """A seed stopped before its 30 outer iterations and its budget (here: ablate_env seed 1's first 5 rows, no
-    checkpoint) leaves its experiment's count "so far"; the four finished seeds alone do not."""
+    checkpoint) leaves its experiment's count "so far"; an experiment whose seeds all ended does not."""
     src = REPO / "studies" / "released" / "progress" / "ablate_env"
     for d in src.glob("seed*"):
         shutil.copytree(d, tmp_path / "ablate_env" / d.name, ignore=shutil.ignore_patterns("policies"))
     cut = tmp_path / "ablate_env" / "seed1"
     (cut / "checkpoint.pt").unlink()
     (cut / "log.jsonl").write_text("".join((cut / "log.jsonl").read_text().splitlines(keepends=True)[:5]))
-    script = REPO / "studies" / "released" / "seeds.py"
-    res = subprocess.run([sys.executable, str(script), "--root", str(tmp_path)], capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr[-2000:]
-    rows = {line.split()[0]: line.split()[1:] for line in res.stdout.splitlines() if line.startswith("  ")}
-    assert rows["ablate_env"][:2] == ["0/5", "so"], res.stdout
-    assert rows["ablate_loop"][:2] == ["5/5", "[0.48,"], res.stdout  # read from the committed copy: finished
+    rows, out = _seed_counts(tmp_path)
+    assert rows["ablate_env"][:2] == ["0/5", "so"], out
+    assert rows["ablate_loop"][:2] == ["5/5", "[0.48,"], out  # read from the committed copy: finished
 
 
 def test_the_released_summary_reads_the_committed_runs(tmp_path):
