@@ -78,6 +78,20 @@ def test_study_commands_parse_into_valid_run_configs(study):
             ).resolved()
 
 
+def test_the_car_study_measures_a_collapse_against_the_published_grid():
+    """The guards' table reads the largest fall below a seed's best; the reference row is the published paper
+    grid, whose seed 3 fell from 0.87 to 0.00 (the collapse the guards are tested against)."""
+    study = runpy.run_path(str(REPO / "studies" / "car" / "experiments.py"))
+    fall = study["largest_fall"]
+    assert fall([0.1, 0.87, 0.5, 0.0, 0.3]) == 0.87
+    assert fall([0.1, 0.2, 0.2, 0.9]) == 0.0
+    assert fall([0.5, 0.4, 0.8, 0.7]) == pytest.approx(0.1)
+    ((folder, _),) = study["REFERENCE"].values()
+    logs = study["read_logs"](folder)
+    assert sorted(logs) == [0, 1, 2, 3, 4]
+    assert fall([r["test_success"] for r in logs[3]]) >= 0.85
+
+
 @pytest.mark.slow
 def test_the_behaviour_check_passes_twice_the_same_code_and_fails_an_edited_row(tmp_path):
     script = [sys.executable, str(REPO / "studies" / "behaviour.py")]

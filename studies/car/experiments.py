@@ -251,19 +251,41 @@ def percentile(xs: list[float], q: float) -> float:
     return float(np.percentile(xs, q)) if xs else float("nan")
 
 
+def largest_fall(successes: list[float]) -> float:
+    """How far test success fell below the best it had reached before (0 when it never fell): the paper grid's
+    collapses (seed 3: 0.87 to 0.00) against the guards' swings."""
+    best, fall = float("-inf"), 0.0
+    for s in successes:
+        best = max(best, s)
+        fall = max(fall, best - s)
+    return fall
+
+
+# the runs the PPO guards at the protocol budget are read against: the paper grid's BaRC on Car-v0 (published by
+# `barc-bench reproduce car`), where seed 3 fell from 0.87 to 0.00; a row of the table, never trained here
+REFERENCE = {
+    "grid_barc (reference)": (
+        HERE.parent.parent / "leaderboard" / "runs" / "reproduce" / "Car" / "barc",
+        "the paper grid's BaRC on Car-v0 at the protocol budget (leaderboard/runs/reproduce)",
+    )
+}
+
+
 def summarize(root: Path) -> None:
     logs_dir = HERE / "logs"
     rows = []
-    for name, job in EXPERIMENTS.items():
+    sources = [(name, logs_dir / name, job.hypothesis, job.what) for name, job in EXPERIMENTS.items()]
+    sources += [(name, folder, "-", what) for name, (folder, what) in REFERENCE.items()]
+    for name, folder, hypothesis, what in sources:
         src = root / name
-        if src.is_dir():
+        if name in EXPERIMENTS and src.is_dir():
             for seed_dir in src.glob("seed*"):
                 dst = logs_dir / name / seed_dir.name
                 dst.mkdir(parents=True, exist_ok=True)
                 for f in ("config.json", "log.jsonl"):
                     if (seed_dir / f).is_file():
                         shutil.copy2(seed_dir / f, dst / f)
-        logs = read_logs(logs_dir / name)
+        logs = read_logs(folder)
         if not logs:
             continue
         final = [rs[-1]["test_success"] for rs in logs.values()]
@@ -277,11 +299,12 @@ def summarize(root: Path) -> None:
         rows.append(
             {
                 "name": name,
-                "hypothesis": job.hypothesis,
-                "what": job.what,
+                "hypothesis": hypothesis,
+                "what": what,
                 "seeds": sorted(logs),
                 "final": final,
                 "best": best,
+                "fall": [largest_fall([r["test_success"] for r in rs]) for rs in logs.values()],
                 "iterations": iters,
                 "frames": frames,
                 "solved": sum(f >= 0.95 for f in best),
@@ -294,16 +317,18 @@ def summarize(root: Path) -> None:
         )
     (HERE / "summary.json").write_text(json.dumps(rows, indent=1) + "\n")
     lines = [
-        "| experiment | hypothesis | change | seeds | final test success per seed | best | solved (>= 0.95) "
+        "| experiment | hypothesis | change | seeds | final test success per seed | best | largest fall below the best "
+        "| solved (>= 0.95) "
         "| iterations | frames (M) | rounds passed | BRS samples certified | PPO KL, 95th pct. of rounds "
         "| PPO clip fraction, 95th pct. |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         fmt = lambda xs: " ".join(f"{x:.2f}" for x in xs)  # noqa: E731
         lines.append(
             f"| {r['name']} | {r['hypothesis']} | {r['what']} | {len(r['seeds'])} | {fmt(r['final'])} | "
-            f"{fmt(r['best'])} | {r['solved']}/{len(r['seeds'])} | {' '.join(map(str, r['iterations']))} | "
+            f"{fmt(r['best'])} | {fmt(r['fall'])} | {r['solved']}/{len(r['seeds'])} | "
+            f"{' '.join(map(str, r['iterations']))} | "
             f"{sum(r['frames']) / len(r['frames']) / 1e6:.2f} | "
             f"{'-' if r['round_pass_rate'] is None else format(r['round_pass_rate'], '.2f')} | "
             f"{'-' if r['certified_fraction'] is None else format(r['certified_fraction'], '.2f')} | "
