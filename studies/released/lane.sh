@@ -8,8 +8,10 @@
 #   run      the quad's released profile, then the car's five-goal population (run.sh)
 #   ablate2  a second ablation lane: the BRS group's (ablate_brs, on its own since session 13), then the init item
 #            split by network, beside the other two where a core is free (since session 15; "brs" before)
-#   guards   issue 24's two PPO guards on Car-v0 at the protocol budget, from studies/car/experiments.py
-#            (since session 16): whether a KL stop or a lower step size stops the grid's late collapses
+#   guards   issue 24's KL-stop guard on Car-v0 at the protocol budget, from studies/car/experiments.py
+#            (since session 16): whether a KL stop stops the grid's late collapses
+#   guards2  the step-size guard (lr 1e-4) at the same budget, in a process of its own since session 17, so that
+#            the two guards take both cores once the ablations end
 # NAMES="a b" replaces a lane's queue. All lanes run the code of commit $COMMIT from one detached worktree with
 # its own venv, so that main's later changes cannot change them mid-run. Before training, a lane retrains the
 # first outer iteration of the five published barc_released records with that code (barc-bench verify
@@ -18,7 +20,7 @@
 # VERIFY=0 skips that check: only for a lane resumed from the same worktree on the machine whose last lane start
 # passed it.
 set -eu
-LANE=${1:?usage: studies/released/lane.sh ablate|run|ablate2|guards [--save]}
+LANE=${1:?usage: studies/released/lane.sh ablate|run|ablate2|guards|guards2 [--save]}
 SCRIPT=studies/released/experiments.py
 case "$LANE" in
     # the env group (a row of the item table) before the PPO group's single items; ablate_ppo last: its verdict
@@ -28,8 +30,9 @@ case "$LANE" in
     run) QUEUE="quad_released barc_released_goals" ;;
     # the BRS group, then the init item split by network (ablate_ppo_init_policy, _critic)
     ablate2) QUEUE="ablate_brs ablate_ppo_init_policy ablate_ppo_init_critic" ;;
-    guards) QUEUE="barc_target_kl_protocol barc_lr_1e-4_protocol"; SCRIPT=studies/car/experiments.py ;;
-    *) echo "unknown lane '$LANE'; choose ablate, run, ablate2 or guards" >&2; exit 2 ;;
+    guards) QUEUE="barc_target_kl_protocol"; SCRIPT=studies/car/experiments.py ;;
+    guards2) QUEUE="barc_lr_1e-4_protocol"; SCRIPT=studies/car/experiments.py ;;
+    *) echo "unknown lane '$LANE'; choose ablate, run, ablate2, guards or guards2" >&2; exit 2 ;;
 esac
 NAMES=${NAMES:-$QUEUE}
 REPO=$(cd "$(dirname "$0")/../.." && pwd)
