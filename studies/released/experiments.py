@@ -57,6 +57,7 @@ class Ablation(NamedTuple):
     barc: dict  # --curriculum-config
     ppo: dict  # --ppo
     task: str = RELEASED
+    seeds: str | None = None  # default: the task's protocol seeds
 
 
 def _without(*keys: str) -> dict:
@@ -102,6 +103,12 @@ ABLATIONS: dict[str, Ablation] = {
         PPO,
         "barc_bench/CarReleasedPaperBRS-v0",
     ),
+    # not an ablation: the full profile on five more seeds (session 17), at the ablations' budget (the claim reads
+    # outer iterations 1-30). barc_released's 4 of 5 has a 95 % interval of [0.28, 0.99]; seeds beyond the task's
+    # protocol seeds give no leaderboard rows, only a count.
+    "barc_released_seeds_5_9": Ablation(
+        "nothing: the full profile on seeds 5-9, beyond the task's protocol seeds", BARC, PPO, seeds="5-9"
+    ),
 }
 ABLATION_ITERS = 30
 # Since session 15, an ablation seed also stops at 4 M frames, half the car's protocol budget of 8 M. The released
@@ -127,7 +134,7 @@ def command(name: str, root: Path) -> list[str]:
         return train_command(
             ab.task,
             "barc",
-            seeds(ab.task),
+            ab.seeds or seeds(ab.task),
             root / name,
             threads=1,
             ppo=ab.ppo,

@@ -12,6 +12,9 @@
 #            (since session 16): whether a KL stop stops the grid's late collapses
 #   guards2  the step-size guard (lr 1e-4) at the same budget, in a process of its own since session 17, so that
 #            the two guards take both cores once the ablations end
+#   seeds    the full profile on seeds 5-9 (since session 17), with the worktree's code but main's experiments.py,
+#            where that experiment is defined (main's barc_bench is 0914d0e's but for a refactor of runner.py; a
+#            resume refuses a changed trajectory config, so later edits of main cannot change the run)
 # NAMES="a b" replaces a lane's queue. All lanes run the code of commit $COMMIT from one detached worktree with
 # its own venv, so that main's later changes cannot change them mid-run. Before training, a lane retrains the
 # first outer iteration of the five published barc_released records with that code (barc-bench verify
@@ -20,7 +23,7 @@
 # VERIFY=0 skips that check: only for a lane resumed from the same worktree on the machine whose last lane start
 # passed it.
 set -eu
-LANE=${1:?usage: studies/released/lane.sh ablate|run|ablate2|guards|guards2 [--save]}
+LANE=${1:?usage: studies/released/lane.sh ablate|run|ablate2|guards|guards2|seeds [--save]}
 SCRIPT=studies/released/experiments.py
 case "$LANE" in
     # the env group (a row of the item table) before the PPO group's single items; ablate_ppo last: its verdict
@@ -32,10 +35,12 @@ case "$LANE" in
     ablate2) QUEUE="ablate_brs ablate_ppo_init_policy ablate_ppo_init_critic" ;;
     guards) QUEUE="barc_target_kl_protocol"; SCRIPT=studies/car/experiments.py ;;
     guards2) QUEUE="barc_lr_1e-4_protocol"; SCRIPT=studies/car/experiments.py ;;
-    *) echo "unknown lane '$LANE'; choose ablate, run, ablate2, guards or guards2" >&2; exit 2 ;;
+    seeds) QUEUE="barc_released_seeds_5_9" ;;
+    *) echo "unknown lane '$LANE'; choose ablate, run, ablate2, guards, guards2 or seeds" >&2; exit 2 ;;
 esac
 NAMES=${NAMES:-$QUEUE}
 REPO=$(cd "$(dirname "$0")/../.." && pwd)
+[ "$LANE" = seeds ] && SCRIPT="$REPO/studies/released/experiments.py"
 COMMIT=0914d0e
 CODE=${CODE:-/work/released-code-$COMMIT}
 ROOT=${ROOT:-/work/runs/released}
