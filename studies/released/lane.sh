@@ -25,6 +25,7 @@
 set -eu
 LANE=${1:?usage: studies/released/lane.sh ablate|run|ablate2|guards|guards2|seeds [--save]}
 SCRIPT=studies/released/experiments.py
+REPO=$(cd "$(dirname "$0")/../.." && pwd)
 case "$LANE" in
     # the env group (a row of the item table) before the PPO group's single items; ablate_ppo last: its verdict
     # is in (0 of 5). Each experiment is in one lane's queue only: a second process on its seeds fails their
@@ -35,12 +36,10 @@ case "$LANE" in
     ablate2) QUEUE="ablate_brs ablate_ppo_init_policy ablate_ppo_init_critic" ;;
     guards) QUEUE="barc_target_kl_protocol"; SCRIPT=studies/car/experiments.py ;;
     guards2) QUEUE="barc_lr_1e-4_protocol"; SCRIPT=studies/car/experiments.py ;;
-    seeds) QUEUE="barc_released_seeds_5_9" ;;
+    seeds) QUEUE="barc_released_seeds_5_9"; SCRIPT="$REPO/studies/released/experiments.py" ;;
     *) echo "unknown lane '$LANE'; choose ablate, run, ablate2, guards, guards2 or seeds" >&2; exit 2 ;;
 esac
 NAMES=${NAMES:-$QUEUE}
-REPO=$(cd "$(dirname "$0")/../.." && pwd)
-[ "$LANE" = seeds ] && SCRIPT="$REPO/studies/released/experiments.py"
 COMMIT=0914d0e
 CODE=${CODE:-/work/released-code-$COMMIT}
 ROOT=${ROOT:-/work/runs/released}
