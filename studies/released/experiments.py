@@ -58,6 +58,7 @@ class Ablation(NamedTuple):
     ppo: dict  # --ppo
     task: str = RELEASED
     seeds: str | None = None  # default: the task's protocol seeds
+    frames: int | None = 4_000_000  # the frame budget per seed (ABLATION_FRAMES); None: the task's protocol budget
 
 
 def _without(*keys: str) -> dict:
@@ -103,11 +104,12 @@ ABLATIONS: dict[str, Ablation] = {
         PPO,
         "barc_bench/CarReleasedPaperBRS-v0",
     ),
-    # not an ablation: the full profile on five more seeds (session 17), at the ablations' budget (the claim reads
-    # outer iterations 1-30). barc_released's 4 of 5 has a 95 % interval of [0.28, 0.99]; seeds beyond the task's
-    # protocol seeds give no leaderboard rows, only a count.
+    # not an ablation: the full profile on five more seeds (session 17), at 30 outer iterations (the claim reads
+    # outer iterations 1-30) and barc_released's budget of 8 M frames (session 18; it ran to 4 M until then, when
+    # seeds 5, 7 and 9 had spent them before outer iteration 30). barc_released's 4 of 5 has a 95 % interval of
+    # [0.28, 0.99]; seeds beyond the task's protocol seeds give no leaderboard rows, only a count.
     "barc_released_seeds_5_9": Ablation(
-        "nothing: the full profile on seeds 5-9, beyond the task's protocol seeds", BARC, PPO, seeds="5-9"
+        "nothing: the full profile on seeds 5-9, beyond the task's protocol seeds", BARC, PPO, seeds="5-9", frames=None
     ),
 }
 ABLATION_ITERS = 30
@@ -117,7 +119,7 @@ ABLATION_ITERS = 30
 # 1.43 M frames (barc_released seed 1); ablate_ppo_init seed 0, which ran to 7.4 M, rose from 0.22 to 0.41 after
 # 4 M. The budget is a setting a resume may change (runconfig.CHANGEABLE): the log rows before it are unchanged,
 # and the ablations finished before session 15 keep the rows they ran to under 8 M.
-ABLATION_FRAMES = 4_000_000
+ABLATION_FRAMES = Ablation._field_defaults["frames"]
 
 
 def seeds(task: str) -> str:
@@ -140,7 +142,7 @@ def command(name: str, root: Path) -> list[str]:
             ppo=ab.ppo,
             curriculum_config=ab.barc,
             max_iters=ABLATION_ITERS,
-            max_frames=ABLATION_FRAMES,
+            max_frames=ab.frames,
         )
     task = EXPERIMENTS[name]
     return train_command(task, "barc", seeds(task), root / name, threads=1, ppo=PPO, curriculum_config=BARC)
