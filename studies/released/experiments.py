@@ -142,7 +142,8 @@ def command(name: str, root: Path) -> list[str]:
             ppo=ab.ppo,
             curriculum_config=ab.barc,
             max_iters=ABLATION_ITERS,
-            max_frames=ab.frames,
+            # explicit even at the protocol budget: a resume keeps a stored budget that its command line leaves out
+            max_frames=ab.frames if ab.frames is not None else load_spec(ab.task)["protocol"]["max_frames"],
         )
     task = EXPERIMENTS[name]
     return train_command(task, "barc", seeds(task), root / name, threads=1, ppo=PPO, curriculum_config=BARC)
