@@ -52,13 +52,22 @@ EXPERIMENTS: dict[str, str] = {
 RELEASED = EXPERIMENTS["barc_released"]
 
 
+# Since session 15, an ablation seed also stops at 4 M frames, half the car's protocol budget of 8 M. The released
+# pass test has no round cap, so a seed stuck in a stage otherwise runs to 8 M frames (100+ rounds, hours of a
+# core) without changing its ablation's verdict. No car seed of the profile or its ablations has solved after
+# 1.68 M frames (barc_released_seeds_5_9 seed 6); ablate_ppo_init seed 0, which ran to 7.4 M, rose from 0.22 to
+# 0.41 after 4 M. The budget is a setting a resume may change (runconfig.CHANGEABLE): the log rows before it are
+# unchanged, and the ablations finished before session 15 keep the rows they ran to under 8 M.
+ABLATION_FRAMES = 4_000_000
+
+
 class Ablation(NamedTuple):
     what: str  # what is switched back
     barc: dict  # --curriculum-config
     ppo: dict  # --ppo
     task: str = RELEASED
     seeds: str | None = None  # default: the task's protocol seeds
-    frames: int | None = 4_000_000  # the frame budget per seed (ABLATION_FRAMES); None: the task's protocol budget
+    frames: int | None = ABLATION_FRAMES  # the frame budget per seed; None: the task's protocol budget
 
 
 def _without(*keys: str) -> dict:
@@ -113,13 +122,6 @@ ABLATIONS: dict[str, Ablation] = {
     ),
 }
 ABLATION_ITERS = 30
-# Since session 15, an ablation seed also stops at 4 M frames, half the car's protocol budget of 8 M. The released
-# pass test has no round cap, so a seed stuck in a stage otherwise runs to 8 M frames (100+ rounds, hours of a
-# core) without changing its ablation's verdict. No car seed of the profile or its ablations has solved after
-# 1.68 M frames (barc_released_seeds_5_9 seed 6); ablate_ppo_init seed 0, which ran to 7.4 M, rose from 0.22 to
-# 0.41 after 4 M. The budget is a setting a resume may change (runconfig.CHANGEABLE): the log rows before it are
-# unchanged, and the ablations finished before session 15 keep the rows they ran to under 8 M.
-ABLATION_FRAMES = Ablation._field_defaults["frames"]
 
 
 def seeds(task: str) -> str:
