@@ -116,7 +116,8 @@ ABLATIONS: dict[str, Ablation] = {
     # not an ablation: the full profile on five more seeds (session 17), at 30 outer iterations (the claim reads
     # outer iterations 1-30) and barc_released's budget of 8 M frames (session 18; it ran to 4 M until then, when
     # seeds 5, 7 and 9 had spent them before outer iteration 30). barc_released's 4 of 5 has a 95 % interval of
-    # [0.28, 0.99]; seeds beyond the task's protocol seeds give no leaderboard rows, only a count.
+    # [0.28, 0.99]; seeds beyond the task's protocol seeds give no leaderboard rows, only a count. Finished in
+    # session 19: 1 of 5 (seed 6 at 28), so 5 of 10 with seeds 0-4.
     "barc_released_seeds_5_9": Ablation(
         "nothing: the full profile on seeds 5-9, beyond the task's protocol seeds", BARC, PPO, seeds="5-9", frames=None
     ),
