@@ -114,7 +114,8 @@ def build_agent_record(
 
     ``frames`` (environment frames of training) and ``cpu_hours`` are the submitter's declaration, recorded as
     such under ``agent.declared``; ``source`` is a commit or URL of the method."""
-    from barc_bench.benchmark.scoring import git_commit, machine, versions
+    from barc_bench.benchmark.scoring import machine, versions
+    from barc_bench.experiment.rundir import git_commit
     from barc_bench.rl.mlp_file import FORMAT, file_sha256, load_mlp
 
     if not is_agent_method(method):

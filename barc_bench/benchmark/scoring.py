@@ -17,7 +17,6 @@ from __future__ import annotations
 import datetime as _dt
 import os
 import platform
-import subprocess
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -27,9 +26,8 @@ import numpy as np
 from barc_bench import numerics
 from barc_bench.benchmark.protocol import benchmark_task, method_name, protocol_starts
 from barc_bench.benchmark.results import append_record, validate_record
-from barc_bench.experiment.rundir import EvaluationError, first_solving_row, load_policy, read_log
+from barc_bench.experiment.rundir import EvaluationError, first_solving_row, git_commit, load_policy, read_log
 from barc_bench.experiment.runner import stops
-from barc_bench.specbase import SOURCE_ROOT
 
 
 def default_results_dir() -> Path:
@@ -64,24 +62,6 @@ def versions() -> dict[str, str]:
         "gymnasium": gymnasium.__version__,
         "numpy": np.__version__,
     }
-
-
-def git_commit(root: Path = SOURCE_ROOT) -> str:
-    """HEAD of the checkout at ``root`` ("-dirty" if tracked files changed), "unknown" outside git."""
-    try:
-        head = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10, check=True
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True,
-            text=True,
-            timeout=10,
-            check=True,
-        ).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return f"{head}-dirty" if dirty else head or "unknown"
 
 
 def machine() -> dict[str, Any]:

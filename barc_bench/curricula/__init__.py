@@ -7,7 +7,7 @@ and the figures all read it. Adding a curriculum is one module here plus one ent
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
@@ -21,13 +21,19 @@ if TYPE_CHECKING:
 @dataclass(frozen=True)
 class CurriculumEntry:
     """One registered curriculum: how to import its class and config dataclass (``load``, called on use: the
-    curricula import torch, the CLI's choices must not) and how pages and figures name it."""
+    curricula import torch, the CLI's choices must not) and how pages and figures name it.
+
+    A *named configuration* (``fixed_ppo`` or ``fixed_config`` not empty) is a curriculum with settings that
+    belong to its name: a run of it has exactly these PPO and curriculum settings (it refuses other overrides),
+    so its records on the board stand for one configuration."""
 
     name: str
     load: Callable[[], tuple[type[Curriculum], type]]
     label: str  # figure legends
     description: str  # the leaderboard page
     colour: str  # matplotlib colour on figures
+    fixed_ppo: dict[str, Any] = field(default_factory=dict)  # PPOConfig settings of a named configuration
+    fixed_config: dict[str, Any] = field(default_factory=dict)  # its curriculum config settings
 
     @property
     def cls(self) -> type[Curriculum]:
@@ -56,6 +62,16 @@ def _none() -> tuple[type[Curriculum], type]:
     return NoCurriculum, NoneConfig
 
 
+# ppo1's learner as the released code ran it (original_code_facts.md section 4.1), where PPOConfig's defaults
+# differ: one env with 2048-frame batches, Adam reset at every TrainPolicy, timeouts terminal, normc init.
+RELEASED_PPO: dict[str, Any] = {
+    "num_envs": 1,
+    "frames_per_iter": 2048,
+    "reset_adam": True,
+    "timeout_terminal": True,
+    "init": "normc",
+}
+
 CURRICULA: dict[str, CurriculumEntry] = {
     e.name: e
     for e in (
@@ -80,6 +96,27 @@ CURRICULA: dict[str, CurriculumEntry] = {
             "PPO only (from the task's own starts)",
             "tab:green",
         ),
+        CurriculumEntry(
+            "barc-released",
+            _barc,
+            "BaRC as released",
+            "BaRC as the authors' code released it: the contour_edges sampler, the selected-fraction pass test "
+            "with no round cap, and ppo1's learner (one env of 2048 frames, Adam reset per TrainPolicy, terminal "
+            "timeouts, normc init)",
+            "tab:purple",
+            fixed_ppo=RELEASED_PPO,
+            fixed_config={"sampler": "contour_edges", "pass_criterion": "selected", "max_rounds": 0},
+        ),
+        CurriculumEntry(
+            "barc-reference",
+            _barc,
+            "BaRC (reference)",
+            "BaRC as released with Algorithm 1's pass test: the contour_edges sampler and ppo1's learner as "
+            "released; a stage passes when Evaluate(rho) >= C_pass, at most 10 TrainPolicy rounds",
+            "tab:cyan",
+            fixed_ppo=RELEASED_PPO,
+            fixed_config={"sampler": "contour_edges"},
+        ),
     )
 }
 NAMES = tuple(CURRICULA)  # in page and figure order
@@ -91,11 +128,28 @@ def entry(name: str) -> CurriculumEntry:
     return CURRICULA[name]
 
 
+def fixed_settings(name: str, given: dict[str, Any] | None, fixed: dict[str, Any], what: str) -> dict[str, Any]:
+    """``given`` overrides of a run of curriculum ``name`` merged over the settings its name fixes (``fixed``:
+    ``fixed_ppo`` or ``fixed_config``); a named configuration refuses any other setting."""
+    given = dict(given or {})
+    if fixed:
+        other = {k: v for k, v in given.items() if k not in fixed or fixed[k] != v}
+        if other:
+            raise ValueError(
+                f"{name} is a named configuration: its {what} settings are fixed ({fixed}), got {other}; "
+                f"train its base curriculum with overrides instead"
+            )
+    return {**fixed, **given}
+
+
 def build_curriculum_config(name: str, config: dict | None = None) -> Any:
     """The config dataclass of curriculum ``name`` from overrides; bad keys, types or sizes fail here."""
     from barc_bench.spec import build_config
 
-    cfg = build_config(entry(name).config, dict(config or {}), f"{name} curriculum config")
+    e = entry(name)
+    cfg = build_config(
+        e.config, fixed_settings(name, config, e.fixed_config, "curriculum"), f"{name} curriculum config"
+    )
     for key in ("n_new", "n_old", "ppo_iters", "brownian_steps", "visited"):
         if hasattr(cfg, key) and getattr(cfg, key) < (1 if key in ("ppo_iters", "n_new", "visited") else 0):
             raise ValueError(f"{name} curriculum config key {key!r} is {getattr(cfg, key)}: too small")
@@ -109,4 +163,13 @@ def make_curriculum(
     return entry(name).cls(spec, task, build_curriculum_config(name, config), rng)
 
 
-__all__ = ["CURRICULA", "NAMES", "CurriculumEntry", "build_curriculum_config", "entry", "make_curriculum"]
+__all__ = [
+    "CURRICULA",
+    "NAMES",
+    "RELEASED_PPO",
+    "CurriculumEntry",
+    "build_curriculum_config",
+    "entry",
+    "fixed_settings",
+    "make_curriculum",
+]

@@ -33,6 +33,9 @@ class Job:
     """Outer iterations per seed at most; None: the task's protocol budget."""
     max_frames: int | None = None
     """Environment frames per seed at most; None: the task's protocol budget."""
+    portable: bool = False
+    """Train with CPU-independent kernels (``--portable``), so that ``verify --retrain`` binds its records on
+    any CPU."""
     name: str | None = None
     """Folder of its run folders under a root; None: the sweep layout ``<task name>/<curriculum>``."""
     what: str = ""
@@ -56,18 +59,20 @@ class Job:
         """The run folder of ``seed`` under ``root``."""
         return Path(root) / self.folder() / f"seed{seed}"
 
-    def command(self, root: Path, threads: int = 1) -> list[str]:
-        """The ``barc-bench train --resume`` command line that trains the job into ``root``."""
+    def command(self, root: Path, threads: int = 1, seeds: list[int] | None = None) -> list[str]:
+        """The ``barc-bench train --resume`` command line that trains the job (or ``seeds`` of it: a seed trains
+        bit-identically alone and in a population) into ``root``."""
         from barc_bench.experiment.sweep import train_command
 
         return train_command(
             self.task,
             self.curriculum,
-            self.seed_list(),
+            self.seed_list() if seeds is None else seeds,
             Path(root) / self.folder(),
             threads=threads,
             ppo=self.ppo,
             curriculum_config=self.curriculum_config,
             max_iters=self.max_iters,
             max_frames=self.max_frames,
+            portable=self.portable,
         )

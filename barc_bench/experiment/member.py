@@ -34,7 +34,8 @@ def _set_rng_state(g: np.random.Generator, state: dict) -> None:
 if TYPE_CHECKING:
     from barc_bench.rl.train import PopulationTrainer
 
-RUN_FILES = ("config.json", "log.jsonl", "checkpoint.pt", "policies", "train.out", LOCK_NAME := ".lock")
+RUN_FILES = ("config.json", "log.jsonl", "checkpoint.pt", "policies", "states", "train.out", LOCK_NAME := ".lock")
+STATES = "states"  # states/iter_NNNN.pt: the full state at the end of each outer iteration (its checkpoint)
 
 
 class RunLockedError(ValueError):
@@ -60,6 +61,7 @@ class Member:
         self.lock = rundir.FolderLock(self.out / LOCK_NAME, busy, RunLockedError).acquire()
         with self.lock.released_on_error():
             self.changes: list[dict[str, Any]] = []
+            self.starts: list[dict[str, Any]] = []  # config.json's record of every start and resume
             if resume and (self.out / "config.json").is_file():
                 self.config, self.stored_hash = self._resumed_config(config, mine, allow_changes)
             else:
@@ -89,6 +91,7 @@ class Member:
             stored = json.loads(cfg_path.read_text())
             stored_cfg = RunConfig(**stored["run"])
             self.changes = list(stored.get("changes", []))
+            self.starts = list(stored.get("starts", []))
         except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as exc:
             raise ValueError(f"{cfg_path}: malformed run config ({type(exc).__name__}: {exc})") from None
         stored_hash = config_hash(stored_cfg)
@@ -127,6 +130,8 @@ class Member:
         held = [n for n in ("config.json", "log.jsonl", "checkpoint.pt") if (self.out / n).exists()]
         if (self.out / "policies").is_dir() and any((self.out / "policies").iterdir()):
             held.append("policies/")
+        if (self.out / STATES).is_dir() and any((self.out / STATES).iterdir()):
+            held.append(f"{STATES}/")
         if held:
             raise ValueError(
                 f"{self.out} already holds a run ({', '.join(held)}); pass --resume to continue it, or "
@@ -150,7 +155,7 @@ class Member:
 
     def _clean_temporaries(self) -> None:
         """Temporary files of atomic writes that a killed process left behind (no writer holds them now)."""
-        for folder in (self.out, self.out / "policies"):
+        for folder in (self.out, self.out / "policies", self.out / STATES):
             if folder.is_dir():
                 for tmp in folder.glob(checkpoint.TEMP_GLOB):
                     tmp.unlink(missing_ok=True)
@@ -206,8 +211,20 @@ class Member:
         self.last_row = last_row if isinstance(last_row, dict) else None
         self.truncate_log(self.iteration, last_row)
         if state["kind"] == "run" and isinstance(last_row, dict) and last_row.get("iteration") == self.iteration - 1:
+            if not self.state_path(self.iteration - 1).is_file():  # killed after the checkpoint
+                self.save_state(self.iteration - 1)
             if not self.policy_path(self.iteration - 1).is_file():  # killed after the checkpoint
                 self.save_policy(trainer, j, last_row)  # the restored weights are that iteration's
+
+    def state_path(self, iteration: int) -> Path:
+        return self.out / STATES / f"iter_{iteration:04d}.pt"
+
+    def save_state(self, iteration: int) -> None:
+        """Keep the checkpoint just written, the state at the end of outer iteration ``iteration``: any one
+        iteration of the run can then be retrained from the state before it and compared bit for bit."""
+        path = self.state_path(iteration)
+        path.parent.mkdir(exist_ok=True)
+        checkpoint.atomic_write_bytes(path, (self.out / "checkpoint.pt").read_bytes())
 
     def policy_path(self, iteration: int) -> Path:
         return self.out / "policies" / f"iter_{iteration:04d}.pt"

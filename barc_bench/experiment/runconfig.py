@@ -9,7 +9,7 @@ import json
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from barc_bench.curricula import build_curriculum_config, entry
+from barc_bench.curricula import build_curriculum_config, entry, fixed_settings
 from barc_bench.rl.config import PPOConfig
 from barc_bench.spec import load_spec
 
@@ -41,7 +41,7 @@ class RunConfig:
 
     def resolved(self) -> RunConfig:
         spec = load_spec(self.task)
-        entry(self.curriculum)  # an unknown name fails here
+        named = entry(self.curriculum)  # an unknown name fails here
         for key in ("seed", "max_iters", "max_frames", "threads"):
             value = getattr(self, key)
             if key == "threads" and self.portable and value not in (None, 1):
@@ -52,16 +52,19 @@ class RunConfig:
                 raise ValueError(
                     f"{key} must be a {'non-negative' if key == 'seed' else 'positive'} integer, got {value!r}"
                 )
-        PPOConfig.from_dict(dict(self.ppo or {}))  # bad settings fail here, before any folder is touched
-        build_curriculum_config(self.curriculum, self.curriculum_config)
+        # a named configuration's own settings are stored with the run, so config.json says what it ran
+        ppo = fixed_settings(self.curriculum, self.ppo, named.fixed_ppo, "PPO")
+        curriculum_config = fixed_settings(self.curriculum, self.curriculum_config, named.fixed_config, "curriculum")
+        PPOConfig.from_dict(dict(ppo))  # bad settings fail here, before any folder is touched
+        build_curriculum_config(self.curriculum, curriculum_config)
         return RunConfig(
             task=spec.id,
             curriculum=self.curriculum,
             seed=int(self.seed),
             max_iters=self.max_iters if self.max_iters is not None else spec["protocol"]["max_outer_iters"],
             max_frames=self.max_frames if self.max_frames is not None else spec["protocol"]["max_frames"],
-            ppo=dict(self.ppo or {}),
-            curriculum_config=dict(self.curriculum_config or {}),
+            ppo=ppo,
+            curriculum_config=curriculum_config,
             threads=1 if self.portable else self.threads,
             stop_when_solved=True if self.stop_when_solved is None else bool(self.stop_when_solved),
             portable=bool(self.portable),

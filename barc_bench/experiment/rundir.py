@@ -11,6 +11,7 @@ import hashlib
 import json
 import os
 import re
+import subprocess
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -22,6 +23,7 @@ import numpy as np
 from barc_bench.experiment import checkpoint
 from barc_bench.experiment.logrow import LogRow, check_row
 from barc_bench.spec import TaskSpec, load_spec
+from barc_bench.specbase import SOURCE_ROOT
 
 POLICY_FIELDS = ("task", "iteration", "goal", "obs_dim", "act_dim", "ppo", "agent")
 _POLICY_NAME = re.compile(r"iter_(\d{4,})\.pt")
@@ -29,6 +31,24 @@ _POLICY_NAME = re.compile(r"iter_(\d{4,})\.pt")
 
 class EvaluationError(ValueError):
     """A run folder or policy file cannot be read or evaluated; the message says which file and why."""
+
+
+def git_commit(root: Path = SOURCE_ROOT) -> str:
+    """HEAD of the checkout at ``root`` ("-dirty" if tracked files changed), "unknown" outside git."""
+    try:
+        head = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return f"{head}-dirty" if dirty else head or "unknown"
 
 
 def read_config(run_dir: Path) -> dict[str, Any]:

@@ -26,6 +26,7 @@ split evenly between them in each seed's ``time`` split and ``wall_time``.
 
 from __future__ import annotations
 
+import datetime as _dt
 import sys
 import time
 from collections.abc import Callable
@@ -37,7 +38,7 @@ import torch
 
 from barc_bench.curricula import make_curriculum
 from barc_bench.curricula.base import Train, Trained
-from barc_bench.experiment import checkpoint
+from barc_bench.experiment import checkpoint, rundir
 from barc_bench.experiment.iteration import OpenIteration
 from barc_bench.experiment.member import LOCK_NAME, RUN_FILES, Member, RunLockedError
 from barc_bench.experiment.runconfig import (
@@ -142,6 +143,15 @@ class Population:
                 m.restore(self.trainer, j)
             else:
                 m.truncate_log(0)  # a torn first row of a run killed in its first iteration
+            # which code trained which iterations: the commit of this start (or resume) and where it began
+            m.starts.append(
+                {
+                    "commit": rundir.git_commit(),
+                    "iteration": m.iteration,
+                    "frames": int(self.trainer.frames[j]),
+                    "time": _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
+                }
+            )
             checkpoint.atomic_write_json(
                 m.out / "config.json",
                 {
@@ -152,6 +162,7 @@ class Population:
                     "gamma": self.trainer.gamma,
                     "spec_file": self.spec.path.name,
                     "changes": m.changes,
+                    "starts": m.starts,
                 },
             )
         self.verbose = False
@@ -354,6 +365,7 @@ class Population:
         # after the checkpoint is repaired from it on resume (policy and row), so a folder without a
         # checkpoint never holds a policy or row from a kill of this run.
         checkpoint.save(m.out / "checkpoint.pt", {**m.state(self.trainer, j), "last_row": row}, kind="run")
+        m.save_state(row["iteration"])
         m.last_row = row
         m.save_policy(self.trainer, j, row)
         m.append_row(row)

@@ -99,6 +99,7 @@ def train_command(
     max_iters: int | None = None,
     max_frames: int | None = None,
     stop_when_solved: bool = True,
+    portable: bool = False,
 ) -> list[str]:
     """The ``barc-bench train --resume`` command line that trains one population into ``out``
     (``out/seed<k>``); ``seeds`` is a list or a seed string such as ``"0-4"``."""
@@ -128,6 +129,8 @@ def train_command(
             cmd += [flag, str(value)]
     if not stop_when_solved:
         cmd.append("--no-stop-when-solved")
+    if portable:
+        cmd.append("--portable")
     return cmd
 
 

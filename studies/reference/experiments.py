@@ -1,0 +1,96 @@
+"""The reference result: BaRC on the car as the authors' code ran it, at 15 protocol seeds, in two named
+configurations told apart on the board.
+
+- ``barc-released``: the released profile (the released sampler, the released selected-fraction pass test
+  with no round cap, ppo1's learner), on ``barc_bench/CarReleased-v1``.
+- ``barc-reference``: the same with Algorithm 1's pass test (Evaluate(rho) >= C_pass, at most 10 rounds).
+
+Every job trains ``--portable`` at its task's protocol budget from the start (one budget, no extension), so
+each seed's record can be retrained bit for bit on any CPU. The runs live outside the repository
+(``--root``); a killed run resumes where it stopped (the same command again). Train from a git worktree of a
+fixed commit (``config.json``'s ``starts`` records the commit of every start and resume).
+
+Usage::
+
+    python studies/reference/experiments.py list
+    python studies/reference/experiments.py run --root /work/runs/reference --only car_reference [--seeds 0-7]
+    python studies/reference/experiments.py status --root /work/runs/reference
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from barc_bench.experiment.job import Job
+from barc_bench.experiment.sweep import run_queue
+
+CAR = "barc_bench/CarReleased-v1"
+JOBS: dict[str, Job] = {
+    "car_reference": Job(CAR, "barc-reference", portable=True, what="Algorithm 1's pass test in the released profile"),
+    "car_released": Job(CAR, "barc-released", portable=True, what="the released profile"),
+}
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0-4"`` or ``"0,3,7"`` or a mix, as a sorted list of distinct seeds."""
+    out: set[int] = set()
+    for part in text.split(","):
+        lo, _, hi = part.partition("-")
+        out.update(range(int(lo), int(hi or lo) + 1))
+    return sorted(out)
+
+
+def status(root: Path) -> list[str]:
+    """One line per seed: outer iterations, frames, best and last test success, and whether it has finished."""
+    from barc_bench.benchmark.publish import is_finished
+    from barc_bench.experiment.rundir import read_log
+
+    lines = []
+    for name, job in JOBS.items():
+        for seed in job.seed_list():
+            run = job.run_dir(root, seed)
+            rows = read_log(run, missing_ok=True, live=True)
+            if not rows:
+                lines.append(f"{name} seed {seed}: not started")
+                continue
+            best = max(r["test_success"] for r in rows)
+            state = "finished" if is_finished(run) else "running or stopped"
+            lines.append(
+                f"{name} seed {seed}: {len(rows)} outer iterations, {rows[-1]['frames'] / 1e6:.2f} M frames, "
+                f"best {best:.2f}, last {rows[-1]['test_success']:.2f}, rounds max {max(r['rounds'] for r in rows)}"
+                f" ({state})"
+            )
+    return lines
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("action", choices=["list", "run", "status"])
+    ap.add_argument("--only", nargs="*", help="job names (default: all, in order)")
+    ap.add_argument("--seeds", help="a subset of the jobs' seeds, e.g. 0-7 (default: all of them)")
+    ap.add_argument("--root", type=Path, default=Path("/work/runs/reference"))
+    args = ap.parse_args()
+    names = args.only or list(JOBS)
+    unknown = [n for n in names if n not in JOBS]
+    if unknown:
+        ap.error(f"unknown jobs {unknown}; choose from {list(JOBS)}")
+    if args.action == "status":
+        print("\n".join(status(args.root)))
+        return 0
+    commands = {}
+    for n in names:
+        seeds = JOBS[n].seed_list()
+        if args.seeds:
+            seeds = [s for s in parse_seeds(args.seeds) if s in seeds]
+        commands[n] = JOBS[n].command(args.root, seeds=seeds)
+    if args.action == "list":
+        for n, argv in commands.items():
+            print(n, " ".join(argv))
+        return 0
+    return run_queue(commands, args.root)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
