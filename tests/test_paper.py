@@ -50,11 +50,12 @@ brs_horizons = [0.5]
 [[claims]]
 id = "barc-4-of-5"
 where = "Sec. 1"
-claim = "Car: BaRC reaches 0.5 on 4 of 5 seeds within 3 iterations"
+claim = "Car: BaRC reaches 0.5 within 3 iterations on every seed"
 paper = ">= 0.5"
 task = "Car"
 methods = ["barc"]
-rule = { kind = "reaches_within", iterations = 3, threshold = 0.5, min_seeds = 4 }
+paper_runs = 5
+rule = { kind = "reaches_within", iterations = 3, threshold = 0.5, p_alt = 0.2 }
 
 [[claims]]
 id = "cost"
@@ -72,6 +73,7 @@ claim = "PlanarQuad: BaRC solves it in 1-2 iterations"
 paper = "1-2"
 task = "PlanarQuad"
 methods = ["barc"]
+paper_runs = 2
 rule = { kind = "solves_in", iterations = [1, 2] }
 """
 
@@ -89,17 +91,18 @@ def test_a_second_paper_is_a_data_file(tmp_path):
     rows, costs = claim_tables(board, tmp_path, paper)
     assert rows == [
         [
-            "Car: BaRC reaches 0.5 on 4 of 5 seeds within 3 iterations",
+            "Car: BaRC reaches 0.5 within 3 iterations on every seed",
             ">= 0.5",
-            "4/5 seeds reach 0.5 by iteration 3; best success by then 0.54 [0.42, 0.60]",
-            "reproduced: 1 of 5 seeds stay below 0.5",
+            "4/5 seeds reach 0.5 by iteration 3 [0.28, 0.99]; best success by then 0.54 [0.42, 0.60]",
+            "inconclusive: Fisher p = 1.00 against the paper's 5/5, but 5 seeds have power 0.74 against a true "
+            "rate of 0.2",
         ],
         [
             "Car: a BaRC iteration costs at most 2x a PPO one",
             "<= 2x",
-            "median 15 s vs 10 s per outer iteration: 1.5x; per TrainPolicy round 15 s (1.5x); longest 15 s "
-            "(2x, 1 rounds)",
-            "reproduced: 1.5x",
+            "median 15 s vs 10 s per outer iteration: 1.5x; each seed's median 1.50 [1.50, 1.50]; 5/5 seeds' "
+            "median ratio within 0-2x [0.48, 1.00]; per TrainPolicy round 15 s (1.5x); longest 15 s (2x, 1 rounds)",
+            "consistent: the interval lies within the paper's [0, 2] +- 0.5",
         ],
     ]  # the quad claim's runs are not in this paper's experiments and do not exist: no row
     assert [c[:3] for c in costs[:-1]] == [["Car", "barc", "5/5"], ["Car", "none", "5/5"]]
@@ -112,12 +115,13 @@ def test_a_second_paper_is_a_data_file(tmp_path):
         ('where = "Sec. 1"', 'where = "Sec. 1"\nwhen = 1', "unknown key 'when'"),
         ('kind = "reaches_within"', 'kind = "reaches_by"', "needs a kind"),
         ("iterations = 3,", 'iterations = "3",', "key 'iterations' must be"),
-        ("min_seeds = 4", "min_seed = 4", "unknown key 'min_seed'"),
+        ("p_alt = 0.2", "p_alts = 0.2", "unknown key 'p_alts'"),
+        ("paper_runs = 5", "paper_runs = 0", "'paper_runs' must be a positive integer"),
         ('methods = ["barc", "none"]\nrule', 'methods = ["barc"]\nrule', "takes 2 methods"),
         ('task = "PlanarQuad"', 'task = "Boat"', "no task 'Boat'"),
         (
-            'methods = ["barc"]\nrule = { kind = "solves_in"',
-            'methods = ["ppo"]\nrule = { kind = "solves_in"',
+            'methods = ["barc"]\npaper_runs = 2',
+            'methods = ["ppo"]\npaper_runs = 2',
             "methods",
         ),
         ('id = "cost"', 'id = "quad"', "claim ids must differ"),

@@ -33,7 +33,8 @@ def test_released_variants_load_through_gym_make():
         obs, _ = env.reset(seed=0)
         assert obs.shape == (6,)
         env.close()
-    assert RELEASED["protocol"]["goals"] == [list(RELEASED_GOAL)] * 5
+    # one released goal per protocol seed
+    assert RELEASED["protocol"]["goals"] == [list(RELEASED_GOAL)] * len(RELEASED["protocol"]["seeds"])
     assert GOALS["protocol"]["goals"] == CAR["protocol"]["goals"]
     assert RELEASED["time"]["control_dt"] == 0.099 and RELEASED.substeps == 20
 
@@ -252,11 +253,19 @@ def test_each_ablation_variant_switches_exactly_its_group_back():
     """CarReleasedPaperEnv is CarReleased with car.toml's env tables; CarReleasedPaperBRS is CarReleased with
     Car-v0's BRS model (the same value function as Car-v0's, node for node)."""
     tables = [t for t in RELEASED.data if t not in ("task", "paper")]
+    own = ("seeds", "goals")  # the ablations keep CarReleased-v0's five protocol seeds, each the released goal
+
+    def mine(spec, table):
+        return {k: v for k, v in spec[table].items() if k not in own}
+
     for table in tables:
-        want = CAR if table in ENV_TABLES else RELEASED
-        assert {k: PAPER_ENV[table][k] for k in want[table]} == want[table], table
+        want = mine(CAR if table in ENV_TABLES else RELEASED, table)
+        assert {k: PAPER_ENV[table][k] for k in want} == want, table
         if table != "curriculum":
-            assert PAPER_BRS[table] == RELEASED[table], table
+            assert mine(PAPER_BRS, table) == mine(RELEASED, table), table
+    for variant in (PAPER_ENV, PAPER_BRS):
+        assert variant["protocol"]["seeds"] == CAR["protocol"]["seeds"]
+        assert variant["protocol"]["goals"] == [list(RELEASED_GOAL)] * len(CAR["protocol"]["seeds"])
     assert PAPER_ENV["arena"]["failure"] is True and PAPER_ENV.substeps == CAR.substeps
     goal = CarTask(RELEASED, goal=RELEASED_GOAL).goal_state()[None]
     mine, car = expand_backwards(from_spec(PAPER_BRS), goal), expand_backwards(from_spec(CAR), goal)

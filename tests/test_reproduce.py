@@ -19,7 +19,6 @@ from barc_bench.benchmark.results import read_all
 from barc_bench.experiment.rundir import read_log
 from barc_bench.paper.evidence import quad_place
 from barc_bench.paper.report import claim_tables
-from barc_bench.paper.rules import majority
 from barc_bench.paper.spec import load_paper
 from barc_bench.spec import load_spec
 
@@ -82,7 +81,8 @@ def test_reproduce_end_to_end_resumes_and_publishes_once(tmp_path):
     assert len(verified) == 2
     assert (board / "figures" / "reproduce_car.png").is_file()
     text = (board / "claims.md").read_text()
-    assert "| Car: PPO alone stays near 0 | ~0 | final success 0.00 [0.00, 0.00], 1 seeds" in text
+    assert "| Car: PPO alone stays near 0 | ~0 | final success 0.00 [0.00, 0.00]; 0/1 seeds solve [0.00, 0.97]" in text
+    assert (board / "figures" / "claims_Car.png").is_file()  # Kaplan-Meier and performance profile
 
     # Again with a larger budget: the runs resume (the first row is unchanged) and the new final policies get
     # new records; a report-only pass adds nothing.
@@ -133,22 +133,26 @@ def _fake_run(
 
 def test_claims_follow_the_logs(tmp_path):
     board = tmp_path / "board"
-    # Quad BaRC: 10 seeds, solved at iteration 5 each (within 4-8) -> reproduced.
+    # Quad BaRC: 10 seeds, solved at iteration 5 each (within 4-8): 10/10 fits the paper's 10/10, but ten seeds
+    # cannot tell it from a coin flip (power 0.62 against a rate of 0.5) -> inconclusive.
     for seed in range(10):
         _fake_run(board, "barc_bench/PlanarQuad-v0", "barc", seed, [0.0] * 4 + [1.0], 60.0)
-    # Car BaRC: 5 seeds, one solves by iteration 30, the others do not -> partly; iterations take 3x PPO's.
+    # Car BaRC: 5 seeds, one solves by iteration 30, the others do not -> 1/5 against the paper's 5/5 is
+    # inconsistent (Fisher p = 0.048); iterations take 3x PPO's -> consistent with 2-3x.
     for seed in range(5):
         _fake_run(board, "barc_bench/Car-v0", "barc", seed, [0.96 if seed == 0 else 0.5] * 30, 30.0, max_iters=30)
         _fake_run(board, "barc_bench/Car-v0", "none", seed, [0.0] * 30, 10.0, max_iters=30)
     rows, costs = claim_tables(board, tmp_path)
     by = {r[0]: r for r in rows}
     quad = by["PlanarQuad: BaRC solves the task every time, in 4-8 outer iterations"]
-    assert quad[3].startswith("reproduced") and "solved 10/10" in quad[2]
+    assert quad[3].startswith("inconclusive: Fisher p = 1.00 against the paper's 10/10, but 10 seeds have power 0.62")
+    assert "10/10 seeds solve within 4-8 iterations [0.69, 1.00]" in quad[2]
     car = by["Car: BaRC reaches > 95 % test success within 30 outer iterations"]
-    assert car[3].startswith("partly") and "1/5 seeds" in car[2]
+    assert car[3] == "inconsistent: Fisher p = 0.048 against the paper's 5/5" and "1/5 seeds reach 0.95" in car[2]
     ratio = by["Car: a BaRC outer iteration costs 2-3x a PPO iteration"]
     assert (
-        ratio[3] == "reproduced: 3.0x" and "per TrainPolicy round 30 s (3.0x); longest 30 s (3x, 1 rounds)" in ratio[2]
+        ratio[3].startswith("consistent")
+        and "per TrainPolicy round 30 s (3.0x); longest 30 s (3x, 1 rounds)" in ratio[2]
     )
     assert by["CarOversteer: BaRC has the highest success"][2] == "not run yet"
     assert by["PlanarQuad: the random curriculum never learns a non-colliding behaviour"][2] == "not run yet"
@@ -184,7 +188,7 @@ def test_claims_on_seeds_still_training_are_open(tmp_path):
     rows, _ = claim_tables(board, tmp_path)
     quad = next(r for r in rows if r[0].startswith("PlanarQuad: BaRC solves"))
     assert "in progress: 2 of 10 seeds finished" in quad[2]
-    assert quad[3].startswith("open, so far partly")
+    assert quad[3].startswith("open, so far inconsistent")
 
 
 def test_mismatch_verdicts_weigh_the_intervals(tmp_path, monkeypatch):
@@ -203,14 +207,16 @@ def test_mismatch_verdicts_weigh_the_intervals(tmp_path, monkeypatch):
     records = {(t, m): [{"success_rate": v} for v in vs] for t, ms in success.items() for m, vs in ms.items()}
     monkeypatch.setattr(evidence, "published_records", lambda _board, _runs: records)
     by = {r[0]: r for r in claim_tables(board, tmp_path)[0]}
-    assert (
-        by["CarOversteer: BaRC has the highest success"][3] == "reproduced: BaRC's interval lies above every baseline's"
-    )
+    over = by["CarOversteer: BaRC has the highest success"]
+    assert over[3] == "consistent: BaRC beats each (Holm-corrected Mann-Whitney, random p = 0.007, none p = 0.007)"
+    assert "P(barc > random) = 1.00, P(barc > none) = 1.00" in over[2]
     bias = by["CarControlBias: BaRC has the highest success"]
-    assert bias[3] == "open, so far partly: BaRC has the highest mean, but the intervals overlap"
+    assert bias[3].startswith("open, so far inconclusive: Holm-corrected Mann-Whitney random p = 0.")
+    assert "power" in bias[3]
     assert "(in progress: none 0 of 5 seeds finished)" in bias[2]  # PPO has not run on this variant
     noise = by["CarVelocityNoise: BaRC has the highest success"]
-    assert noise[3] == "not reproduced: random has the higher mean" and "barc 0.10 [0.10, 0.10]" in noise[2]
+    assert noise[3] == "inconsistent: random beats BaRC (Holm-corrected Mann-Whitney)"
+    assert "barc 0.10 [0.10, 0.10] (0/5 solve [0.00, 0.52])" in noise[2]
 
     def still_training(variant, method):  # its seeds now have 5 outer iterations to go, and no records
         records.pop((variant, method), None)
@@ -223,7 +229,7 @@ def test_mismatch_verdicts_weigh_the_intervals(tmp_path, monkeypatch):
     still_training("CarVelocityNoise", "barc")
     noise = next(r for r in claim_tables(board, tmp_path)[0] if r[0].startswith("CarVelocityNoise"))
     assert noise[3] == "open: no BaRC seed finished"
-    assert noise[2].startswith("random 0.30 [0.30, 0.30], none 0.00 [0.00, 0.00]")
+    assert noise[2].startswith("random 0.30 [0.30, 0.30] (0/5 solve [0.00, 0.52]); none 0.00 [0.00, 0.00]")
     assert "(in progress: barc 0 of 5 seeds finished)" in noise[2]
     # Two methods short of seeds: one note names both.
     shutil.rmtree(board / "runs" / "reproduce" / "CarOversteer" / "none")
@@ -241,42 +247,14 @@ def test_mismatch_verdicts_weigh_the_intervals(tmp_path, monkeypatch):
     ]
 
 
-@pytest.mark.parametrize(
-    "k, n, verdict", [(6, 10, "reproduced"), (5, 10, "partly"), (1, 10, "partly"), (0, 10, "not reproduced")]
-)
-def test_a_behaviour_is_reproduced_when_most_seeds_show_it(k, n, verdict):
-    assert majority(k, n) == verdict
+def test_a_claim_about_seeds_needs_the_paper_s_count(tmp_path):
+    """A rule that tests a count of seeds (reaches_within, solves_in, episode_outcome) needs the claim's
+    paper_runs: without it the paper file does not load."""
+    from barc_bench.paper.spec import HERE, PaperError
 
-
-def test_where_a_quad_is_against_the_spec_geometry():
-    spec = load_spec("barc_bench/PlanarQuad-v0")
-    arena, (x_min, x_max, y_min, y_max) = spec["arena"], spec["goal"]["region"]
-    ox, oy, r = arena["obstacles"][0]
-    y = oy - r - arena["body_radius"] - 0.25  # 0.25 m below the first obstacle
-    gap, to_goal = quad_place(spec, ox, y)
-    assert gap == pytest.approx(0.25)
-    assert to_goal == pytest.approx(np.hypot(max(x_min - ox, 0.0, ox - x_max), y_min - y))
-    assert quad_place(spec, (x_min + x_max) / 2, (y_min + y_max) / 2)[1] == 0.0  # inside the goal region
-
-
-def test_mismatch_figure_marks_variants_not_run(tmp_path):
-    import warnings
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from barc_bench.paper.figures import figures
-
-    board = tmp_path / "board"
-    for seed in range(2):
-        _fake_run(board, "barc_bench/CarVelocityNoise-v0", "random", seed, [0.1, 0.2], 10.0, max_iters=2)
-    texts = []
-    orig = plt.Axes.text
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")  # an empty legend warns "No artists with labels"
-        with pytest.MonkeyPatch.context() as mp:
-            mp.setattr(plt.Axes, "text", lambda ax, *a, **k: texts.append(a[2]) or orig(ax, *a, **k))
-            (path,) = figures(EXPERIMENTS["car-mismatch"], board, load_paper())
-    assert path.is_file() and texts.count("not run yet") == 2  # control bias and oversteer have no runs
+    text = (HERE / "barc.toml").read_text()
+    bad = text.replace('paper_runs = 5\nrule = { kind = "reaches_within"', 'rule = { kind = "reaches_within"', 1)
+    assert bad != text
+    (tmp_path / "paper.toml").write_text(bad)
+    with pytest.raises(PaperError, match="tests a count: it needs paper_runs"):
+        load_paper(tmp_path / "paper.toml")

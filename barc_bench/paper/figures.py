@@ -113,3 +113,92 @@ def brs_figures(exp: Experiment, board_dir: Path) -> list[Path]:
     from barc_bench.viz.curves import plot_task_brs
 
     return [plot_task_brs(exp.jobs[0].task, Path(board_dir) / "figures", exp.brs_horizons)]
+
+
+# -- the claims' figures: times to solve and performance profiles -------------------------------------------
+def _time_to_solve(rows: list[dict], threshold: float, horizon: int) -> tuple[int, bool]:
+    """The outer iterations (1-based) until test success first reaches ``threshold``, and whether it did
+    within ``horizon``; else censored at its last iteration within the horizon (the frame budget may end a
+    run sooner)."""
+    first = next((r["iteration"] + 1 for r in rows[:horizon] if r["test_success"] >= threshold), None)
+    return (first, True) if first is not None else (min(len(rows), horizon), False)
+
+
+def survival_populations(board: Board) -> dict[str, tuple[int, list[Population]]]:
+    """By task: the horizon and the populations of the ``reaches_within`` claims on it, with logged seeds, and
+    the other methods the paper's experiments train on that task."""
+    from barc_bench.paper.rules import ReachesWithin
+
+    out: dict[str, tuple[int, list[Population]]] = {}
+    for claim in board.paper.claims:
+        if isinstance(claim.rule, ReachesWithin):
+            pop = board.population(claim.task, claim.methods[0], claim.runs)
+            if pop.runs:
+                horizon, pops = out.setdefault(claim.task, (claim.rule.iterations, []))
+                pops.append(pop)
+    for task, method in board.paper.grid():  # the baselines the paper's experiments train beside them
+        if task in out and method not in {pop.method for pop in out[task][1]}:
+            pop = board.population(task, method, board.paper.runs)
+            if pop.runs:
+                out[task][1].append(pop)
+    return out
+
+
+def claim_figures(board_dir: Path, root: Path, paper: Paper) -> list[Path]:
+    """Per task of a ``reaches_within`` claim, ``figures/claims_<Task>.png``: Kaplan-Meier curves of the
+    outer iterations to solve (censored at the claim's horizon or the frame budget, with the log-rank p
+    between the arms) and the performance profile of the best success by the horizon (the fraction of seeds
+    above each threshold)."""
+    import matplotlib.pyplot as plt
+
+    from barc_bench.benchmark import inference
+    from barc_bench.viz.curves import colour, label
+
+    board = Board(Path(board_dir), Path(root), paper)
+    out_dir = Path(board_dir) / "figures"
+    paths = []
+    for task, (horizon, pops) in survival_populations(board).items():
+        threshold = load_spec(task)["protocol"]["solved_threshold"]
+        fig, (km, prof) = plt.subplots(1, 2, figsize=(11, 3.8))
+        taus = np.linspace(0.0, 1.0, 101)
+        times, events = [], []
+        for pop in pops:
+            t, e = zip(*(_time_to_solve(run.rows, threshold, horizon) for run in pop.runs), strict=True)
+            times.append(t)
+            events.append(e)
+            steps, surv = inference.kaplan_meier(t, e)
+            name = f"{label(pop.method)} ({sum(e)}/{len(e)} by {horizon})"
+            km.step(
+                np.append(steps, horizon),
+                np.append(1 - surv, 1 - surv[-1]),
+                where="post",
+                label=name,
+                color=colour(pop.method),
+            )
+            best = [max(r["test_success"] for r in run.rows[:horizon]) for run in pop.runs]
+            prof.step(
+                taus,
+                inference.performance_profile(best, taus),
+                where="post",
+                color=colour(pop.method),
+                label=f"{label(pop.method)} (n={len(best)})",
+            )
+        test = f"; log-rank p = {inference.log_rank(times, events):.2f}" if len(pops) > 1 else ""
+        km.set_title(f"{task}: seeds solved (Kaplan-Meier){test}", fontsize=10)
+        km.set_xlabel("outer iteration")
+        km.set_ylabel(f"fraction of seeds at >= {threshold:g}")
+        km.set_xlim(0, horizon)
+        prof.set_title(f"{task}: performance profile of the best success by iteration {horizon}", fontsize=10)
+        prof.set_xlabel("test-start success threshold tau")
+        prof.set_ylabel("fraction of seeds above tau")
+        for ax in (km, prof):
+            ax.set_ylim(-0.03, 1.03)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7)
+        fig.tight_layout()
+        out_dir.mkdir(parents=True, exist_ok=True)
+        path = out_dir / f"claims_{task}.png"
+        fig.savefig(path, dpi=80)
+        plt.close(fig)
+        paths.append(path)
+    return paths

@@ -90,7 +90,7 @@ def train(args: ReproduceSettings, exp: Experiment, out: Path) -> int:
 def reproduce(args: ReproduceSettings, say: Callable[[str], object] = print) -> int:
     """The command: train (unless ``--no-train``), publish, verify, rebuild the page, figures and claims."""
     from barc_bench.benchmark.publish import publish
-    from barc_bench.paper.figures import brs_figures, figures
+    from barc_bench.paper.figures import brs_figures, claim_figures, figures
     from barc_bench.paper.report import write_claims
 
     paper = load_paper()
@@ -105,5 +105,7 @@ def reproduce(args: ReproduceSettings, say: Callable[[str], object] = print) -> 
     for path in figures(exp, board, paper) + (brs_figures(exp, board) if args.brs else []):
         say(f"figure: {path}")
     readme = root / "README.md" if board == (root / "leaderboard").resolve() else None
+    for path in claim_figures(board, root, paper):
+        say(f"figure: {path}")
     say(f"claims: {write_claims(board, root, readme, paper)}")
     return rc

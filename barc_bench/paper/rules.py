@@ -2,13 +2,26 @@
 
 Each kind is a parameters dataclass (the TOML keys besides ``kind``, checked by :func:`build_rule`) and a
 function ``(claim, rule, board) -> Outcome | None``: the measured text and the verdict, or None when nothing
-is there to measure yet (the table then says "not run yet"). Verdicts say "reproduced", "partly" or "not
-reproduced" with the numbers behind them; a verdict on seeds still training is marked "open, so far" by
-:mod:`barc_bench.paper.claims` unless the outcome says it is final already.
+is there to measure yet (the table then says "not run yet"). A verdict on seeds still training is marked
+"open, so far" by :mod:`barc_bench.paper.claims` unless the outcome says it is final already.
+
+Every measured text gives a count of seeds k/n with its 95 % Clopper-Pearson interval and a per-seed metric
+with its 95 % percentile-bootstrap interval of the mean. Every verdict is one of three words, from a stated
+test (:mod:`barc_bench.benchmark.inference`):
+
+- a count against the paper's (``reaches_within``, ``solves_in``, ``episode_outcome``): Fisher's exact test
+  of k/n against the paper's runs (the claim's ``paper_runs``, all of which showed it); **inconsistent** when
+  it rejects at 5 %, **consistent** when it does not and had power >= 0.8 against a true rate of ``p_alt``
+  (default 0.5: a method that solves half the seeds), else **inconclusive**, with the power;
+- a mean against the paper's range (``mean_success``, ``iteration_cost``): **inconsistent** when the interval
+  misses the range, **consistent** when it lies within the range widened by ``tolerance``, else
+  **inconclusive**;
+- an ordering (``highest_mean``): one-sided exact Mann-Whitney tests of the first method against each other
+  one, Holm-corrected; **consistent** when it beats every other at 5 %, **inconsistent** when another beats
+  it, else **inconclusive**, with the power against a probability of improvement of 0.9.
 
 Seeds count as logged runs (``reaches_within``, ``solves_in``, ``iteration_cost``) or as the records of
-finished runs (``mean_success``, ``highest_mean``, ``episode_outcome``). Intervals are 95 % percentile-
-bootstrap intervals of the mean over seeds (:mod:`barc_bench.benchmark.stats`).
+finished runs (``mean_success``, ``highest_mean``, ``episode_outcome``).
 """
 
 from __future__ import annotations
@@ -22,6 +35,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from barc_bench.benchmark import inference
 from barc_bench.curricula import CURRICULA
 from barc_bench.spec import SpecError, load_spec
 
@@ -55,15 +69,17 @@ def interval(values: list[float]) -> str:
     return f"{point:.2f} [{lo:.2f}, {hi:.2f}]"
 
 
-def majority(k: int, n: int) -> str:
-    """The verdict on a behaviour the paper reports that ``k`` of ``n`` seeds show: reproduced for most
-    seeds, partly for some, not reproduced for none."""
-    return "reproduced" if k > n / 2 else "partly" if k else "not reproduced"
+def count(k: int, n: int, what: str) -> str:
+    """``k/n what [lo, hi]``: a count of seeds with its 95 % Clopper-Pearson interval."""
+    lo, hi = inference.clopper_pearson(k, n)
+    return f"{k}/{n} {what} [{lo:.2f}, {hi:.2f}]"
 
 
-def every(k: int, n: int) -> str:
-    """The verdict on a statement about every seed: reproduced for all ``n``, partly for some, else not."""
-    return "reproduced" if k == n else "partly" if k else "not reproduced"
+def paper_count(claim: Claim, k: int, n: int, p_alt: float) -> str:
+    """The verdict on our ``k`` of ``n`` against the paper's runs, all of which showed the claim."""
+    if claim.paper_runs is None:
+        raise SpecError(f"claim {claim.id!r}: its rule tests a count, so it needs paper_runs")
+    return str(inference.count_verdict(k, n, claim.paper_runs, claim.paper_runs, p_alt))
 
 
 def label(method: str) -> str:
@@ -74,13 +90,14 @@ def label(method: str) -> str:
 @dataclass(frozen=True)
 class ReachesWithin:
     """Each seed's best test success within its first ``iterations`` outer iterations reaches the threshold
-    (default: the task's protocol ``solved_threshold``) on ``min_seeds`` seeds (default: every seed)."""
+    (default: the task's protocol ``solved_threshold``); the count is tested against the paper's runs."""
 
     iterations: int
     threshold: float | None = None
-    min_seeds: int | None = None
     solved_at: bool = False
     """Also list the outer iteration at which each seed first reaches the threshold (any iteration)."""
+    p_alt: float = 0.5
+    """The true rate the count test's power is stated against."""
 
 
 def _first_reaching(rows: list[dict[str, Any]], threshold: float) -> int | None:
@@ -96,19 +113,19 @@ def reaches_within(claim: Claim, rule: ReachesWithin, board: Board) -> Outcome |
     threshold = load_spec(claim.task)["protocol"]["solved_threshold"] if rule.threshold is None else rule.threshold
     best = [max(row["test_success"] for row in run.rows[:n_it]) for run in pop.runs]
     k, n = sum(b >= threshold for b in best), len(best)
-    needed = n if rule.min_seeds is None else rule.min_seeds
-    status = "reproduced" if k >= needed else "partly" if k else "not reproduced"
-    by = f" by iteration {n_it}" if rule.solved_at else ""
-    verdict = status if k == n else f"{status}: {n - k} of {n} seeds stay below {threshold:g}{by}"
+    # a seed that spent its budget before the iteration never reached the threshold within it: censored
+    short = sum(run.finished and len(run.rows) < n_it and b < threshold for run, b in zip(pop.runs, best, strict=True))
+    verdict = paper_count(claim, k, n, rule.p_alt)
     if any(not run.finished and len(run.rows) < n_it for run in pop.runs):
         verdict = f"open: seeds still below {n_it} iterations"
     solved = ""
     if rule.solved_at:
         first = [_first_reaching(run.rows, threshold) for run in pop.runs]
         solved = " (solved at iterations " + ", ".join("never" if it is None else str(it) for it in first) + ")"
+    censored = f"; {short} spent the budget before iteration {n_it}" if short else ""
     measured = (
-        f"{k}/{n} seeds reach {threshold:g} by iteration {n_it}{solved}; best success by then {interval(best)}"
-        + pop.state()
+        f"{count(k, n, f'seeds reach {threshold:g} by iteration {n_it}')}{solved}{censored}; best success by "
+        f"then {interval(best)}" + pop.state()
     )
     return Outcome(measured, verdict, provisional=False)  # final once every seed has its first iterations
 
@@ -116,11 +133,13 @@ def reaches_within(claim: Claim, rule: ReachesWithin, board: Board) -> Outcome |
 # -- mean_success ------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class MeanSuccess:
-    """The mean final success over seeds lies in [``low``, ``high``] and strictly ``below`` (each optional)."""
+    """The mean final success over seeds lies in [``low``, ``high``], or in [0, ``below``]: its interval
+    against that range, widened by ``tolerance`` for a consistent verdict."""
 
     low: float | None = None
     high: float | None = None
     below: float | None = None
+    tolerance: float = 0.1
 
 
 def mean_success(claim: Claim, rule: MeanSuccess, board: Board) -> Outcome | None:
@@ -128,53 +147,69 @@ def mean_success(claim: Claim, rule: MeanSuccess, board: Board) -> Outcome | Non
     got = pop.success()
     if not got:
         return None
-    mean = float(np.mean(got))
-    ok = (
-        (rule.low is None or mean >= rule.low)
-        and (rule.high is None or mean <= rule.high)
-        and (rule.below is None or mean < rule.below)
-    )
-    verdict = ("reproduced" if ok else "not reproduced") + f": mean {mean:.2f}"
-    return Outcome(f"final success {interval(got)}, {len(got)} seeds{pop.state()}", verdict, pop.in_progress)
+    _, lo, hi = bounds(got)
+    low = 0.0 if rule.low is None else rule.low
+    high = rule.below if rule.below is not None else 1.0 if rule.high is None else rule.high
+    verdict = str(inference.range_verdict(lo, hi, low, high, rule.tolerance))
+    threshold = load_spec(claim.task)["protocol"]["solved_threshold"]
+    solved = count(sum(s >= threshold for s in got), len(got), "seeds solve")
+    return Outcome(f"final success {interval(got)}; {solved}{pop.state()}", verdict, pop.in_progress)
 
 
 # -- highest_mean ------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class HighestMean:
-    """The first method has the highest mean final success: reproduced when its interval lies above every
-    other method's, partly when only its mean is the highest."""
+    """The first method has the highest final success: one-sided exact Mann-Whitney tests against each other
+    method, Holm-corrected; the power is stated against a probability of improvement of ``improvement``."""
+
+    improvement: float = 0.9
 
 
 def highest_mean(claim: Claim, rule: HighestMean, board: Board) -> Outcome | None:
     pops = {m: board.population(claim.task, m, claim.runs) for m in claim.methods}
     if not any(p.runs for p in pops.values()):
         return None
-    found = {m: bounds(p.success()) for m, p in pops.items() if p.records}  # (mean, lo, hi)
-    cells = ", ".join(f"{m} {point:.2f} [{lo:.2f}, {hi:.2f}]" for m, (point, lo, hi) in found.items())
+    threshold = load_spec(claim.task)["protocol"]["solved_threshold"]
+    scores = {m: p.success() for m, p in pops.items() if p.records}
+    cells = "; ".join(
+        f"{m} {interval(s)} ({count(sum(x >= threshold for x in s), len(s), 'solve')})" for m, s in scores.items()
+    )
     parts = [f"{m} {p.done} of {p.expected}" for m, p in pops.items() if p.in_progress]
     state = f" (in progress: {', '.join(parts)} seeds finished)" if parts else ""
     best, name = claim.methods[0], label(claim.methods[0])
-    others = {m: b for m, b in found.items() if m != best}
-    if best not in found:
-        verdict = f"open: no {name} seed finished"
-    elif not others:
-        verdict = "open: no baseline finished"
-    elif found[best][0] <= max(b[0] for b in others.values()):
-        verdict = f"not reproduced: {max(others, key=lambda m: others[m][0])} has the higher mean"
-    elif found[best][1] > max(b[2] for b in others.values()):
-        verdict = f"reproduced: {name}'s interval lies above every baseline's"
-    else:
-        verdict = f"partly: {name} has the highest mean, but the intervals overlap"
-    return Outcome((cells or "no seed evaluated yet") + state, verdict, bool(parts))
+    others = [m for m in scores if m != best]
+    if best not in scores:
+        return Outcome((cells or "no seed evaluated yet") + state, f"open: no {name} seed finished", bool(parts))
+    if not others:
+        return Outcome(cells + state, "open: no baseline finished", bool(parts))
+    x = scores[best]
+    better = inference.holm([inference.mann_whitney_greater(x, scores[m]) for m in others])
+    worse = inference.holm([inference.mann_whitney_greater(scores[m], x) for m in others])
+    poi = ", ".join(f"P({best} > {m}) = {inference.probability_of_improvement(x, scores[m]):.2f}" for m in others)
+    tests = ", ".join(f"{m} p = {inference.p_text(p)}" for m, p in zip(others, better, strict=True))
+    measured = f"{cells}; {poi}{state}"
+    if all(p < inference.ALPHA for p in better):
+        return Outcome(measured, f"consistent: {name} beats each (Holm-corrected Mann-Whitney, {tests})", bool(parts))
+    beaten = [m for m, p in zip(others, worse, strict=True) if p < inference.ALPHA]
+    if beaten:
+        verdict = f"inconsistent: {', '.join(beaten)} beats {name} (Holm-corrected Mann-Whitney)"
+        return Outcome(measured, verdict, bool(parts))
+    power = min(inference.ordering_power(len(x), len(scores[m]), rule.improvement, len(others)) for m in others)
+    verdict = (
+        f"inconclusive: Holm-corrected Mann-Whitney {tests}; these seeds have power {power:.2f} against a "
+        f"probability of improvement of {rule.improvement:g}"
+    )
+    return Outcome(measured, verdict, bool(parts))
 
 
 # -- solves_in ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class SolvesIn:
-    """Every seed solves the task (its run's own solved flag) after a number of outer iterations within
-    ``iterations`` = [first, last]."""
+    """A seed counts when it solves the task (its run's own solved flag) after a number of outer iterations
+    within ``iterations`` = [first, last]; the count is tested against the paper's runs."""
 
     iterations: tuple[int, int]
+    p_alt: float = 0.5
 
 
 def solves_in(claim: Claim, rule: SolvesIn, board: Board) -> Outcome | None:
@@ -183,15 +218,14 @@ def solves_in(claim: Claim, rule: SolvesIn, board: Board) -> Outcome | None:
         return None
     lo, hi = rule.iterations
     its = [next((r["iteration"] + 1 for r in run.rows if r["solved"]), None) for run in pop.runs]
-    solved = [i for i in its if i is not None]
-    in_range = sum(lo <= i <= hi for i in solved)
+    k, n = sum(i is not None and lo <= i <= hi for i in its), len(its)
+    best = [max(r["test_return"] for r in run.rows[:hi]) for run in pop.runs]
     measured = (
-        f"solved {len(solved)}/{len(its)} seeds; iterations to solve "
-        f"{', '.join(str(i) if i else 'never' for i in its)}{pop.state()}"
+        f"{count(k, n, f'seeds solve within {lo}-{hi} iterations')}; {sum(i is not None for i in its)}/{n} solve; "
+        f"iterations to solve {', '.join(str(i) if i else 'never' for i in its)}; best return by iteration {hi} "
+        f"{interval(best)}{pop.state()}"
     )
-    status = "reproduced" if len(solved) == len(its) and in_range == len(solved) else "partly" if solved else None
-    verdict = (status or "not reproduced") + f": {in_range} of {len(its)} seeds solve within {lo}-{hi} iterations"
-    return Outcome(measured, verdict, pop.in_progress)
+    return Outcome(measured, paper_count(claim, k, n, rule.p_alt), pop.in_progress)
 
 
 # -- episode_outcome ---------------------------------------------------------------------------------------
@@ -200,24 +234,23 @@ OUTCOMES = {"goal": "reach the goal", "timeout": "stay airborne", "crash": "cras
 
 @dataclass(frozen=True)
 class EpisodeOutcome:
-    """The final policy's episode from the start ends in ``outcome`` (goal, timeout or crash) on most seeds
-    (``seeds = "most"``) or on all (``"all"``); ``near_obstacle`` (m) counts only the episodes that end within
-    that gap of an obstacle; any seed ending in ``never`` makes it not reproduced. ``says`` words the counted
-    seeds in the verdict (``{near_obstacle}`` is filled in). ``report``: ``"places"`` (the outcomes, final
-    gaps to the obstacles and distance to the goal: a quadrotor task) or ``"outcomes"`` (the counts only)."""
+    """A seed counts when its final policy's episode from the start ends in ``outcome`` (goal, timeout or
+    crash), within ``near_obstacle`` (m) of an obstacle if given, and never in ``never``; the count is tested
+    against the paper's runs. ``says`` words the counted seeds (``{near_obstacle}`` is filled in).
+    ``report``: ``"places"`` (the outcomes, final gaps to the obstacles and distance to the goal: a quadrotor
+    task) or ``"outcomes"`` (the counts only)."""
 
     outcome: str
     says: str
-    seeds: str = "most"
     near_obstacle: float | None = None
     never: str | None = None
     report: str = "places"
+    p_alt: float = 0.5
 
     def __post_init__(self) -> None:
         for key, value, allowed in (
             ("outcome", self.outcome, OUTCOMES),
             ("never", self.never, (None, *OUTCOMES)),
-            ("seeds", self.seeds, ("most", "all")),
             ("report", self.report, ("places", "outcomes")),
         ):
             if value not in allowed:
@@ -231,23 +264,20 @@ def episode_outcome(claim: Claim, rule: EpisodeOutcome, board: Board) -> Outcome
     if not pop.records:
         return None
     ends = [behaviour(r, board.root) for r in pop.records]
-    count = {o: sum(e["outcome"] == o for e in ends) for o in OUTCOMES}
+    tally = {o: sum(e["outcome"] == o for e in ends) for o in OUTCOMES}
     k = sum(
         e["outcome"] == rule.outcome and (rule.near_obstacle is None or e["obstacle_gap"] <= rule.near_obstacle)
         for e in ends
     )
     n = len(ends)
-    if rule.never is not None and count[rule.never]:
-        status = "not reproduced"
-    else:
-        status = majority(k, n) if rule.seeds == "most" else every(k, n)
-    verdict = f"{status}: {k}/{n} " + rule.says.format(near_obstacle=rule.near_obstacle)
+    says = rule.says.format(near_obstacle=rule.near_obstacle)
     if rule.report == "outcomes":
         order = [rule.outcome, *(o for o in OUTCOMES if o != rule.outcome)]
-        measured = f"{n} seeds: " + ", ".join(f"{count[o]} {OUTCOMES[o]}" for o in order)
+        measured = f"{n} seeds: " + ", ".join(f"{tally[o]} {OUTCOMES[o]}" for o in order)
     else:
-        measured = _places(ends, count, load_spec(pop.records[0]["task"]))
-    return Outcome(measured + pop.state(), verdict, pop.in_progress)
+        measured = _places(ends, tally, load_spec(pop.records[0]["task"]))
+    measured = f"{count(k, n, says)}; {measured}"
+    return Outcome(measured + pop.state(), paper_count(claim, k, n, rule.p_alt), pop.in_progress)
 
 
 def _places(ends: list[dict[str, Any]], count: dict[str, int], spec: Any) -> str:
@@ -268,39 +298,47 @@ def _places(ends: list[dict[str, Any]], count: dict[str, int], spec: Any) -> str
 @dataclass(frozen=True)
 class IterationCost:
     """The median wall time of an outer iteration of the first method over the second's lies within
-    ``ratio`` = [low, high]; the longest iteration is shown beside it."""
+    ``ratio`` = [low, high]: each seed's median over the second method's pooled median, its interval against
+    the range widened by ``tolerance``; the longest iteration is shown beside it."""
 
     ratio: tuple[float, float]
+    tolerance: float = 0.5
 
 
-def _iteration_seconds(runs: list[SeedRun]) -> tuple[list[float], list[int]]:
-    """Wall seconds and TrainPolicy rounds of every outer iteration of ``runs``."""
+def _iteration_seconds(runs: list[SeedRun]) -> tuple[list[list[float]], list[int]]:
+    """Wall seconds of every outer iteration of each run of ``runs``, and the TrainPolicy rounds of all."""
     seconds, rounds = [], []
     for run in runs:
-        seconds += list(np.diff([0.0] + [r["wall_time"] for r in run.rows]))
+        seconds.append(list(np.diff([0.0] + [r["wall_time"] for r in run.rows])))
         rounds += [int(r.get("rounds", 1)) for r in run.rows]
     return seconds, rounds
 
 
 def iteration_cost(claim: Claim, rule: IterationCost, board: Board) -> Outcome | None:
     first, second = (board.population(claim.task, m, claim.runs) for m in claim.methods)
-    b_it, b_rounds = _iteration_seconds(first.runs)
-    p_it, _ = _iteration_seconds(second.runs)
+    b_seeds, b_rounds = _iteration_seconds(first.runs)
+    p_seeds, _ = _iteration_seconds(second.runs)
+    b_it, p_it = sum(b_seeds, []), sum(p_seeds, [])
     if not (b_it and p_it):
         return None
     p_med = float(np.median(p_it))
     ratio = float(np.median(b_it)) / p_med
+    per_seed = [float(np.median(s)) / p_med for s in b_seeds if s]
     per_round = float(np.median(np.divide(b_it, b_rounds)))
     longest = int(np.argmax(b_it))
+    low, high = rule.ratio
+    within = count(
+        sum(low <= r <= high for r in per_seed), len(per_seed), f"seeds' median ratio within {low:g}-{high:g}x"
+    )
     measured = (
-        f"median {np.median(b_it):.0f} s vs {p_med:.0f} s per outer iteration: {ratio:.1f}x; "
-        f"per TrainPolicy round {per_round:.0f} s ({per_round / p_med:.1f}x); longest "
-        f"{b_it[longest]:.0f} s ({b_it[longest] / p_med:.0f}x, {b_rounds[longest]} rounds)"
+        f"median {np.median(b_it):.0f} s vs {p_med:.0f} s per outer iteration: {ratio:.1f}x; each seed's median "
+        f"{interval(per_seed)}; {within}; per TrainPolicy round {per_round:.0f} s ({per_round / p_med:.1f}x); "
+        f"longest {b_it[longest]:.0f} s ({b_it[longest] / p_med:.0f}x, {b_rounds[longest]} rounds)"
         + first.state()
         + second.state().replace("(in progress: ", f"(in progress: {label(second.method)} ")
     )
-    low, high = rule.ratio
-    verdict = ("reproduced" if low <= ratio <= high else "not reproduced") + f": {ratio:.1f}x"
+    _, lo, hi = bounds(per_seed)
+    verdict = str(inference.range_verdict(lo, hi, low, high, rule.tolerance))
     return Outcome(measured, verdict, first.in_progress or second.in_progress)
 
 
@@ -312,14 +350,15 @@ class RuleKind:
     params: type
     measure: Callable[[Claim, Any, Board], Outcome | None]
     methods: int | None = 1
+    counts: bool = False  # its verdict tests a count of seeds against the paper's runs (needs paper_runs)
 
 
 RULES: dict[str, RuleKind] = {
-    "reaches_within": RuleKind(ReachesWithin, reaches_within),
+    "reaches_within": RuleKind(ReachesWithin, reaches_within, counts=True),
     "mean_success": RuleKind(MeanSuccess, mean_success),
     "highest_mean": RuleKind(HighestMean, highest_mean, methods=None),
-    "solves_in": RuleKind(SolvesIn, solves_in),
-    "episode_outcome": RuleKind(EpisodeOutcome, episode_outcome),
+    "solves_in": RuleKind(SolvesIn, solves_in, counts=True),
+    "episode_outcome": RuleKind(EpisodeOutcome, episode_outcome, counts=True),
     "iteration_cost": RuleKind(IterationCost, iteration_cost, methods=2),
 }
 

@@ -78,6 +78,9 @@ class Claim:
     methods: tuple[str, ...]
     runs: str
     rule: Any  # the parameters dataclass of the rule's kind
+    paper_runs: int | None = None
+    """How many runs the paper's statement covers (all of them show it): the count a claim's seeds are tested
+    against (None: a claim about a mean or an ordering, not a count)."""
 
 
 @dataclass(frozen=True)
@@ -153,17 +156,30 @@ def _experiment(where: str, name: str, table: dict) -> Experiment:
 
 
 def _claim(where: str, table: dict, runs: str) -> Claim:
-    from barc_bench.paper.rules import build_rule
+    from barc_bench.paper.rules import build_rule, kind_of
 
-    _keys(where, table, {"id", "claim", "paper", "where", "task", "methods", "rule"}, {"runs"})
+    _keys(where, table, {"id", "claim", "paper", "where", "task", "methods", "rule"}, {"runs", "paper_runs"})
     for key in ("id", "claim", "paper", "where"):
         if not isinstance(table[key], str) or not table[key]:
             raise PaperError(f"{where}: key {key!r} must be a non-empty string")
     methods = _methods(where, table["methods"])
     rule = build_rule(f"{where}.rule", table["rule"], len(methods))
     task = _task(where, table["task"])
+    paper_runs = table.get("paper_runs")
+    if paper_runs is not None and (not isinstance(paper_runs, int) or isinstance(paper_runs, bool) or paper_runs < 1):
+        raise PaperError(f"{where}: key 'paper_runs' must be a positive integer, got {paper_runs!r}")
+    if paper_runs is None and kind_of(rule).counts:
+        raise PaperError(f"{where}: a rule of kind {table['rule']['kind']!r} tests a count: it needs paper_runs")
     return Claim(
-        table["id"], table["claim"], table["paper"], table["where"], task, methods, table.get("runs", runs), rule
+        table["id"],
+        table["claim"],
+        table["paper"],
+        table["where"],
+        task,
+        methods,
+        table.get("runs", runs),
+        rule,
+        paper_runs,
     )
 
 
