@@ -258,3 +258,37 @@ def test_a_claim_about_seeds_needs_the_paper_s_count(tmp_path):
     (tmp_path / "paper.toml").write_text(bad)
     with pytest.raises(PaperError, match="tests a count: it needs paper_runs"):
         load_paper(tmp_path / "paper.toml")
+
+
+def test_where_a_quad_is_against_the_spec_geometry():
+    spec = load_spec("barc_bench/PlanarQuad-v0")
+    arena, (x_min, x_max, y_min, y_max) = spec["arena"], spec["goal"]["region"]
+    ox, oy, r = arena["obstacles"][0]
+    y = oy - r - arena["body_radius"] - 0.25  # 0.25 m below the first obstacle
+    gap, to_goal = quad_place(spec, ox, y)
+    assert gap == pytest.approx(0.25)
+    assert to_goal == pytest.approx(np.hypot(max(x_min - ox, 0.0, ox - x_max), y_min - y))
+    assert quad_place(spec, (x_min + x_max) / 2, (y_min + y_max) / 2)[1] == 0.0  # inside the goal region
+
+
+def test_mismatch_figure_marks_variants_not_run(tmp_path):
+    import warnings
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from barc_bench.paper.figures import figures
+
+    board = tmp_path / "board"
+    for seed in range(2):
+        _fake_run(board, "barc_bench/CarVelocityNoise-v0", "random", seed, [0.1, 0.2], 10.0, max_iters=2)
+    texts = []
+    orig = plt.Axes.text
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an empty legend warns "No artists with labels"
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(plt.Axes, "text", lambda ax, *a, **k: texts.append(a[2]) or orig(ax, *a, **k))
+            (path,) = figures(EXPERIMENTS["car-mismatch"], board, load_paper())
+    assert path.is_file() and texts.count("not run yet") == 2  # control bias and oversteer have no runs
