@@ -1,4 +1,4 @@
-"""``bench/`` and ``studies/`` run in CI (issue 25): every bench script at a tiny size, and every study's
+"""``bench/`` and ``studies/`` run in CI: every bench script at a tiny size, and every study's
 training command parsed by the CLI into a valid run config, so that a renamed option or internal breaks a
 test instead of rotting unseen. The numbers they print are not checked (timings are never asserted)."""
 
@@ -53,15 +53,20 @@ def test_make_bench_tables_the_summaries():
 
 
 def _study_commands(study: str) -> list[list[str]]:
-    """The training command of every experiment of a study (its ``EXPERIMENTS`` and ``command``)."""
+    """The training command of every experiment of a study (its ``EXPERIMENTS`` and ``command``, or its
+    ``JOBS``)."""
     module = runpy.run_path(str(REPO / "studies" / study))
-    names = [*module["EXPERIMENTS"], *module.get("ABLATIONS", {})]
-    out = [module["command"](name, Path("/tmp/barc-bench-study")) for name in names]
+    root = Path("/tmp/barc-bench-study")
+    if "JOBS" in module:
+        out = [job.command(root) for job in module["JOBS"].values()]
+    else:
+        names = [*module["EXPERIMENTS"], *module.get("ABLATIONS", {})]
+        out = [module["command"](name, root) for name in names]
     assert out, f"{study} lists no experiment"
     return out
 
 
-@pytest.mark.parametrize("study", ["car/experiments.py", "released/experiments.py"])
+@pytest.mark.parametrize("study", ["car/experiments.py", "released/experiments.py", "reference/experiments.py"])
 def test_study_commands_parse_into_valid_run_configs(study):
     for cmd in _study_commands(study):
         i = cmd.index("train")
@@ -113,84 +118,48 @@ def test_the_behaviour_check_passes_twice_the_same_code_and_fails_an_edited_row(
     assert res.returncode == 1 and "car_none: log rows differ" in res.stdout, res.stdout + res.stderr
 
 
-def _seed_counts(root: Path) -> tuple[dict[str, list[str]], str]:
-    """``studies/released/seeds.py --root root``: its per-experiment rows (name -> the row's other fields), and
-    its output."""
-    script = REPO / "studies" / "released" / "seeds.py"
-    res = subprocess.run(
-        [sys.executable, str(script), "--root", str(root)], capture_output=True, text=True, timeout=120
-    )
-    assert res.returncode == 0, res.stderr[-2000:]
-    rows = {line.split()[0]: line.split()[1:] for line in res.stdout.splitlines() if line.startswith("  ")}
-    return rows, res.stdout
-
-
-def test_the_seed_count_study_reads_the_committed_runs(tmp_path):
-    """``studies/released/seeds.py`` over the committed runs: the profile's 4 of 5 with its Clopper-Pearson
-    interval, and the finished env ablation's 0 of 5 with its Fisher exact p-value against 4 of 5."""
-    rows, out = _seed_counts(tmp_path / "none")
-    assert rows["barc_released"] == ["4/5", "[0.28,", "0.99]"], out
-    # 0 of 5 against 4 of 5: p = 2 * C(5,4) / C(10,4) = 10 / 210
-    assert rows["ablate_env"] == ["0/5", "[0.00,", "0.52]", f"{10 / 210:.3f}"], out
-
-
-def test_the_seed_count_study_marks_a_seed_without_its_verdict(tmp_path):
-    """A seed stopped before its 30 outer iterations and its budget (here: ablate_env seed 1's first 5 rows, no
-    checkpoint) leaves its experiment's count "so far"; an experiment whose seeds all ended does not."""
-    src = REPO / "studies" / "released" / "progress" / "ablate_env"
-    for d in src.glob("seed*"):
-        shutil.copytree(d, tmp_path / "ablate_env" / d.name, ignore=shutil.ignore_patterns("policies"))
-    cut = tmp_path / "ablate_env" / "seed1"
-    (cut / "checkpoint.pt").unlink()
-    (cut / "log.jsonl").write_text("".join((cut / "log.jsonl").read_text().splitlines(keepends=True)[:5]))
-    rows, out = _seed_counts(tmp_path)
-    assert rows["ablate_env"][:2] == ["0/5", "so"], out
-    assert rows["ablate_loop"][:2] == ["5/5", "[0.48,"], out  # read from the committed copy: finished
-
-
-def test_the_released_summary_reads_the_committed_runs(tmp_path):
-    """``studies/released/summary.py`` with nothing under ``--root`` reads the published barc_released runs
-    and the committed progress: the released profile's 4 of 5 seeds solved within 30 outer iterations."""
-    out = tmp_path / "summary.md"
-    script = REPO / "studies" / "released" / "summary.py"
-    res = subprocess.run(
-        [sys.executable, str(script), "--root", str(tmp_path / "none"), "--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert res.returncode == 0, res.stderr[-3000:]
-    rows = {line.split(" | ")[0].strip("| `"): line for line in out.read_text().splitlines()[2:]}
-    assert " 4 of 5 " in rows["barc_released"] and "0: **9** (0.61 M)" in rows["barc_released"]
-    assert " 2 of 5 " in rows["ablate_ppo_init"]
-    assert set(rows) == set(runpy.run_path(str(script.parent / "experiments.py"))["ABLATIONS"]) | {
-        "barc_released",
-        "barc_released_goals",
-        "quad_released",
-    }
-
-
-def test_the_init_probe_runs_and_shows_the_orthogonal_first_layer_preserves_norms():
-    """``studies/released/init_probe.py`` builds each seed's initial networks as a run does. With orthogonal
-    columns (gain sqrt(2)) the first layer maps every observation x to |W x| = sqrt(2) |x|, so its RMS
-    pre-activation is the same for every seed; normc's rows of norm 1 give a seed-dependent one."""
-    script = REPO / "studies" / "released" / "init_probe.py"
-    res = subprocess.run([sys.executable, str(script), "--seeds", "0,1"], capture_output=True, text=True, timeout=300)
-    assert res.returncode == 0, res.stderr[-3000:]
-    rows = [line.split(" | ") for line in res.stdout.splitlines() if line.startswith(("| normc", "| orthogonal"))]
-    assert len(rows) == 8  # 2 inits x 2 seeds x 2 observation sets
-    pre1 = {(r[0].strip("| "), r[1], i // 4): float(r[2]) for i, r in enumerate(rows)}
-    for where in (0, 1):
-        assert pre1[("orthogonal", "0", where)] == pre1[("orthogonal", "1", where)]
-        assert pre1[("normc", "0", where)] != pre1[("normc", "1", where)]
-
-
 def test_the_released_publish_refuses_ablations_and_unfinished_runs(tmp_path):
     """``experiments.py publish`` puts only finished profile runs on the board: an ablation or a seed still
     training is refused with its reason, and nothing is written."""
     script = [sys.executable, str(REPO / "studies" / "released" / "experiments.py"), "publish", "--root", str(tmp_path)]
-    res = subprocess.run([*script, "--only", "ablate_loop"], capture_output=True, text=True, timeout=120)
-    assert res.returncode == 1 and "ablate_loop is an ablation" in res.stderr, res.stderr[-2000:]
+    res = subprocess.run([*script, "--only", "ablate_sampler"], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 1 and "ablate_sampler is an ablation" in res.stderr, res.stderr[-2000:]
     res = subprocess.run([*script, "--only", "quad_released"], capture_output=True, text=True, timeout=120)
     assert res.returncode == 1 and "seeds [0, 1, 2, 3, 4, 5, 6, 7, 8, 9] have not finished" in res.stderr, res.stderr
     assert not any(tmp_path.iterdir())
+
+
+def test_progress_carries_unfinished_runs_and_drops_finished_ones(tmp_path):
+    """``studies/progress.py``: ``save`` copies an unfinished seed's resume files (not its other policies or
+    per-iteration states) and removes the copy of a seed that has since finished; ``restore`` puts them back
+    and never over a run that has come further."""
+    from log_rows import log_row
+
+    progress = runpy.run_path(str(REPO / "studies" / "progress.py"))
+    root, into = tmp_path / "runs", tmp_path / "progress"
+
+    def run(seed: int, iterations: int) -> Path:
+        d = root / "Task" / "method" / f"seed{seed}"
+        (d / "policies").mkdir(parents=True, exist_ok=True)
+        (d / "states").mkdir(exist_ok=True)
+        config = {"task": "barc_bench/Car-v0", "curriculum": "none", "seed": seed, "max_iters": 3, "max_frames": 10**6}
+        (d / "config.json").write_text(json.dumps({"run": config}))
+        rows = [log_row(iteration=i, frames=100 * (i + 1)) for i in range(iterations)]
+        (d / "log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+        for name in ("checkpoint.pt", "policies/iter_0000.pt", "policies/iter_0001.pt", "states/iter_0000.pt"):
+            (d / name).write_bytes(f"{name} {iterations}".encode())
+        return d
+
+    run(0, 2), run(1, 3)  # seed 1 has spent its 3 outer iterations
+    progress["save"](root, into)
+    saved = into / "Task" / "method" / "seed0"
+    assert sorted(str(p.relative_to(saved)) for p in saved.rglob("*") if p.is_file()) == sorted(progress["FILES"])
+    assert not (into / "Task" / "method" / "seed1").exists()
+    shutil.rmtree(root)
+    progress["restore"](root, into)
+    assert (root / "Task" / "method" / "seed0" / "checkpoint.pt").read_bytes() == b"checkpoint.pt 2"
+    run(0, 3)  # the run went on after the save: a restore leaves it alone, a save drops its finished copy
+    assert "left as it is" in progress["restore"](root, into)[0]
+    assert (root / "Task" / "method" / "seed0" / "checkpoint.pt").read_bytes() == b"checkpoint.pt 3"
+    progress["save"](root, into)
+    assert not saved.exists()

@@ -3,9 +3,9 @@
 Every experiment is one ``barc-bench train --seeds`` population (the protocol seeds, one thread) with one
 change against the default; all share the budget below. Run folders go to ``--root`` (default
 ``runs/car_study`` in the repository root, which git ignores: checkpoints and per-iteration policies are
-large); a killed or stopped run resumes where it stopped. ``summarize`` copies each seed's ``config.json``
-and ``log.jsonl`` into ``studies/car/logs/`` (small files, committed) and writes the table and figure from
-them.
+large); a killed or stopped run resumes where it stopped. ``summarize`` reads the logs of the runs under
+``--root`` and writes the table (``summary.md``, ``summary.json``) and the figure (``curves.png``), which
+are committed.
 
 Usage::
 
@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import sys
 from pathlib import Path
 
@@ -272,19 +271,10 @@ REFERENCE = {
 
 
 def summarize(root: Path) -> None:
-    logs_dir = HERE / "logs"
     rows = []
-    sources = [(name, logs_dir / name, job.hypothesis, job.what) for name, job in EXPERIMENTS.items()]
+    sources = [(name, root / name, job.hypothesis, job.what) for name, job in EXPERIMENTS.items()]
     sources += [(name, folder, "-", what) for name, (folder, what) in REFERENCE.items()]
     for name, folder, hypothesis, what in sources:
-        src = root / name
-        if name in EXPERIMENTS and src.is_dir():
-            for seed_dir in src.glob("seed*"):
-                dst = logs_dir / name / seed_dir.name
-                dst.mkdir(parents=True, exist_ok=True)
-                for f in ("config.json", "log.jsonl"):
-                    if (seed_dir / f).is_file():
-                        shutil.copy2(seed_dir / f, dst / f)
         logs = read_logs(folder)
         if not logs:
             continue
@@ -336,7 +326,7 @@ def summarize(root: Path) -> None:
         )
     (HERE / "summary.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
-    figure(logs_dir, HERE / "curves.png")
+    figure(root, HERE / "curves.png")
 
 
 PUBLISH = ("barc_default", "random_default", "ppo_default", "barc_wide_control", "random_wide_control")
@@ -354,18 +344,18 @@ def publish(root: Path) -> int:
     return publish_jobs(jobs, root, repo / "leaderboard", "runs/car_study", repo)
 
 
-def figure(logs_dir: Path, out: Path) -> None:
+def figure(root: Path, out: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = [n for n in EXPERIMENTS if read_logs(logs_dir / n)]
+    names = [n for n in EXPERIMENTS if read_logs(root / n)]
     cols = 4
     nrows = -(-len(names) // cols)
     fig, axes = plt.subplots(nrows, cols, figsize=(4 * cols, 3 * nrows), squeeze=False, sharey=True)
     for ax, name in zip(axes.flat, names, strict=False):
-        for seed, rows in read_logs(logs_dir / name).items():
+        for seed, rows in read_logs(root / name).items():
             ax.plot([r["iteration"] for r in rows], [r["test_success"] for r in rows], label=f"seed {seed}")
         ax.axhline(0.95, color="k", lw=0.5, ls="--")
         ax.set_title(name, fontsize=9)

@@ -1,0 +1,82 @@
+"""Carry a long study's unfinished runs to another machine through git, in one folder (``progress/``).
+
+``save`` copies, for every seed folder under ``--root`` that holds a run not yet finished, what resuming it
+needs: ``config.json``, ``log.jsonl``, ``checkpoint.pt`` (the latest full state) and the first policy
+``policies/iter_0000.pt`` (publishing keeps it); finished seeds are left out, and their copies removed.
+``restore`` copies them back under ``--root`` where the root has no newer run; then the study's own ``run``
+command resumes every seed bit for bit. The per-iteration ``states/`` and the other policies stay behind: a
+run moved this way is checked from its first iteration (``verify --retrain``), not from any one of them.
+
+Usage::
+
+    python studies/progress.py save --root /work/runs/reference --into progress/reference
+    python studies/progress.py restore --root /work/runs/reference --into progress/reference
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from pathlib import Path
+
+from barc_bench.benchmark.publish import is_finished
+from barc_bench.experiment.rundir import read_log
+
+FILES = ("config.json", "log.jsonl", "checkpoint.pt", "policies/iter_0000.pt")
+
+
+def seed_dirs(root: Path) -> list[Path]:
+    """Every run folder (``seed<k>`` with a ``config.json``) under ``root``, relative to it."""
+    return sorted(p.parent.relative_to(root) for p in Path(root).rglob("seed*/config.json"))
+
+
+def save(root: Path, into: Path) -> list[str]:
+    """Copy the unfinished runs' resume files from ``root`` into ``into``; drop copies of finished runs."""
+    lines = []
+    for rel in seed_dirs(root):
+        src, dst = root / rel, into / rel
+        if is_finished(src):
+            if dst.exists():
+                shutil.rmtree(dst)
+                lines.append(f"{rel}: finished, its copy removed")
+            continue
+        if not (src / "checkpoint.pt").is_file():
+            continue  # not through its first outer iteration yet: nothing to carry
+        for name in FILES:
+            if (src / name).is_file():
+                (dst / name).parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(src / name, dst / name)
+        lines.append(f"{rel}: saved at {len(read_log(src, missing_ok=True, live=True))} outer iterations")
+    return lines
+
+
+def restore(root: Path, into: Path) -> list[str]:
+    """Copy the saved runs back under ``root``, never over a run there that has come further."""
+    lines = []
+    for rel in seed_dirs(into):
+        src, dst = into / rel, root / rel
+        have = len(read_log(dst, missing_ok=True, live=True)) if dst.is_dir() else -1
+        saved = len(read_log(src, missing_ok=True))
+        if have >= saved:
+            lines.append(f"{rel}: the root has {have} outer iterations (saved: {saved}); left as it is")
+            continue
+        if dst.exists():
+            shutil.rmtree(dst)
+        shutil.copytree(src, dst)
+        lines.append(f"{rel}: restored at {saved} outer iterations")
+    return lines
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("action", choices=["save", "restore"])
+    ap.add_argument("--root", type=Path, required=True, help="the study's run root (outside the repository)")
+    ap.add_argument("--into", type=Path, required=True, help="the progress folder in the repository")
+    args = ap.parse_args()
+    print("\n".join((save if args.action == "save" else restore)(args.root, args.into)) or "nothing to do")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
