@@ -117,18 +117,40 @@ def claims_markdown(board_dir: Path, root: Path, paper: Paper | None = None) -> 
     return "\n".join(lines)
 
 
+def _short(measured: str) -> str:
+    """A measured text's headline: its first clause (a count and its interval), or the per-method means of an
+    ordering claim, without parenthesized details."""
+    parts = [re.sub(r" \([^()]*(\([^()]*\)[^()]*)*\)", "", part) for part in measured.split("; ")]
+    methods = [part for part in parts if re.match(r"^[a-z][a-z-]* \d", part)]
+    return "; ".join(methods) if len(methods) > 1 else parts[0]
+
+
+def compact_markdown(rows: list[list[str]]) -> str:
+    """The README's claims table: each claim's headline number (:func:`_short`) and verdict word."""
+    short = [[claim, paper, _short(measured), verdict.split(":")[0]] for claim, paper, measured, verdict in rows]
+    lines = [
+        "The claims engine's verdicts, each from a stated test; the measured numbers, intervals and tests are in",
+        "[leaderboard/claims.md](leaderboard/claims.md), the report by claim in [docs/results.md](docs/results.md).",
+        "",
+        *_md(["Claim", "Paper", "Measured here", "Verdict"], short),
+        "",
+    ]
+    return "\n".join(lines)
+
+
 def write_claims(board_dir: Path, root: Path, readme: Path | None, paper: Paper | None = None) -> Path:
-    """Write ``board_dir/claims.md`` and, when ``readme`` has the claims markers, the same text between them;
-    returns the path of ``claims.md``."""
+    """Write ``board_dir/claims.md`` and, when ``readme`` has the claims markers, its compact table between
+    them; returns the path of ``claims.md``."""
     text = claims_markdown(board_dir, root, paper)
     path = Path(board_dir) / "claims.md"
     path.write_text("# The paper's claims, measured\n\n" + text)
     if readme is not None and readme.is_file():
         page = readme.read_text()
         if CLAIMS_BEGIN in page and CLAIMS_END in page:
+            compact = compact_markdown(claim_tables(board_dir, root, paper)[0])
             page = re.sub(
                 re.escape(CLAIMS_BEGIN) + ".*?" + re.escape(CLAIMS_END),
-                lambda _: f"{CLAIMS_BEGIN}\n{text}{CLAIMS_END}",
+                lambda _: f"{CLAIMS_BEGIN}\n{compact}{CLAIMS_END}",
                 page,
                 flags=re.S,
             )
