@@ -117,6 +117,24 @@ CURRICULA: dict[str, CurriculumEntry] = {
             fixed_ppo=RELEASED_PPO,
             fixed_config={"sampler": "contour_edges"},
         ),
+        CurriculumEntry(
+            "random-released",
+            _random,
+            "random curriculum as released",
+            "the random curriculum as the BaRC authors' code ran it: good starts have a mean training success in "
+            "[0.5, 1.0], and ppo1's learner as released",
+            "tab:brown",
+            fixed_ppo=RELEASED_PPO,
+            fixed_config={"r_min": 0.5, "r_max": 1.0},
+        ),
+        CurriculumEntry(
+            "none-released",
+            _none,
+            "PPO as released",
+            "PPO only (from the task's own starts) with ppo1's learner as released",
+            "tab:olive",
+            fixed_ppo=RELEASED_PPO,
+        ),
     )
 }
 NAMES = tuple(CURRICULA)  # in page and figure order

@@ -4,6 +4,8 @@ configurations told apart on the board.
 - ``barc-released``: the released profile (the released sampler, the released selected-fraction pass test
   with no round cap, ppo1's learner), on ``barc_bench/CarReleased-v1``.
 - ``barc-reference``: the same with Algorithm 1's pass test (Evaluate(rho) >= C_pass, at most 10 rounds).
+- The paper's mismatch experiment (velocity noise, control bias, oversteer) on the released car, with
+  ``barc-reference`` against ``random-released`` and ``none-released`` (the baselines with the same learner).
 
 Every job trains ``--portable`` at its task's protocol budget from the start (one budget, no extension), so
 each seed's record can be retrained bit for bit on any CPU. The runs live outside the repository
@@ -31,6 +33,13 @@ JOBS: dict[str, Job] = {
     "car_reference": Job(CAR, "barc-reference", portable=True, what="Algorithm 1's pass test in the released profile"),
     "car_released": Job(CAR, "barc-released", portable=True, what="the released profile"),
 }
+# the paper's robustness claims (Fig. 5) under the reference configuration, against the baselines with the same
+# learner: seeds 0-4 of each variant first, 5-9 where those do not separate the methods
+for variant in ("VelocityNoise", "ControlBias", "Oversteer"):
+    for method in ("barc-reference", "random-released", "none-released"):
+        JOBS[f"mismatch_{variant}_{method}"] = Job(
+            f"barc_bench/CarReleased{variant}-v0", method, portable=True, what=f"{method} under {variant}"
+        )
 
 
 def parse_seeds(text: str) -> list[int]:
