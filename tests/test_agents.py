@@ -237,6 +237,50 @@ def test_pickles_and_non_archives_are_refused(tmp_path):
     np.testing.assert_array_equal(policy(obs[0]), policy(obs)[0])  # one observation or a batch
 
 
+def _zip(path: Path, members: dict[str, bytes]) -> Path:
+    import zipfile
+
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as z:
+        for name, data in members.items():
+            z.writestr(name, data)
+    return path
+
+
+def _npy(array: np.ndarray) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    np.save(buf, array)
+    return buf.getvalue()
+
+
+def test_policy_files_are_bounded_before_they_are_read(tmp_path):
+    """Memory and compute bombs are refused from the zip directory and the .npy headers, before any array is
+    decompressed: an array too large for memory (here a compressed 20 MB of zeros, a 3 GiB header), a header
+    that lies about its data, a layer too wide to evaluate, too many weights in all."""
+    arrays = {k: _npy(v) for k, v in _valid_arrays().items()}
+    cases = {
+        "zeros": ({**arrays, "weight_0.npy": b"\0" * (20 * 2**20)}, "holds 20,971,520 bytes"),
+        "header": ({**arrays, "weight_0.npy": b"\x93NUMPY\x01\x00\x10\x00{'descr': broken}"}, "no valid .npy header"),
+        "lie": ({**arrays, "weight_0.npy": _npy(np.zeros((8, 11)))[:-80]}, "declares 704 bytes of data but holds 624"),
+        "wide": ({**arrays, "weight_0.npy": _npy(np.zeros((2048, 11)))}, "layers are at most 1024 wide"),
+    }
+    big = {f"{k}.npy": _npy(v) for k, v in _valid_arrays().items() if not k.startswith(("weight", "bias"))}
+    big["activations.npy"] = _npy(np.array(["tanh"] * 3 + ["identity"]))
+    for i, shape in enumerate([(1000, 11), (1000, 1000), (1000, 1000), (2, 1000)]):
+        big[f"weight_{i}.npy"], big[f"bias_{i}.npy"] = _npy(np.zeros(shape)), _npy(np.zeros(shape[0]))
+    cases["params"] = (big, "2,013,000 weights, more than the 1,100,000")
+    for name, (members, message) in cases.items():
+        with pytest.raises(PolicyFileError) as err:
+            load_mlp(
+                _zip(tmp_path / f"{name}.npz", {k if k.endswith(".npy") else k + ".npy": v for k, v in members.items()})
+            )
+        assert message in str(err.value) and "\n" not in str(err.value), name
+    huge = {**arrays, "weight_0.npy": _npy(np.zeros(1)).replace(b"(1,)", b"(400000000,)")}
+    with pytest.raises(PolicyFileError, match="declares shape"):
+        load_mlp(_zip(tmp_path / "huge.npz", {k if k.endswith(".npy") else k + ".npy": v for k, v in huge.items()}))
+
+
 def test_a_policy_must_fit_the_task(tmp_path):
     obs_dim = barc_bench.make(QUAD).observation_space.shape[0]
     quad_policy = load_mlp(_save(tmp_path / "p.npz", _valid_arrays(obs_dim)))  # the quad's observations -> 2 actions

@@ -100,8 +100,9 @@ def test_a_second_paper_is_a_data_file(tmp_path):
         [
             "Car: a BaRC iteration costs at most 2x a PPO one",
             "<= 2x",
-            "median 15 s vs 10 s per outer iteration: 1.5x; each seed's median 1.50 [1.50, 1.50]; 5/5 seeds' "
-            "median ratio within 0-2x [0.48, 1.00]; per TrainPolicy round 15 s (1.5x); longest 15 s (2x, 1 rounds)",
+            "each seed's median outer iteration over PPO's median: 1.50 [1.50, 1.50]; 5/5 seeds' median ratio "
+            "within 0-2x [0.48, 1.00]; pooled, 15 s vs 10 s per outer iteration: 1.5x; per TrainPolicy round 15 s "
+            "(1.5x); longest 15 s (2x, 1 rounds)",
             "consistent: the interval lies within the paper's [0, 2] +- 0.5",
         ],
     ]  # the quad claim's runs are not in this paper's experiments and do not exist: no row

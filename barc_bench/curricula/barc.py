@@ -1,6 +1,6 @@
 """BaRC: backward reachability curriculum (paper Algorithm 1), read top to bottom in :meth:`BaRC.outer_iteration`.
 
-Algorithm 1 (paper's words)::
+Algorithm 1 (the paper's, with old_starts starting empty here: docs/deviations.md)::
 
     starts <- {s_g}; old_starts <- {}
     for i in 1 .. N_iter:                                      (the runner: one outer iteration per log row)

@@ -111,7 +111,7 @@ class CarTask:
     | CarControlNoise-v0 | d ~ N(0, 0.05) added to both actions (2) |
     | CarOversteer-v0 | a_kappa is multiplied by ``disturbance.kappa_rate_scale`` (1.5) |
     | CarWideControl-v0 | ``dynamics``: ``accel_limit`` 10, ``kappa_rate_limit`` 10, ``kappa_limit`` 4 (3) |
-    | CarReleased-v0 | the released code's car (5): wide bounds, 0.099 s step, no arena failure, its goal |
+    | CarReleased-v1 | the released code's car (5): wide bounds, 0.099 s step, no arena failure, its goal |
     | CarReleasedGoals-v0 | CarReleased with car.toml's five protocol goals |
     | CarReleasedPaperEnv-v0 | CarReleased with car.toml's bounds, step and arena failure (an ablation) |
     | CarReleasedPaperBRS-v0 | CarReleased with Car-v0's BRS model (an ablation) |

@@ -331,9 +331,10 @@ def iteration_cost(claim: Claim, rule: IterationCost, board: Board) -> Outcome |
         sum(low <= r <= high for r in per_seed), len(per_seed), f"seeds' median ratio within {low:g}-{high:g}x"
     )
     measured = (
-        f"median {np.median(b_it):.0f} s vs {p_med:.0f} s per outer iteration: {ratio:.1f}x; each seed's median "
-        f"{interval(per_seed)}; {within}; per TrainPolicy round {per_round:.0f} s ({per_round / p_med:.1f}x); "
-        f"longest {b_it[longest]:.0f} s ({b_it[longest] / p_med:.0f}x, {b_rounds[longest]} rounds)"
+        f"each seed's median outer iteration over PPO's median: {interval(per_seed)}; {within}; pooled, "
+        f"{np.median(b_it):.0f} s vs {p_med:.0f} s per outer iteration: {ratio:.1f}x; per TrainPolicy round "
+        f"{per_round:.0f} s ({per_round / p_med:.1f}x); longest {b_it[longest]:.0f} s ({b_it[longest] / p_med:.0f}x, "
+        f"{b_rounds[longest]} rounds)"
         + first.state()
         + second.state().replace("(in progress: ", f"(in progress: {label(second.method)} ")
     )

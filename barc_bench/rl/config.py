@@ -1,4 +1,6 @@
-"""PPO hyperparameters (defaults: the released BaRC code's settings for OpenAI baselines' ppo1)."""
+"""PPO hyperparameters. The defaults are ppo1's (the released BaRC code's) except for four choices, which
+``barc_bench.curricula.RELEASED_PPO`` sets back: 16 envs of 128 steps, no Adam reset, bootstrapped timeouts
+and an orthogonal init (``docs/deviations.md``)."""
 
 from __future__ import annotations
 

@@ -23,6 +23,12 @@ The file is a NumPy ``.npz`` archive with these arrays (``L`` layers, 0-based ``
     act_high      optional (act_dim,), with act_low
 
 Every array must be finite; no other array may be present.
+
+**Limits, checked from the file's headers before any array is read** (:func:`check_sizes`): a file of at
+most :data:`MAX_FILE_BYTES`; at most :data:`MAX_ARRAYS` arrays, each of at most :data:`MAX_ARRAY_BYTES` as
+its header declares it and as its zip entry holds it (a header that lies about its size is refused); at most
+:data:`MAX_LAYERS` layers, no layer wider than :data:`MAX_WIDTH` and at most :data:`MAX_PARAMS` weights in
+all. A policy within them evaluates the protocol in minutes, not hours, on one core.
 """
 
 from __future__ import annotations
@@ -45,8 +51,66 @@ _VECTORS = ("obs_mean", "obs_std", "act_shift", "act_scale", "act_low", "act_hig
 _OPTIONAL = (*_VECTORS, "obs_clip", "squash")
 
 
+MAX_FILE_BYTES = 64 * 2**20
+MAX_ARRAYS = 64
+MAX_ARRAY_BYTES = 16 * 2**20
+MAX_LAYERS = 16
+MAX_WIDTH = 1024
+MAX_PARAMS = 1_100_000  # e.g. 1024 x 1024 hidden layers: the fixed-order float64 layer costs ~1 s per 10^7 MACs
+
+
 class PolicyFileError(ValueError):
     """A policy file is not a valid ``barc-bench-mlp-v1`` file; the message names the file and the problem."""
+
+
+def check_sizes(path: Path, data: bytes) -> None:
+    """Refuse a file whose arrays would take too much memory or compute (the module's limits), from the zip
+    directory and each ``.npy`` header alone: nothing is decompressed beyond the headers."""
+    if len(data) > MAX_FILE_BYTES:
+        raise PolicyFileError(f"{path}: {len(data):,} bytes, more than the {MAX_FILE_BYTES:,} a policy file may have")
+    try:
+        archive = zipfile.ZipFile(io.BytesIO(data))
+    except zipfile.BadZipFile:
+        return  # not an archive: np.load says what it is
+    infos = archive.infolist()
+    if len(infos) > MAX_ARRAYS:
+        raise PolicyFileError(f"{path}: {len(infos)} arrays, more than {MAX_ARRAYS}")
+    shapes = {}
+    for info in infos:
+        name = info.filename.removesuffix(".npy")
+        if info.file_size > MAX_ARRAY_BYTES:
+            raise PolicyFileError(
+                f"{path}: array {name!r} holds {info.file_size:,} bytes (at most {MAX_ARRAY_BYTES:,})"
+            )
+        try:
+            with archive.open(info) as f:
+                version = np.lib.format.read_magic(f)
+                read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                shape, _, dtype = read(f, max_header_size=10_000)
+                header = f.tell()
+        except Exception as exc:  # noqa: BLE001 (any parse failure of a foreign header: numpy raises several kinds)
+            why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise PolicyFileError(f"{path}: array {name!r} has no valid .npy header ({why})") from None
+        declared = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize if dtype.itemsize else 0
+        if declared > MAX_ARRAY_BYTES:
+            raise PolicyFileError(
+                f"{path}: array {name!r} declares shape {shape}, {declared:,} bytes (at most {MAX_ARRAY_BYTES:,})"
+            )
+        if dtype.kind != "O" and declared != info.file_size - header:
+            raise PolicyFileError(
+                f"{path}: array {name!r} declares {declared:,} bytes of data but holds {info.file_size - header:,}"
+            )
+        shapes[name] = shape
+    weights = {k: s for k, s in shapes.items() if k.startswith("weight_")}
+    if len(weights) > MAX_LAYERS:
+        raise PolicyFileError(f"{path}: {len(weights)} layers, more than {MAX_LAYERS}")
+    wide = {k: s for k, s in weights.items() if len(s) == 2 and max(s) > MAX_WIDTH}
+    if wide:
+        k = sorted(wide)[0]
+        raise PolicyFileError(f"{path}: {k} has shape {wide[k]}: layers are at most {MAX_WIDTH} wide")
+    total = sum(int(np.prod(s, dtype=np.int64)) for s in weights.values())
+    if total > MAX_PARAMS:
+        raise PolicyFileError(f"{path}: {total:,} weights, more than the {MAX_PARAMS:,} a policy file may have")
 
 
 def _relu(x: np.ndarray) -> np.ndarray:
@@ -237,8 +301,10 @@ def load_mlp(path: str | Path) -> MlpPolicy:
     path = Path(path)
     if not path.is_file():
         raise PolicyFileError(f"{path}: no such policy file")
+    data = path.read_bytes() if path.stat().st_size <= MAX_FILE_BYTES else b"\0" * (MAX_FILE_BYTES + 1)
+    check_sizes(path, data)
     try:
-        npz = np.load(io.BytesIO(path.read_bytes()), allow_pickle=False)
+        npz = np.load(io.BytesIO(data), allow_pickle=False)
         if not isinstance(npz, np.lib.npyio.NpzFile):
             raise PolicyFileError(f"{path}: a single array, not a {FORMAT} file (a NumPy .npz archive)")
         with npz:
