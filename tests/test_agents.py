@@ -3,6 +3,7 @@
 the leaderboard (``evaluate`` writes ``./results``)."""
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -148,6 +149,98 @@ def test_submit_refuses_declared_frames_over_the_budget(sb3_policy, tmp_path):
     assert "more than the protocol's" in lines[0]
     assert not (tmp_path / "board" / "results" / "PlanarQuad.jsonl").exists()
     assert not (tmp_path / "board" / "submissions").exists()
+
+
+def _mine(tmp_path: Path, name: str, *records: dict) -> Path:
+    folder = tmp_path / name
+    folder.mkdir()
+    (folder / "PlanarQuad.jsonl").write_bytes(b"".join(encode(r) for r in records))
+    return folder
+
+
+def test_the_board_takes_protocol_seeds_owned_methods_and_one_seed_per_policy(sb3_policy, tmp_path):
+    """submit refuses a seed outside the protocol, another submitter's method name, and a policy file already
+    counted for another seed or method (a relabelled or byte-copied policy)."""
+    _, path, _ = sb3_policy
+    board = tmp_path / "board"
+    (board / "results").mkdir(parents=True)
+    seeds = barc_bench.get_spec(QUAD)["protocol"]["seeds"]
+    outside = max(seeds) + 1
+    cases = {
+        "seed": (build_agent_record(path, QUAD, outside, "mine", SOURCE, frames=10), "not one of"),
+    }
+    lines = []
+    assert submit([_mine(tmp_path, "seed", cases["seed"][0])], board, tmp_path, out=lines.append) == 1
+    assert f"seed {outside} is not one of" in lines[0]
+    first = build_agent_record(path, QUAD, 0, "mine", SOURCE, frames=10)
+    assert submit([_mine(tmp_path, "first", first)], board, tmp_path, out=lambda s: None) == 0
+    thief = build_agent_record(path, QUAD, 1, "mine", "https://example.org/not-mine", frames=10)
+    copy = build_agent_record(path, QUAD, 1, "also-mine", SOURCE, frames=10)
+    for name, record, message in (
+        ("thief", thief, "belongs to the submitter of https://example.org/my-ppo"),
+        ("copy", copy, "already on the board as barc_bench/PlanarQuad-v0 mine seed 0"),
+    ):
+        lines = []
+        assert submit([_mine(tmp_path, name, record)], board, tmp_path, out=lines.append) == 1, name
+        assert message in lines[0], lines
+    twice = [build_agent_record(path, QUAD, s, "twice", SOURCE + "/2", frames=10) for s in (2, 3)]
+    lines = []
+    assert submit([_mine(tmp_path, "twice", *twice)], board, tmp_path, out=lines.append) >= 1
+    assert any("the same policy file as" in line for line in lines)
+    assert len(read_results(board / "results" / "PlanarQuad.jsonl")) == 1  # only the first went on
+
+
+@pytest.mark.parametrize(
+    "source", ["https://x.org/a) <img src=x onerror=alert(1)>", "https://x.org/a\n## fake", "not a url", ""]
+)
+def test_a_source_is_one_url_or_commit(sb3_policy, source):
+    _, path, _ = sb3_policy
+    with pytest.raises(ValueError, match="source"):
+        build_agent_record(path, QUAD, 0, "mine", source, frames=10)
+
+
+def test_the_page_escapes_what_it_prints():
+    from barc_bench.benchmark.provenance import md_link, md_text
+
+    assert md_text("a|b <img onerror=1>\n## x") == "a\\|b \\<img onerror=1\\> \\#\\# x"
+    assert md_link("https://x.org/a_b") == "[https://x.org/a\\_b](https://x.org/a_b)"
+    assert md_link("https://x.org/a) <img>").startswith("`") and "\n" not in md_link("x\ny")
+
+
+def test_a_killed_submission_is_all_or_nothing(tmp_path):
+    """The journal: staged files without a journal are dropped (the kill came first, nothing changed);
+    with one, the next submit or verify finishes the replacement."""
+    from barc_bench.benchmark.results import JOURNAL, commit_files, recover
+
+    folder = tmp_path / "results"
+    folder.mkdir()
+    a, b = folder / "A.jsonl", folder / "verified.json"
+    a.write_bytes(b"old a\n")
+    b.write_bytes(b"old b\n")
+    (folder / ".A.jsonl.barc-bench-submit.tmp").write_bytes(b"new a\n")  # staged, then killed: no journal
+    assert recover(folder) == [] and a.read_bytes() == b"old a\n" and not list(folder.glob(".*tmp"))
+    import json as _json
+
+    staged = {str(p): str(p.with_name(f".{p.name}.barc-bench-submit.tmp")) for p in (a, b)}
+    for target, tmp in staged.items():
+        Path(tmp).write_bytes(b"new " + Path(target).name.encode() + b"\n")
+    (folder / JOURNAL).write_text(_json.dumps({"replace": staged}))
+    os.replace(staged[str(a)], a)  # killed after the first rename
+    assert recover(folder) == [str(b)]
+    assert a.read_bytes() == b"new A.jsonl\n" and b.read_bytes() == b"new verified.json\n"
+    assert not (folder / JOURNAL).exists()
+    commit_files(folder, {a: b"final a\n"})
+    assert a.read_bytes() == b"final a\n" and sorted(p.name for p in folder.iterdir()) == ["A.jsonl", "verified.json"]
+
+
+def test_evaluate_agent_does_not_write_into_a_board(sb3_policy, tmp_path):
+    _, path, _ = sb3_policy
+    board = tmp_path / "board" / "results"
+    board.mkdir(parents=True)
+    (board / "verified.json").write_text('{"records": {}}')
+    argv = ["evaluate-agent", str(path), "--task", QUAD, "--seed", "0", "--method", "mine", "--source", SOURCE]
+    assert main([*argv, "--frames", "10", "--results-dir", str(board)]) == 2
+    assert sorted(p.name for p in board.iterdir()) == ["verified.json"]
 
 
 # -- our own published policies, through the same door -------------------------------------------------------------

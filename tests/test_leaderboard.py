@@ -399,3 +399,17 @@ def test_rebuild_is_byte_identical_and_order_free():
     random.Random(1).shuffle(shuffled)
     b = build_page(dict(reversed(_board(shuffled).items()))).encode()
     assert a == b == build_page(_board(recs)).encode()
+
+
+def test_only_methods_with_every_protocol_seed_are_ranked():
+    """A method short of the protocol's seeds, or with its seeds outside them, is listed after the ranked ones
+    as unranked and pushes nobody down; the ranked methods are ranked on their protocol seeds only."""
+    from barc_bench.benchmark.page import UNRANKED
+
+    board = _board(
+        _seeds("Car", "barc", [0.9] * 5),
+        _seeds("Car", "none", [0.1] * 5),
+        _seeds("Car", "random", [1.0]),  # one seed with a perfect score: it would tie for the lead
+    )
+    rows = _rows(build_page(board, set()), "Car")
+    assert [(r["Method"], r["Rank"]) for r in rows] == [("`barc`", "1"), ("`none`", "2"), ("`random`", UNRANKED)]

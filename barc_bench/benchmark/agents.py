@@ -14,6 +14,7 @@ success and return bit for bit on any x86-64 CPU.
 from __future__ import annotations
 
 import datetime as _dt
+import json
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -157,10 +158,11 @@ def evaluate_agent_file(
 ) -> tuple[dict[str, Any], Path]:
     """:func:`build_agent_record` appended to ``results_dir`` (default ``./results``); (record, results file)."""
     from barc_bench.benchmark.results import append_record
-    from barc_bench.benchmark.scoring import user_results_dir
+    from barc_bench.benchmark.scoring import refuse_board, user_results_dir
 
+    folder = refuse_board(user_results_dir() if results_dir is None else results_dir)
     record = build_agent_record(policy_file, task_id, seed, method, source, frames, cpu_hours)
-    return record, append_record(user_results_dir() if results_dir is None else results_dir, record)
+    return record, append_record(folder, record)
 
 
 def policy_file_path(record: dict[str, Any], root: Path) -> Path:
@@ -208,6 +210,9 @@ def submission_problems(record: dict[str, Any], board: Path, root: Path) -> list
 
     proto = load_spec(record["task"])["protocol"]
     problems = []
+    if record["seed"] not in proto["seeds"]:
+        problems.append(f"seed {record['seed']} is not one of {record['task']}'s protocol seeds {proto['seeds']}")
+    problems += board_conflicts(record, board)
     if record["curriculum"] == EXTERNAL:
         from barc_bench.rl.mlp_file import file_sha256
 
@@ -235,6 +240,31 @@ def submission_problems(record: dict[str, Any], board: Path, root: Path) -> list
     return problems
 
 
+def board_conflicts(record: dict[str, Any], board: Path) -> list[str]:
+    """Why the board's own records forbid ``record``: an outside method belongs to the source of its first
+    record (only that source adds or supersedes its records), and a policy file counts once (the same bytes
+    under another task, method or seed are refused)."""
+    from barc_bench.benchmark.results import read_all
+
+    problems = []
+    mine = (record["task"], record["method"], record["seed"])
+    for records in read_all(board / "results").values():
+        for r in records:
+            if r["policy_sha256"] == record["policy_sha256"] and (r["task"], r["method"], r["seed"]) != mine:
+                problems.append(
+                    f"its policy file is already on the board as {r['task']} {r['method']} seed {r['seed']}: "
+                    "a policy counts for one seed"
+                )
+            if record["curriculum"] == EXTERNAL and r["curriculum"] == EXTERNAL and r["method"] == record["method"]:
+                owner = r["agent"]["source"]
+                if owner != record["agent"]["source"]:
+                    problems.append(
+                        f"method {record['method']!r} belongs to the submitter of {owner} (its first record); "
+                        "submit under another name"
+                    )
+    return list(dict.fromkeys(problems))
+
+
 def submit(
     results: list[str | Path], board: str | Path = "leaderboard", root: Path | None = None, out: Callable = print
 ) -> int:
@@ -244,18 +274,25 @@ def submit(
     one refused record appends none. A run folder or policy file inside ``root`` is recorded relative to it,
     so that any checkout verifies the record. The appended records are listed in ``verified.json``. Returns the
     number refused."""
-    from barc_bench.benchmark.results import append_record, encode, results_path
+    from barc_bench.benchmark.results import commit_files, encode, recover, results_path
     from barc_bench.benchmark.verify import VERIFIED_NAME, read_verified, record_digest, results_files
-    from barc_bench.experiment.checkpoint import atomic_write_json
     from barc_bench.spec import load_spec
 
     board, root = Path(board), Path.cwd() if root is None else Path(root)
     if not (board / "results").is_dir():
         raise FileNotFoundError(f"{board / 'results'}: no such leaderboard results folder (pass --board)")
+    recover(board / "results")
     records = [r for path in results_files(list(results)) for r in latest(read_results(path))]
     if not records:
         raise ValueError(f"no records in {', '.join(map(str, results))}")
     refused, todo = 0, []
+    seen: dict[str, tuple] = {}
+    for r in records:
+        key = (r["task"], r["method"], r["seed"])
+        if seen.setdefault(r["policy_sha256"], key) != key:
+            refused += 1
+            first = " ".join(map(str, seen[r["policy_sha256"]]))
+            out(f"refused {' '.join(map(str, key))}: the same policy file as {first}")
     for r in records:
         name = f"{load_spec(r['task']).name} {r['method']} seed {r['seed']}"
         problems = submission_problems(r, board, root)
@@ -267,20 +304,29 @@ def submit(
     if refused:
         out(f"submit: nothing appended ({refused} record(s) refused)")
         return refused
+    plan: dict[Path, bytes] = {}  # the new content of every file the submission changes
+    known = read_verified(board / "results")
     for name, r in todo:
         if r["curriculum"] == EXTERNAL:
-            r = _copy_policy(r, board, root)
+            r = _copy_policy(r, board, root)  # content-addressed: a copy left by a kill is the same bytes
         elif Path(r["run_dir"]).is_absolute() and _inside(Path(r["run_dir"]), root):
             r = {**r, "run_dir": str(Path(r["run_dir"]).resolve().relative_to(root.resolve()))}  # others can verify
         path = results_path(board / "results", r["task"])
-        if path.is_file() and encode(r) in path.read_bytes().splitlines(keepends=True):
+        if path not in plan and path.is_file():
+            read_results(path)  # never add to a file that is already broken
+        current = plan.get(path, path.read_bytes() if path.is_file() else b"")
+        if encode(r) in current.splitlines(keepends=True):
             out(f"same    {name}: already on the board")
             continue
-        append_record(board / "results", r)
-        known = read_verified(board / "results")
+        validate_record(r, f"record of {name}")
+        plan[path] = current + (b"" if not current or current.endswith(b"\n") else b"\n") + encode(r)
         known[path.name] = sorted({*known.get(path.name, []), record_digest(r)})
-        atomic_write_json(board / "results" / VERIFIED_NAME, {"records": known})
         out(f"added   {name}: success {r['success_rate']:.3f} -> {path}")
+    if plan:
+        plan[board / "results" / VERIFIED_NAME] = (
+            json.dumps({"records": known}, indent=2, sort_keys=True) + "\n"
+        ).encode()
+        commit_files(board / "results", plan)
     return 0
 
 

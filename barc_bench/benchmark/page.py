@@ -55,6 +55,8 @@ from barc_bench.curricula import CURRICULA
 from barc_bench.experiment.checkpoint import atomic_write_bytes
 from barc_bench.spec import TaskSpec, load_spec, paper_claims
 
+UNRANKED = "unranked"  # the rank cell of a method short of the protocol's seeds
+
 
 def describe_method(method: str, agent: dict[str, Any] | None = None) -> str:
     """One line about a method: the registry's description, the training variant of ``curriculum@Variant``
@@ -175,12 +177,18 @@ def task_table(
     verified: set[str] | None = None,
     page_dir: str = PAGE_DIR,
 ) -> list[str]:
-    """The ranked table of one task (see the module docstring for the rank rule)."""
-    intervals = {m: _interval(primary_scores(spec, rs), "mean") for m, rs in methods.items()}
+    """The ranked table of one task (see the module docstring for the rank rule). Only a method with a record
+    for every protocol seed is ranked, on those seeds' records; the others follow, unranked."""
+    seeds = set(spec["protocol"]["seeds"])
+    full = {m: [r for r in rs if r["seed"] in seeds] for m, rs in methods.items()}
+    full = {m: rs for m, rs in full.items() if {r["seed"] for r in rs} == seeds}
+    intervals = {m: _interval(primary_scores(spec, rs), "mean") for m, rs in full.items()}
     rows = []
     for method, rank in ranked(intervals):
         row = summarize(spec, method, methods[method], verified, page_dir)
         rows.append({"Rank": rank, **row})
+    for method in sorted(set(methods) - set(full), key=method_key):
+        rows.append({"Rank": UNRANKED, **summarize(spec, method, methods[method], verified, page_dir)})
     return _table(rows)
 
 
@@ -198,7 +206,8 @@ def _header() -> list[str]:
         "  rate, or return), best first. A method's rank is 1 + the number of methods whose 95% interval of that",
         "  mean lies entirely above its own; methods whose intervals overlap can share a rank, shown as `=N` (a",
         "  tie: the seeds do not separate them). Ties are ordered by the mean. Ranks count the methods clearly",
-        "  ahead, so they can skip (=1, =1, 3).",
+        "  ahead, so they can skip (=1, =1, 3). Only a method with a record for every protocol seed is ranked",
+        "  (on those seeds); the others follow, marked unranked.",
         "- **Statistics.** Mean and interquartile mean (IQM) over seeds of the test-start success rate (return",
         f"  tasks: also of the mean return) with {CONFIDENCE:.0%} percentile-bootstrap intervals over seeds",
         f"  ({stats.DEFAULT_REPS} resamples, seed {stats.DEFAULT_SEED}). Only the latest record (last line) per"

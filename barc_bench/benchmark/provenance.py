@@ -18,11 +18,20 @@ def is_external(record: dict[str, Any]) -> bool:
     return record.get("curriculum") == EXTERNAL or isinstance(record.get("agent"), dict)
 
 
+_MD_SPECIAL = str.maketrans({c: "\\" + c for c in "\\`*_[]<>|#!~"} | {"\n": " ", "\r": " "})
+
+
+def md_text(text: str) -> str:
+    """``text`` on one line with Markdown's and HTML's special characters escaped, so that it prints as itself."""
+    return str(text).translate(_MD_SPECIAL).replace("&", "&amp;")
+
+
 def md_link(target: str, text: str | None = None) -> str:
-    """A markdown link for a URL, else the text in backticks."""
-    if target.startswith(("https://", "http://")):
-        return f"[{text or target}]({target})"
-    return f"`{text or target}`"
+    """A markdown link for a URL, else the text in backticks; both escaped (:func:`md_text`), and a target with
+    characters a link cannot hold is shown as text."""
+    if target.startswith(("https://", "http://")) and not any(c in target for c in " ()<>[]\"'`\n"):
+        return f"[{md_text(text or target)}]({target})"
+    return f"`{str(text or target).replace('`', '').splitlines()[0] if (text or target) else ''}`"
 
 
 def _short_commit(commit: Any) -> str:

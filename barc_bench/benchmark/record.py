@@ -157,6 +157,14 @@ FIELDS: dict[str, tuple[Callable[[Any], bool], str]] = {
 
 EXTERNAL = "external"  # ``curriculum`` of an outside agent's record
 _METHOD_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}")
+# an outside method's source: an http(s) URL of URL characters (no spaces, quotes, brackets or parentheses, so
+# that it prints on the page as itself), or a git commit
+_SOURCE = re.compile(r"https?://[A-Za-z0-9._~:/?#@!$&*+,;=%-]{1,200}|[0-9a-f]{7,40}")
+
+
+def is_source(v: Any) -> bool:
+    """Whether ``v`` may be an outside agent's ``source``: one URL or commit (:data:`_SOURCE`)."""
+    return isinstance(v, str) and bool(_SOURCE.fullmatch(v))
 
 
 def is_agent_method(v: Any) -> bool:
@@ -175,7 +183,7 @@ def _agent_block(v: Any) -> bool:
     from barc_bench.rl.mlp_file import FORMAT
 
     declared = _keys({"frames": _nonneg_int, "cpu_hours": _opt(lambda h: _num(h) and h >= 0)})
-    return _keys({"format": lambda f: f == FORMAT, "policy_file": _str, "source": _str, "declared": declared})(v)
+    return _keys({"format": lambda f: f == FORMAT, "policy_file": _str, "source": is_source, "declared": declared})(v)
 
 
 _EXTERNAL_KEYS = (
@@ -205,7 +213,8 @@ EXTERNAL_FIELDS: dict[str, tuple[Callable[[Any], bool], str]] = {
     "curriculum": (lambda v: v == EXTERNAL, repr(EXTERNAL)),
     "agent": (
         _agent_block,
-        "an object {format: 'barc-bench-mlp-v1', policy_file, source, declared: {frames, cpu_hours}} "
+        "an object {format: 'barc-bench-mlp-v1', policy_file, source (an http(s) URL without spaces, quotes, "
+        "brackets or parentheses, or a git commit), declared: {frames, cpu_hours}} "
         "(frames a non-negative integer, cpu_hours null or a non-negative number)",
     ),
 }

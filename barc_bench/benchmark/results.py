@@ -252,3 +252,41 @@ def append_record(results_dir: str | Path, record: dict[str, Any]) -> Path:
         finally:
             os.close(dfd)
     return path
+
+
+# -- all-or-nothing replacement of a board's files (barc-bench submit) --------------------------------------
+JOURNAL = ".submit-journal.json"  # in board/results: the files a submission is replacing, while it does
+_STAGED = ".barc-bench-submit.tmp"
+
+
+def commit_files(folder: Path, plan: dict[Path, bytes]) -> None:
+    """Replace every file of ``plan`` with its new content, all or nothing under kills: each content is
+    staged beside its file, then a journal naming them is written, then the staged files are renamed over
+    theirs and the journal removed. :func:`recover` (run first by every submit and verify) finishes a
+    journal a kill left, or drops staged files that never got one."""
+    from barc_bench.experiment.checkpoint import atomic_write_bytes, atomic_write_json
+
+    staged = {}
+    for path, data in plan.items():
+        tmp = path.with_name(f".{path.name}{_STAGED}")
+        atomic_write_bytes(tmp, data)
+        staged[str(path)] = str(tmp)
+    atomic_write_json(folder / JOURNAL, {"replace": staged})
+    recover(folder)
+
+
+def recover(folder: Path) -> list[str]:
+    """Finish the submission a kill interrupted in ``folder`` (a board's results folder): rename the staged
+    files its journal names; without a journal, remove staged files (that submission wrote nothing).
+    Returns the files it replaced."""
+    journal = Path(folder) / JOURNAL
+    done = []
+    if journal.is_file():
+        for target, tmp in json.loads(journal.read_text())["replace"].items():
+            if Path(tmp).is_file():
+                os.replace(tmp, target)
+                done.append(target)
+        journal.unlink()
+    for stray in Path(folder).glob(f".*{_STAGED}"):
+        stray.unlink()
+    return done

@@ -45,6 +45,20 @@ def user_results_dir() -> Path:
     return Path.cwd() / "results"
 
 
+def refuse_board(results_dir: str | Path) -> Path:
+    """``results_dir``, unless it is a leaderboard's results folder (it holds ``verified.json``, or it is this
+    project's ``leaderboard/results``): only ``barc-bench submit`` (and ``publish``) write there."""
+    from barc_bench.specbase import SOURCE_ROOT
+
+    path = Path(results_dir)
+    if (path / "verified.json").exists() or path.resolve() == (SOURCE_ROOT / "leaderboard" / "results").resolve():
+        raise ValueError(
+            f"{path} is a leaderboard's results folder: evaluate into your own folder (default ./results) and "
+            "`barc-bench submit` the file, which checks budget, seeds and verification first"
+        )
+    return path
+
+
 # -- provenance --------------------------------------------------------------------------------------------
 def versions() -> dict[str, str]:
     import gymnasium

@@ -126,10 +126,13 @@ def verify(
 
     With ``retrain`` > 0, every record that verifies also has the first ``retrain`` outer iterations of its run
     re-trained from its config and compared (:mod:`barc_bench.benchmark.retrain`)."""
-    from barc_bench.benchmark.results import append_record
+    from barc_bench.benchmark.results import append_record, recover
 
     root = Path.cwd() if root is None else root
     failed = 0
+    for folder in {Path(p).parent for p in results_files(paths)}:
+        for done in recover(folder):  # a submission a kill interrupted: finished first
+            out(f"recovered {done} (an interrupted submission)")
     for path in results_files(paths):
         try:
             records = read_results(path)

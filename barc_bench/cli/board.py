@@ -42,9 +42,9 @@ def _evaluate(p: argparse.ArgumentParser):
 
     def run(args: argparse.Namespace) -> int:
         from barc_bench.benchmark.results import results_path
-        from barc_bench.benchmark.scoring import evaluate_run, user_results_dir
+        from barc_bench.benchmark.scoring import evaluate_run, refuse_board, user_results_dir
 
-        results_dir = args.results_dir or user_results_dir()
+        results_dir = refuse_board(args.results_dir or user_results_dir())
         rec = evaluate_run(args.run_dir, iteration=args.iteration, results_dir=results_dir)
         path = results_path(results_dir, rec["task"])
         print(
