@@ -80,15 +80,33 @@ def run_demo(d: Demo) -> int:
     # Held until the demo ends: a second demo (with --fresh or not) stops here, before deleting anything.
     with FolderLock(d.out / DEMO_LOCK, f"{d.out}: another barc-bench demo is running in this folder"):
         if d.fresh:
-            for entry in d.out.iterdir():
-                if entry.name != DEMO_LOCK:
-                    shutil.rmtree(entry) if entry.is_dir() and not entry.is_symlink() else entry.unlink()
+            _delete_unheld(d.out)
         (d.out / DEMO_MARKER).write_text("written by barc-bench demo; --fresh may delete this folder\n")
         runs, logs = _train(d)
         records, short = _score_and_render(d, runs)
         published = _render_published(d) if d.published else None
         _report(d, records, logs, short, published)
     return 0
+
+
+def _delete_unheld(out: Path) -> None:
+    """Empty the demo folder ``out`` (its demo lock aside), unless a process holds the lock of a run folder
+    in it (a ``train`` or ``train --resume`` into it): then nothing is deleted. The run folders' locks are held
+    while their folders go, so no trainer can start in between."""
+    from barc_bench.experiment.member import LOCK_NAME
+    from barc_bench.experiment.rundir import FolderLock
+
+    held = []
+    try:
+        for lock in sorted(out.rglob(LOCK_NAME)):
+            busy = f"{lock.parent}: a barc-bench process is training in this run folder; --fresh deleted nothing"
+            held.append(FolderLock(lock, busy).acquire())
+        for entry in out.iterdir():
+            if entry.name != DEMO_LOCK:
+                shutil.rmtree(entry) if entry.is_dir() and not entry.is_symlink() else entry.unlink()
+    finally:
+        for lock in held:
+            lock.release()
 
 
 def _train(d: Demo) -> tuple[list[Path], list[list[dict]]]:

@@ -507,6 +507,40 @@ def test_demo_fresh_never_deletes_a_running_demo(tmp_path, capsys):
         holder.wait()
 
 
+def test_demo_fresh_never_deletes_a_run_folder_a_trainer_holds(tmp_path, capsys):
+    """A ``train --resume`` into a run folder of the demo holds that folder's lock: ``demo --fresh`` then
+    deletes nothing at all (not even the other files), and says which folder is busy."""
+    out = tmp_path / "d"
+    (out / "run" / "seed0").mkdir(parents=True)
+    (out / ".barc-bench-demo").write_text("a demo folder\n")
+    (out / "run" / "seed0" / "config.json").write_text("{}")
+    (out / "curve.png").write_bytes(b"png")
+    holder = subprocess.Popen(  # the trainer: it holds the run folder's lock
+        [
+            sys.executable,
+            "-c",
+            "import fcntl, os, sys, time; fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT); "
+            "fcntl.flock(fd, fcntl.LOCK_EX); print('locked', flush=True); time.sleep(60)",
+            str(out / "run" / "seed0" / ".lock"),
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        before = _snapshot(out)
+        demo = ["demo", "--out", str(out), "--task", "barc_bench/PlanarQuad-v0", "--max-iters", "1", "--seeds", "0"]
+        assert main([*demo, "--fresh"]) == 2
+        err = capsys.readouterr().err
+        assert "training in this run folder; --fresh deleted nothing" in err and "run/seed0" in err
+        after = _snapshot(out)
+        after.pop(".demo.lock")  # the demo's own lock, taken before anything else
+        assert after == before
+    finally:
+        holder.kill()
+        holder.wait()
+
+
 def test_demo_refuses_a_symlinked_out(tmp_path, capsys):
     (tmp_path / "real").mkdir()
     (tmp_path / "link").symlink_to(tmp_path / "real")
