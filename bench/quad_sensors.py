@@ -2,7 +2,7 @@
 
 Three configurations of the same simulator, timed in interleaved rounds on one thread:
 
-- **loop**: the code before issue 27 item 1: ``ranges`` reads env by env in Python (``ranges_per_env``), and
+- **loop**: the earlier per-env code: ``ranges`` reads env by env in Python (``ranges_per_env``), and
   the rollouts compute every substep's sensors (eight ray casts per substep, never read);
 - **read**: the batched read (one ``mujoco.batch`` call per step), rollouts still with sensors;
 - **new**: the code as it is: the batched read, and rollouts that skip the sensors.

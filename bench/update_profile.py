@@ -1,4 +1,4 @@
-"""Where the stacked PPO update's time goes (issue 27 item 3), and how far it is from its floor.
+"""Where the stacked PPO update's time goes, and how far it is from its floor.
 
 One minibatch step of the population learner, K seeds of the car's networks (obs 6, actions 2, 2x64 tanh
 MLPs for policy and critic, minibatch 64), split into its parts and timed on one thread, side by side in one
@@ -147,7 +147,7 @@ def main() -> None:
         f"{args.ca} would reach at most {bound:.2f} if the update cost only its matmuls"
     )
     summary("update_profile", "matmul floor / minibatch step", f, "fraction")
-    summary("update_profile", "c/a bound with the update at its matmul floor", bound, "x", ">= 6.5 (issue 27)")
+    summary("update_profile", "c/a bound with the update at its matmul floor", bound, "x", ">= 6.5")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Issue 26, a benchmark for everyone's agent: ``barc_bench.evaluate_agent``, the ``barc-bench-mlp-v1`` policy file
+"""A benchmark for everyone's agent: ``barc_bench.evaluate_agent``, the ``barc-bench-mlp-v1`` policy file
 (exporters, strict loading), outside-agent records that ``verify`` re-runs, and ``submit`` as the only way onto
 the leaderboard (``evaluate`` writes ``./results``)."""
 
@@ -132,7 +132,7 @@ def test_sb3_agent_scores_verifies_and_submits(sb3_policy, tmp_path, monkeypatch
     assert submit([results], board, tmp_path, out=lambda s: None) == 0  # again: already there, nothing added
     assert len(read_results(board / "results" / "PlanarQuad.jsonl")) == 1
     if not hasattr(page, "is_external"):
-        pytest.skip("this checkout's leaderboard page predates outside-agent rows (issue 26, the page half)")
+        pytest.skip("this checkout's leaderboard page predates outside-agent rows")
     text = page.write_leaderboard(board / "results", tmp_path / "README.md").read_text()
     assert "`my-ppo`" in text and SOURCE in text
 

@@ -1,4 +1,4 @@
-"""CONTRIBUTING's worked examples run as they stand there (issue 25: "CONTRIBUTING is executable"): the
+"""CONTRIBUTING's worked examples run as they stand there: the
 understeering car variant ("Adding a task") and the uniform curriculum ("Adding a curriculum"). The code is
 read from the fenced blocks whose first line names the file (``# tasks/car_understeer.toml``). The new-kind
 example is a folder of its own, ``examples/point_mass/``, run by ``tests/test_toy_kind.py``."""

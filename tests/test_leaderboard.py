@@ -149,7 +149,7 @@ def test_committed_results_verify():
     )
 
 
-# -- issue 26: ranking, provenance, paper column, to-solve, like-with-like, outside agents ------------------------
+# -- ranking, provenance, paper column, to-solve, like-with-like, outside agents ------------------------
 TEMPLATE = read_all(FIXTURES)["Car"][1]  # a complete, valid record to vary (Car, barc, seed 0)
 
 
@@ -248,7 +248,7 @@ def test_committed_page_rows_are_in_rank_order():
         ranks_ = [int(r["Rank"].lstrip("=")) for r in _rows(page, section)]
         assert ranks_ == sorted(ranks_), section
     ccb = [r["Method"] for r in _rows(page, "CarControlBias")]
-    assert ccb.index("`none`") < ccb.index("`barc`")  # none's 0.180 above barc's 0.060 (issue 26)
+    assert ccb.index("`none`") < ccb.index("`barc`")  # none's 0.180 above barc's 0.060
 
 
 def test_provenance_columns():

@@ -1,4 +1,4 @@
-"""Portable training (issue 28, ``verify --retrain`` in CI on committed records): a run trained with
+"""Portable training (``verify --retrain`` in CI on committed records): a run trained with
 ``--portable`` retrains bit for bit in a pinned process on any x86-64 CPU with AVX2 and FMA.
 
 The committed runs under ``tests/fixtures/portable/`` (one per task kind: BaRC on Car-v0 and PlanarQuad-v0, two

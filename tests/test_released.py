@@ -1,4 +1,4 @@
-"""The released profile's switches (issue 24): each does what the released code did, and each defaults to
+"""The released profile's switches: each does what the released code did, and each defaults to
 Car-v0's behaviour."""
 
 import numpy as np

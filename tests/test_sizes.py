@@ -1,4 +1,4 @@
-"""Unit sizes (issue 25): no module of the package over 400 lines and no function over 60. The units still
+"""Unit sizes: no module of the package over 400 lines and no function over 60. The units still
 over are listed below with their size today; a listed unit may shrink but not grow, and leaves the list once
 it is within the limits, so the list only ever gets shorter."""
 

@@ -89,7 +89,7 @@ LAYERS = (
     ("paper", "demo"),
     ("cli", "__init__"),
 )
-# Arrows up allowed as exceptions: none (issue 25 removed the last two).
+# Arrows up allowed as exceptions: none.
 UPWARD_EXCEPTIONS: set[tuple[str, str]] = set()
 
 

@@ -1,4 +1,4 @@
-"""A task kind from outside the package is one module plus its TOML and MJCF (issue 25): the example point
+"""A task kind from outside the package is one module plus its TOML and MJCF: the example point
 mass of ``examples/point_mass/`` (CONTRIBUTING, "A new kind"), copied to a temporary folder, registers itself
 and then works with ``gymnasium.make``, the dm_control suite, the BRS and one BaRC training round, with no
 other file touched. It runs in a subprocess: the kind stays out of this process's registry, which the other

@@ -426,7 +426,7 @@ def test_spec_quad_geometry_and_extends_outside_the_folder(tmp_path):
         load_spec_file(sub / "x.toml")
 
 
-# -- nothing a user made is deleted or rewritten (issue 28, cases 1-4) ---------------------------------------
+# -- nothing a user made is deleted or rewritten ---------------------------------------
 def _snapshot(folder: Path) -> dict[str, bytes]:
     return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
@@ -615,7 +615,7 @@ def test_publish_copies_the_policies_records_need_and_never_overwrites(tmp_path,
     assert "never overwrites" in capsys.readouterr().err and _snapshot(dst) == before
 
 
-# -- bad input gets one line naming the problem (issue 28, "low") ---------------------------------------------
+# -- bad input gets one line naming the problem ---------------------------------------------
 def test_bad_command_lines_fail_with_one_line(tmp_path, quad_run, capsys):
     (tmp_path / "a_file").write_text("x")
     (tmp_path / "a_dir").mkdir()

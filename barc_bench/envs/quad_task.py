@@ -138,7 +138,7 @@ class QuadTask:
 
     - v0: initial release. PlanarQuad-v0 is the paper's planar quadrotor (section V-B); PlanarQuadDense-v0 is
       its "PPO + smoothed reward" baseline (the dense distance-to-goal cost); PlanarQuadReleased-v0 is the
-      task side of the released code's quad profile (issue 24: its 0.099 s step, the BRS at exactly T).
+      task side of the released code's quad profile (its 0.099 s step, the BRS at exactly T).
     """
 
     state_names = KINDS["planar_quad"].state

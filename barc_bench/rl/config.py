@@ -56,7 +56,7 @@ class PPOConfig:
     hidden and value layers and to 0.01 in the mean layer."""
     critic_init: str | None = None
     """Initial weights of the value MLP alone, one of the ``init`` values. None (default): ``init``'s. Splits
-    the initialization between the two networks (issue 24: whose released normc init matters)."""
+    the initialization between the two networks (whose released normc init matters)."""
     log_extremes: bool = False
     """True: each round's PPO log also holds the largest magnitude of every sampled action component
     (``max_abs_action``, before the env's clipping) and observation component (``max_abs_obs``) over the

@@ -1,4 +1,4 @@
-"""Where the car curricula's start sets end up, against the test starts (issue 11, "find out why").
+"""Where the car curricula's start sets end up, against the test starts.
 
 For every experiment and seed of ``experiments.py`` with a checkpoint: the replay set ``old_starts`` (every
 start the curriculum selected, i.e. the policy mastered at the time) and the last stage's ``starts``, compared

@@ -1,4 +1,4 @@
-"""Why BaRC does not solve the car: the controlled experiments of issue 11, as populations of seeds.
+"""Why BaRC does not solve the car: the controlled experiments, as populations of seeds.
 
 Every experiment is one ``barc-bench train --seeds`` population (the protocol seeds, one thread) with one
 change against the default; all share the budget below. Run folders go to ``--root`` (default
@@ -123,7 +123,7 @@ EXPERIMENTS: dict[str, Job] = {
             ppo={"reset_adam": True},
         ),
         study("ppo_default", CAR, "none", what="PPO alone from the test starts"),
-        # issue 24's rows still untested: C_pass below 0.5, longer and growing BRS horizons, the released sampler
+        # rows the first grid left untested: C_pass below 0.5, longer and growing BRS horizons, the released sampler
         # with the released control authority, and two guards against PPO's late collapses (not the defaults)
         *(
             study(
@@ -300,7 +300,7 @@ def summarize(root: Path) -> None:
                 "solved": sum(f >= 0.95 for f in best),
                 "certified_fraction": sum(cert) / len(cert) if cert else None,
                 "round_pass_rate": sum(passed) / len(passed) if passed else None,
-                # PPO's step sizes over every round of every seed (issue 24's instability: KL up to 0.38)
+                # PPO's step sizes over every round of every seed (the released profile's instability: KL up to 0.38)
                 "kl_p95": percentile([p["kl_approx"] for p in ppo], 95),
                 "clip_p95": percentile([p["clip_fraction"] for p in ppo], 95),
             }
