@@ -49,3 +49,53 @@ def test_cli_help_and_bad_input():
         [sys.executable, "-m", "barc_bench.cli", "tasks", "--tag", "boats"], capture_output=True, text=True
     )
     assert res.returncode == 2 and "boats" in res.stderr
+
+
+WHEEL_CHECK = """
+import os, sys, tempfile
+import gymnasium as gym
+import barc_bench
+assert barc_bench.__file__.startswith(sys.argv[1]), barc_bench.__file__  # the wheel's copy, not the checkout
+ids = barc_bench.task_ids()
+for env_id in ids:
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    env.close()
+from barc_bench.cli import main
+out = tempfile.mkdtemp()
+code = main(["train", "--task", "barc_bench/PlanarQuad-v0", "--curriculum", "none", "--seed", "0", "--out", out,
+             "--max-iters", "1", "--ppo", '{"frames_per_iter": 256, "num_envs": 2, "epochs": 1}',
+             "--curriculum-config", '{"ppo_iters": 1}', "--threads", "1"])
+assert code == 0, code
+print("wheel ok", len(ids))
+"""
+
+
+def test_the_wheel_installs_and_runs_outside_the_checkout(tmp_path):
+    """A wheel built from the checkout carries the tasks, assets and paper data: installed (without its
+    dependencies, which the test environment has) into a folder outside the checkout and run from there, it
+    lists the tasks, makes and steps every registered id, and trains one outer iteration."""
+    dist = tmp_path / "dist"
+    build = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(dist), str(ROOT)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert build.returncode == 0, build.stderr[-2000:]
+    (wheel,) = dist.glob("barc_bench-*.whl")
+    site = tmp_path / "site"
+    install = subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(wheel)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert install.returncode == 0, install.stderr[-2000:]
+    env = {**__import__("os").environ, "PYTHONPATH": str(site)}
+    run = dict(capture_output=True, text=True, timeout=900, cwd=tmp_path, env=env)
+    tasks = subprocess.run([sys.executable, "-m", "barc_bench.cli", "tasks"], **run)
+    assert tasks.returncode == 0 and "barc_bench/Car-v0" in tasks.stdout, tasks.stderr[-2000:]
+    check = subprocess.run([sys.executable, "-c", WHEEL_CHECK, str(site)], **run)
+    assert check.returncode == 0 and "wheel ok" in check.stdout, check.stdout[-2000:] + check.stderr[-3000:]
