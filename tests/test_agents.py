@@ -16,8 +16,9 @@ from torch import nn
 
 import barc_bench
 from barc_bench.benchmark import page
-from barc_bench.benchmark.agents import build_agent_record, submit
+from barc_bench.benchmark.agents import build_agent_record
 from barc_bench.benchmark.results import ResultsError, encode, read_results, validate_record
+from barc_bench.benchmark.submit import submit
 from barc_bench.benchmark.verify import read_verified, verify
 from barc_bench.cli import main
 from barc_bench.experiment.rundir import export_run_policy

@@ -122,3 +122,54 @@ def test_contributing_draws_the_layers_of_this_test():
             rows.append(tuple(names))
             names = []
     assert tuple(reversed(rows)) == LAYERS
+
+
+def _module_graph() -> dict[str, set[str]]:
+    """Module -> the package modules it imports (at the top or inside functions, typing-only imports aside);
+    an import of a package's own parent package is no arrow (Python runs the parent first anyway)."""
+    mods = {}
+    for path in PACKAGE.rglob("*.py"):
+        name = path.with_suffix("").relative_to(PACKAGE.parent).as_posix().replace("/", ".")
+        mods[name.removesuffix(".__init__")] = path
+    graph = {}
+    for name, path in mods.items():
+        deps = {m if m in mods else m.rsplit(".", 1)[0] for m in _imports(path)}
+        graph[name] = {d for d in deps if d in mods and d != name and not name.startswith(d + ".")}
+    return graph
+
+
+def _circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    out: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_circles_even_inside_functions():
+    assert _circles(_module_graph()) == []
+    assert _circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]  # the check finds one

@@ -94,7 +94,7 @@ def _submit(p: argparse.ArgumentParser):
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
 
-        from barc_bench.benchmark.agents import submit
+        from barc_bench.benchmark.submit import submit
 
         return 1 if submit(args.results, args.board, Path(args.root) if args.root else None) else 0
 

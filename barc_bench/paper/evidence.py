@@ -9,13 +9,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from barc_bench.experiment.rundir import read_log
-from barc_bench.paper.spec import Paper
 from barc_bench.spec import TaskSpec, load_spec
+
+if TYPE_CHECKING:
+    from barc_bench.paper.spec import Paper
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,174 @@
+"""``barc-bench submit``: the one way records go onto the leaderboard (``docs/agents.md``).
+
+Every record is checked first (:func:`submission_problems`): the protocol's seeds and budget, the board's
+own rules (:func:`board_conflicts`: an outside method belongs to the source of its first record, a policy
+file counts for one seed), a run folder published inside the board, and a record that verifies. Then all the
+files it changes are replaced at once, all or nothing under kills
+(:func:`barc_bench.benchmark.results.commit_files`).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from barc_bench.benchmark.agents import policy_file_path
+from barc_bench.benchmark.results import EXTERNAL, latest, read_results, validate_record
+
+SUBMISSIONS = "submissions"  # board/submissions/<Task name>/<method>/seed<k>.npz: outside agents' policy files
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    return path.resolve().is_relative_to(folder.resolve())
+
+
+def submission_problems(record: dict[str, Any], board: Path, root: Path) -> list[str]:
+    """Why ``record`` may not go onto ``board`` (empty: it may): the protocol's budget (our runs: trained under at
+    least the protocol's budget; outside agents: declared frames within its ``max_frames``), a run folder
+    published inside the board (``barc-bench publish``), and a record that verifies."""
+    from barc_bench.benchmark.verify import rederive
+    from barc_bench.spec import load_spec
+
+    proto = load_spec(record["task"])["protocol"]
+    problems = []
+    if record["seed"] not in proto["seeds"]:
+        problems.append(f"seed {record['seed']} is not one of {record['task']}'s protocol seeds {proto['seeds']}")
+    problems += board_conflicts(record, board)
+    if record["curriculum"] == EXTERNAL:
+        from barc_bench.rl.mlp_file import file_sha256
+
+        frames = record["agent"]["declared"]["frames"]
+        if frames > proto["max_frames"]:
+            problems.append(f"declares {frames:,} frames, more than the protocol's {proto['max_frames']:,}")
+        dst = submission_path(record, board)
+        if dst.exists() and file_sha256(dst) != record["policy_sha256"]:
+            problems.append(f"{dst} already holds another policy; submissions never overwrite (rename the method)")
+    else:
+        if not record["budget"]["protocol"]:
+            problems.append(
+                f"trained under a budget below the protocol's ({proto['max_outer_iters']} outer iterations, "
+                f"{proto['max_frames']:,} frames) or stopped before spending it"
+            )
+        run_dir = Path(record["run_dir"])
+        run_dir = run_dir if run_dir.is_absolute() else root / run_dir
+        if not _inside(run_dir, board):
+            problems.append(
+                f"run folder {record['run_dir']} is outside {board}: `barc-bench publish` it into {board / 'runs'} "
+                "and evaluate the published folder"
+            )
+    if not problems:
+        problems += [f"does not verify: {p}" for p in rederive(record, root)[1]]
+    return problems
+
+
+def board_conflicts(record: dict[str, Any], board: Path) -> list[str]:
+    """Why the board's own records forbid ``record``: an outside method belongs to the source of its first
+    record (only that source adds or supersedes its records), and a policy file counts once (the same bytes
+    under another task, method or seed are refused)."""
+    from barc_bench.benchmark.results import read_all
+
+    problems = []
+    mine = (record["task"], record["method"], record["seed"])
+    for records in read_all(board / "results").values():
+        for r in records:
+            if r["policy_sha256"] == record["policy_sha256"] and (r["task"], r["method"], r["seed"]) != mine:
+                problems.append(
+                    f"its policy file is already on the board as {r['task']} {r['method']} seed {r['seed']}: "
+                    "a policy counts for one seed"
+                )
+            if record["curriculum"] == EXTERNAL and r["curriculum"] == EXTERNAL and r["method"] == record["method"]:
+                owner = r["agent"]["source"]
+                if owner != record["agent"]["source"]:
+                    problems.append(
+                        f"method {record['method']!r} belongs to the submitter of {owner} (its first record); "
+                        "submit under another name"
+                    )
+    return list(dict.fromkeys(problems))
+
+
+def submit(
+    results: list[str | Path], board: str | Path = "leaderboard", root: Path | None = None, out: Callable = print
+) -> int:
+    """Append the latest record per (task, method, seed) of ``results`` (files or folders) to
+    ``board/results``, each checked by :func:`submission_problems` first; an outside agent's policy file is
+    copied to ``board/submissions/<Task>/<method>/seed<k>.npz`` and its record points there. All or nothing:
+    one refused record appends none. A run folder or policy file inside ``root`` is recorded relative to it,
+    so that any checkout verifies the record. The appended records are listed in ``verified.json``. Returns the
+    number refused."""
+    from barc_bench.benchmark.results import commit_files, encode, recover, results_path
+    from barc_bench.benchmark.verify import VERIFIED_NAME, read_verified, record_digest, results_files
+    from barc_bench.spec import load_spec
+
+    board, root = Path(board), Path.cwd() if root is None else Path(root)
+    if not (board / "results").is_dir():
+        raise FileNotFoundError(f"{board / 'results'}: no such leaderboard results folder (pass --board)")
+    recover(board / "results")
+    records = [r for path in results_files(list(results)) for r in latest(read_results(path))]
+    if not records:
+        raise ValueError(f"no records in {', '.join(map(str, results))}")
+    refused, todo = 0, []
+    seen: dict[str, tuple] = {}
+    for r in records:
+        key = (r["task"], r["method"], r["seed"])
+        if seen.setdefault(r["policy_sha256"], key) != key:
+            refused += 1
+            first = " ".join(map(str, seen[r["policy_sha256"]]))
+            out(f"refused {' '.join(map(str, key))}: the same policy file as {first}")
+    for r in records:
+        name = f"{load_spec(r['task']).name} {r['method']} seed {r['seed']}"
+        problems = submission_problems(r, board, root)
+        if problems:
+            refused += 1
+            out(f"refused {name}: " + "; ".join(problems))
+        else:
+            todo.append((name, r))
+    if refused:
+        out(f"submit: nothing appended ({refused} record(s) refused)")
+        return refused
+    plan: dict[Path, bytes] = {}  # the new content of every file the submission changes
+    known = read_verified(board / "results")
+    for name, r in todo:
+        if r["curriculum"] == EXTERNAL:
+            r = _copy_policy(r, board, root)  # content-addressed: a copy left by a kill is the same bytes
+        elif Path(r["run_dir"]).is_absolute() and _inside(Path(r["run_dir"]), root):
+            r = {**r, "run_dir": str(Path(r["run_dir"]).resolve().relative_to(root.resolve()))}  # others can verify
+        path = results_path(board / "results", r["task"])
+        if path not in plan and path.is_file():
+            read_results(path)  # never add to a file that is already broken
+        current = plan.get(path, path.read_bytes() if path.is_file() else b"")
+        if encode(r) in current.splitlines(keepends=True):
+            out(f"same    {name}: already on the board")
+            continue
+        validate_record(r, f"record of {name}")
+        plan[path] = current + (b"" if not current or current.endswith(b"\n") else b"\n") + encode(r)
+        known[path.name] = sorted({*known.get(path.name, []), record_digest(r)})
+        out(f"added   {name}: success {r['success_rate']:.3f} -> {path}")
+    if plan:
+        plan[board / "results" / VERIFIED_NAME] = (
+            json.dumps({"records": known}, indent=2, sort_keys=True) + "\n"
+        ).encode()
+        commit_files(board / "results", plan)
+    return 0
+
+
+def submission_path(record: dict[str, Any], board: Path) -> Path:
+    """Where an outside agent's policy file goes on the board: ``submissions/<Task>/<method>/seed<k>.npz``."""
+    from barc_bench.spec import load_spec
+
+    return board / SUBMISSIONS / load_spec(record["task"]).name / record["method"] / f"seed{record['seed']}.npz"
+
+
+def _copy_policy(record: dict[str, Any], board: Path, root: Path) -> dict[str, Any]:
+    from barc_bench.rl.mlp_file import file_sha256
+
+    src, dst = policy_file_path(record, root), submission_path(record, board)
+    if not dst.exists():
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(src, dst)
+    if file_sha256(dst) != record["policy_sha256"]:
+        raise ValueError(f"{dst}: the copy's SHA-256 differs from the record's")
+    field = dst.resolve().relative_to(root.resolve()) if _inside(dst, root) else dst.resolve()
+    return validate_record({**record, "agent": {**record["agent"], "policy_file": str(field)}}, f"record of {dst}")
