@@ -435,3 +435,26 @@ def test_import_stays_cheap_and_suite_alias():
     from barc_bench.envs import suite as envs_suite
 
     assert suite.load is envs_suite.load and suite.BENCHMARKING == envs_suite.BENCHMARKING
+
+
+def test_a_cleanrl_shaped_agent_with_infinite_action_bounds_exports_and_scores(tmp_path):
+    """CleanRL's continuous PPO: an ``actor_mean`` Sequential whose env's ClipAction wrapper reports bounds of
+    +-inf. Infinite bounds mean no clip on that side; NaN bounds are still refused."""
+    import torch
+    from torch import nn
+
+    from barc_bench.rl.mlp_file import export_sequential
+
+    torch.manual_seed(0)
+    actor_mean = nn.Sequential(nn.Linear(15, 64), nn.Tanh(), nn.Linear(64, 64), nn.Tanh(), nn.Linear(64, 2))
+    inf = np.full(2, np.inf)
+    path = export_sequential(actor_mean, tmp_path / "cleanrl.npz", act_low=-inf, act_high=inf)
+    policy = load_mlp(path)
+    obs = np.random.default_rng(0).normal(size=(4, 15))
+    with torch.no_grad():
+        want = actor_mean(torch.as_tensor(obs, dtype=torch.float32)).double().numpy()
+    np.testing.assert_allclose(policy(obs), want, rtol=1e-5, atol=1e-6)  # unclipped
+    assert 0.0 <= barc_bench.evaluate_agent(path, QUAD, 0)["success_rate"] <= 1.0
+    arrays = {**load_mlp(path).arrays(), "act_low": np.array([np.nan, -1.0])}
+    with pytest.raises(PolicyFileError, match="'act_low' holds NaN"):
+        load_mlp(_save(tmp_path / "nan.npz", arrays))

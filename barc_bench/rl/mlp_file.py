@@ -19,10 +19,11 @@ The file is a NumPy ``.npz`` archive with these arrays (``L`` layers, 0-based ``
     squash        optional string, "none" (default) or "tanh": applied to the last layer's output y
     act_shift     optional (act_dim,), default 0
     act_scale     optional (act_dim,), default 1: action = act_shift + act_scale * squash(y)
-    act_low       optional (act_dim,): action clipped to [act_low, act_high] last (as Stable-Baselines3's predict)
+    act_low       optional (act_dim,): action clipped to [act_low, act_high] last (as Stable-Baselines3's predict);
+                  -inf (act_low) or +inf (act_high) means no clip on that side
     act_high      optional (act_dim,), with act_low
 
-Every array must be finite; no other array may be present.
+Every array must be finite (the action bounds may be infinite); no other array may be present.
 
 **Limits, checked from the file's headers before any array is read** (:func:`check_sizes`): a file of at
 most :data:`MAX_FILE_BYTES`; at most :data:`MAX_ARRAYS` arrays, each of at most :data:`MAX_ARRAY_BYTES` as
@@ -135,20 +136,21 @@ class _Reader:
             raise self.bad(f"array {key!r} must be a string, got {a.dtype} of shape {a.shape}")
         return str(a)
 
-    def floats(self, key: str, ndim: int) -> np.ndarray:
+    def floats(self, key: str, ndim: int, infinite: bool = False) -> np.ndarray:
+        """The float array ``key`` of ``ndim`` dimensions; finite, or with ``infinite`` +-inf allowed (not NaN)."""
         if key not in self.arrays:
             raise self.bad(f"missing array {key!r}")
         a = self.arrays[key]
         if a.dtype.kind != "f" or a.ndim != ndim:
             raise self.bad(f"array {key!r} must be {ndim}-D floats, got {a.dtype} of shape {a.shape}")
-        if not np.isfinite(a).all():
+        if np.isnan(a).any() or (not infinite and not np.isfinite(a).all()):
             raise self.bad(f"array {key!r} holds NaN or infinite values")
         return a.astype(np.float64)
 
     def vector(self, key: str, size: int) -> np.ndarray | None:
         if key not in self.arrays:
             return None
-        a = self.floats(key, 1)
+        a = self.floats(key, 1, infinite=key in ("act_low", "act_high"))  # an infinite bound: no clip that side
         if a.shape != (size,):
             raise self.bad(f"array {key!r} has shape {a.shape}, the policy needs ({size},)")
         return a
