@@ -159,3 +159,31 @@ def test_every_kind_is_a_task_kind_and_its_task_class_has_the_task_logic_members
         assert kind.model(kind.models[0], spec).state_names == kind.state
         assert physics.curriculum_state().shape == (2, len(kind.state))
         physics.close()
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_pickled_and_deep_copied_envs_go_on_bit_for_bit(env_id):
+    """Pickling (and deep-copying) an env mid-episode rebuilds its MuJoCo objects and carries the physics
+    state, the RNG (disturbances, resets) and the episode's step count over: the copies step, terminate
+    and reset exactly as the original does."""
+    import copy
+    import pickle
+
+    env = gym.make(env_id)
+    env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    low, high = env.action_space.low, env.action_space.high
+    for _ in range(3):
+        env.step(rng.uniform(low, high) * 0.2)
+    copies = [pickle.loads(pickle.dumps(env)), copy.deepcopy(env)]
+    for _ in range(25):
+        action = rng.uniform(low, high) * 0.2
+        want = env.step(action)
+        for twin in copies:
+            got = twin.step(action)
+            assert np.array_equal(want[0], got[0]) and want[1:4] == got[1:4]
+        if want[2] or want[3]:
+            first = env.reset()[0]
+            assert all(np.array_equal(first, twin.reset()[0]) for twin in copies)
+    for e in (env, *copies):
+        e.close()

@@ -37,6 +37,7 @@ class BarcEnv(gym.Env):
         camera: str | None = None,
         **task_kwargs: Any,
     ):
+        self._init_args = (task, goal, render_mode, width, height, camera, dict(task_kwargs))
         self.spec_data = load_spec(task)
         self.sim = TaskSimulator(self.spec_data, 1, goal=goal, nthread=0, **task_kwargs)
         self.task = self.sim.task
@@ -51,6 +52,28 @@ class BarcEnv(gym.Env):
         self._terminated = False
         if camera is not None:
             self.renderer()  # fail early on an unknown camera
+
+    # -- pickling and copying: the MuJoCo objects are rebuilt, the state carried over bit for bit -------------
+    def __getstate__(self) -> dict[str, Any]:
+        """What rebuilds this env as it is now: its arguments, the physics state, its RNG and episode flag."""
+        return {
+            "args": self._init_args,
+            "physics": self.sim.physics.state.copy(),
+            "rng": None if self._np_random is None else self._np_random.bit_generator.state,
+            "seed": self._np_random_seed,
+            "terminated": self._terminated,
+        }
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        task, goal, render_mode, width, height, camera, task_kwargs = state["args"]
+        self.__init__(task, goal, render_mode, width, height, camera, **task_kwargs)
+        self.sim.physics.state[:] = state["physics"]
+        if state["rng"] is not None:
+            rng = np.random.Generator(getattr(np.random, state["rng"]["bit_generator"])())
+            rng.bit_generator.state = state["rng"]
+            self._np_random, self._np_random_seed = rng, state["seed"]
+            self.sim.rngs[0] = rng
+        self._terminated = state["terminated"]
 
     def renderer(self) -> StateRenderer:
         """The env's offscreen renderer (made on first use, with the render arguments given to the env)."""
