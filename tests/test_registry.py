@@ -100,6 +100,16 @@ def test_render_rgb_array(env_id):
 
 
 @pytest.mark.parametrize("env_id", IDS)
+def test_render_depth_array(env_id):
+    env = gym.make(env_id, render_mode="depth_array", width=160, height=120)
+    env.reset(seed=0)
+    depth = env.render()
+    assert depth.shape == (120, 160) and depth.dtype == np.float32
+    assert np.isfinite(depth).all() and depth.min() > 0 and depth.std() > 1e-3  # a scene at varying distances
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", IDS)
 def test_bad_inputs_raise(env_id):
     env = gym.make(env_id)
     env.reset(seed=0)

@@ -22,10 +22,12 @@ class BarcEnv(gym.Env):
     ``is_success`` and ``is_failure``; both end the episode (terminated); the step limit (registered as
     ``max_episode_steps``) truncates. Stepping a terminated episode raises ``RuntimeError`` (Gymnasium leaves
     it undefined; here it would keep paying, e.g., the quad's collision cost): call ``reset()``.
-    ``render_mode="rgb_array"`` renders offscreen.
+    ``render_mode="rgb_array"`` renders offscreen (H, W, 3) uint8 frames, ``"depth_array"`` (H, W) float32
+    depths in metres from the camera plane. The env pickles and deep-copies (the MuJoCo objects are rebuilt,
+    the state carried over bit for bit).
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata = {"render_modes": ["rgb_array", "depth_array"], "render_fps": 10}
 
     def __init__(
         self,
@@ -80,6 +82,7 @@ class BarcEnv(gym.Env):
         if self._renderer is None:
             self._renderer = StateRenderer(self.sim.physics.model, *self._render_args)
             self.task.configure_renderer(self._renderer)
+            self._renderer.depth = self.render_mode == "depth_array"
         return self._renderer
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -121,7 +124,7 @@ class BarcEnv(gym.Env):
         return self.task.test_starts()
 
     def render(self) -> np.ndarray | None:
-        if self.render_mode != "rgb_array":
+        if self.render_mode not in ("rgb_array", "depth_array"):
             return None
         return self.task.render(self.renderer(), self.sim.physics.state[0])
 

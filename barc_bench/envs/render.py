@@ -11,7 +11,8 @@ from barc_bench.sim.core import STATE_SPEC
 
 
 class StateRenderer:
-    """Renders full physics states of a model from a named camera into RGB arrays (H, W, 3) uint8."""
+    """Renders full physics states of a model from a named camera into RGB arrays (H, W, 3) uint8, or, with
+    :attr:`depth` set, into depth arrays (H, W) float32 of distances from the camera plane (m)."""
 
     def __init__(self, model: mujoco.MjModel, width: int = 480, height: int = 480, camera: str | None = None):
         self.model = model
@@ -25,6 +26,7 @@ class StateRenderer:
         self.free_camera: mujoco.MjvCamera | None = None  # set by frame(): replaces the named camera
         self.extra: list[tuple] = []  # decorations drawn into every frame: ("arrow"|"sphere", ...)
         self._renderer: mujoco.Renderer | None = None
+        self.depth = False
 
     def frame(
         self, lookat: Sequence[float], half_extent: float, azimuth: float = 90.0, elevation: float = -90.0
@@ -87,6 +89,10 @@ class StateRenderer:
                     np.asarray(rgba, dtype=np.float32),
                 )
             scene.ngeom += 1
+        if self.depth:
+            self._renderer.enable_depth_rendering()
+        else:
+            self._renderer.disable_depth_rendering()
         return self._renderer.render().copy()
 
     def close(self) -> None:
