@@ -197,3 +197,20 @@ def test_pickled_and_deep_copied_envs_go_on_bit_for_bit(env_id):
             assert all(np.array_equal(first, twin.reset()[0]) for twin in copies)
     for e in (env, *copies):
         e.close()
+
+
+def test_the_module_prefixed_id_works_in_a_fresh_process():
+    """A process that never imported barc_bench makes an env from the module-prefixed id (what subprocess
+    tools need: Gymnasium 1.x has no plugin entry point), and AsyncVectorEnv's spawned workers do too."""
+    import subprocess
+    import sys
+
+    code = (
+        "import gymnasium as gym, sys; assert 'barc_bench' not in sys.modules\n"
+        "env = gym.make('barc_bench:barc_bench/PlanarQuad-v0'); env.reset(seed=0)\n"
+        "venv = gym.vector.AsyncVectorEnv([lambda: gym.make('barc_bench:barc_bench/Car-v0')] * 2, context='spawn')\n"
+        "obs, _ = venv.reset(seed=0); venv.step(venv.action_space.sample()); venv.close()\n"
+        "print('ok', obs.shape)\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0 and "ok (2, 6)" in res.stdout, res.stderr[-2000:]
