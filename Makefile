@@ -39,6 +39,7 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check barc_bench tests bench studies examples
 	$(BIN)/ruff format --check barc_bench tests bench studies examples
+	$(BIN)/python .ci/typecheck.py
 
 bench: $(STAMP)  ## every bench/ script, then one table of their figures (say what else ran)
 	MUJOCO_GL=egl OMP_NUM_THREADS=1 $(BIN)/python bench/all.py

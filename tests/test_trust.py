@@ -673,3 +673,31 @@ def test_complex_states_and_batched_single_actions_are_refused():
     dm.reset()
     with pytest.raises(ValueError, match=r"action must have shape \(2,\)"):
         dm.step(np.zeros((1, 2)))
+
+
+# -- any one outer iteration retrained from the kept state before it ------------------------------------------------
+def test_each_iteration_retrains_alone_and_a_splice_fails_where_it_went_in(tmp_path):
+    """A run keeps each outer iteration's end state (states/iter_NNNN.pt), so iteration k retrains from the
+    state of k - 1 and must give the same row, policy and end state. A solved policy (here: another seed's
+    iteration) spliced in at iteration 2 fails there, while iterations 1 and 3 of the same run still pass."""
+    from barc_bench.benchmark.retrain import iteration_problems, sample_iterations, state_path
+
+    run, other = tmp_path / "run", tmp_path / "other"
+    _train(run, max_iters=3)
+    _train(other, seed=1, max_iters=3)
+    assert [iteration_problems(run, k) for k in range(3)] == [[], [], []]
+    _, results = _results(tmp_path, run)
+    assert verify([results], tmp_path, out=lambda s: None, retrain_sample=3, sample_seed=0) == 0
+    shutil.copyfile(other / "policies" / "iter_0001.pt", run / "policies" / "iter_0001.pt")
+    shutil.copyfile(state_path(other, 1), state_path(run, 1))
+    lines = []
+    assert verify([results], tmp_path, out=lines.append) == 0  # the final policy and its score are untouched
+    assert verify([results], tmp_path, out=lines.append, retrain_sample=3, sample_seed=0) == 1
+    assert "iteration 2:" in lines[-1] and lines[-1].startswith("FAIL")
+    found = [iteration_problems(run, k) for k in range(3)]
+    assert found[0] == [] and found[1] and any("iter_0001.pt" in p for p in found[1])
+    assert found[2] and "does not resume this run" in found[2][0]  # iteration 3 starts from another seed's state
+    assert iteration_problems(run, 5)[0].endswith("no outer iteration 6 (the log has 3)")
+    (state_path(run, 0)).unlink()
+    assert "no kept state iter_0000.pt" in iteration_problems(run, 1)[0]
+    assert sample_iterations(3, 5, seed=0) == [0, 1, 2] and len(sample_iterations(30, 4, seed=7)) == 4

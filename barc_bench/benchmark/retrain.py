@@ -18,6 +18,8 @@ The limit depends on how the run was trained:
 
 from __future__ import annotations
 
+import json
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -117,3 +119,121 @@ _PINNED_RETRAIN = (
     "import sys; from barc_bench.benchmark.retrain import retrain_into; "
     "retrain_into(sys.argv[1], int(sys.argv[2]), sys.argv[3])"
 )
+
+
+# -- one outer iteration from the state before it ---------------------------------------------------------------
+def state_path(run_dir: Path, iteration: int) -> Path:
+    """The kept end state of outer iteration ``iteration`` (``states/iter_NNNN.pt``)."""
+    return Path(run_dir) / "states" / f"iter_{iteration:04d}.pt"
+
+
+def iteration_problems(run_dir: str | Path, iteration: int) -> list[str]:
+    """Problems of re-running outer iteration ``iteration`` of ``run_dir`` alone: from the kept end state of
+    the iteration before (from the config for the first), in a fresh folder, then its log row (timing aside),
+    its policy and its own kept end state compared bit for bit with the published ones. A splice (a policy,
+    row or state put in from elsewhere) fails at the iteration where it went in."""
+    from barc_bench.experiment.runner import CHANGEABLE, strip_timing
+
+    run_dir = Path(run_dir)
+    cfg, rows = read_config(run_dir), read_log(run_dir)
+    if not 0 <= iteration < len(rows):
+        return [f"{run_dir}: no outer iteration {iteration + 1} (the log has {len(rows)})"]
+    changed = sorted({k for c in cfg.get("changes", []) for k in c.get("changed", {}) if k not in CHANGEABLE})
+    if changed:
+        return [f"{run_dir}: settings changed during the run ({', '.join(changed)}): its config cannot replay it"]
+    need = [state_path(run_dir, iteration)] + ([state_path(run_dir, iteration - 1)] if iteration else [])
+    missing = [p.name for p in need if not p.is_file()]
+    if missing:
+        return [f"{run_dir}: no kept state {', '.join(missing)}: iteration {iteration + 1} cannot be checked alone"]
+    with tempfile.TemporaryDirectory(prefix="barc-bench-iteration-") as tmp:
+        out = Path(tmp) / "run"
+        out.mkdir()
+        run = {**cfg["run"], "max_iters": iteration + 1}
+        (out / "config.json").write_text(json.dumps({**cfg, "run": run}))
+        if iteration:
+            (out / "log.jsonl").write_text("".join(json.dumps(r, sort_keys=True) + "\n" for r in rows[:iteration]))
+            shutil.copyfile(state_path(run_dir, iteration - 1), out / "checkpoint.pt")
+        problems = _replay(out, bool(run.get("portable")))
+        if problems:
+            return [f"{run_dir}: {p}" for p in problems]
+        fresh = read_log(out)[iteration]
+        keys = sorted(
+            k
+            for k in set(rows[iteration]) | set(fresh)
+            if strip_timing(rows[iteration]).get(k) != strip_timing(fresh).get(k)
+        )
+        problems = [f"log row {iteration}: {', '.join(keys)} differ from the retrained row"] if keys else []
+        try:
+            problems += _policy_problems(policy_path(run_dir, iteration), policy_path(out, iteration))
+        except EvaluationError:
+            pass  # a published folder keeps only some policies: the kept state holds the weights anyway
+        if not _same_state(state_path(run_dir, iteration), state_path(out, iteration)):
+            problems.append(f"{state_path(run_dir, iteration).name}: differs from the retrained end state")
+    return problems
+
+
+def _replay(out: Path, portable: bool) -> list[str]:
+    """Resume the run folder ``out`` to its ``max_iters`` (in a pinned process for a portable run)."""
+    if portable:
+        from barc_bench.experiment import portable as pinning
+
+        cmd = [sys.executable, "-c", _PINNED_RESUME, str(out)]
+        res = subprocess.run(cmd, env=pinning.pinned_env(), capture_output=True, text=True)
+        if res.returncode != 0:
+            tail = (res.stderr.strip().splitlines() or ["no output"])[-1]
+            return [f"the pinned retrain process failed (exit {res.returncode}): {tail}"]
+        return []
+    try:
+        resume_into(out)
+    except (checkpoint.CheckpointError, ValueError) as exc:  # a kept state of another run, or damaged
+        return [f"the kept state before it does not resume this run: {exc}"]
+    return []
+
+
+def resume_into(out: str | Path) -> None:
+    """Continue the run folder ``out`` (a config, rows and a checkpoint) to its stored budget."""
+    from barc_bench.experiment.runner import Run
+
+    trainer = Run(out, None, resume=True)
+    try:
+        trainer.run(progress=False, verbose=False)
+    finally:
+        trainer.close()
+
+
+def _same_state(a: Path, b: Path) -> bool:
+    """Whether two kept states hold the same values (tensors bit for bit, everything else equal)."""
+    x = checkpoint.load(a, ("run", "run-open"))
+    y = checkpoint.load(b, ("run", "run-open"))
+    return _equal(x, y)
+
+
+_TIMING = ("wall_time", "timings", "last_row")  # a state's clock readings (last_row: the log row, checked apart)
+
+
+def _equal(x: Any, y: Any) -> bool:
+    if isinstance(x, torch.Tensor) or isinstance(y, torch.Tensor):
+        return isinstance(x, torch.Tensor) and isinstance(y, torch.Tensor) and x.dtype == y.dtype and torch.equal(x, y)
+    if isinstance(x, dict) and isinstance(y, dict):
+        return x.keys() == y.keys() and all(_equal(x[k], y[k]) for k in x if k not in _TIMING)
+    if isinstance(x, list | tuple) and isinstance(y, list | tuple):
+        return len(x) == len(y) and all(_equal(a, b) for a, b in zip(x, y, strict=True))
+    if hasattr(x, "dtype") and hasattr(y, "dtype"):  # numpy arrays
+        import numpy as np
+
+        return x.dtype == y.dtype and np.array_equal(x, y)
+    return x == y
+
+
+def sample_iterations(n_rows: int, k: int, seed: int) -> list[int]:
+    """``k`` distinct outer iterations of ``n_rows`` drawn with ``seed`` (all of them when ``k >= n_rows``).
+    One spliced iteration among ``n_rows`` escapes ``k`` draws with probability ``1 - k / n_rows``."""
+    import numpy as np
+
+    if k >= n_rows:
+        return list(range(n_rows))
+    return sorted(int(i) for i in np.random.default_rng(seed).choice(n_rows, size=k, replace=False))
+
+
+# run by a process started with the portable settings: argv = the run folder to continue
+_PINNED_RESUME = "import sys; from barc_bench.benchmark.retrain import resume_into; resume_into(sys.argv[1])"

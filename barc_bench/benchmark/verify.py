@@ -109,6 +109,17 @@ def verify_record(record: dict[str, Any], root: Path) -> list[str]:
     return rederive(record, root)[1]
 
 
+def _sample_problems(run_dir: Path, k: int, seed: int | None, record: dict[str, Any]) -> tuple[list[str], bool]:
+    """(problems, bound) of retraining ``k`` sampled outer iterations of a record's run alone; not bound when
+    the run keeps no per-iteration states."""
+    from barc_bench.benchmark.retrain import iteration_problems, sample_iterations, state_path
+
+    if not state_path(run_dir, 0).is_file():
+        return [], False
+    draw = sample_iterations(record["total_iterations"], k, (seed or 0) + record["seed"])
+    return [f"iteration {i + 1}: {p}" for i in draw for p in iteration_problems(run_dir, i)], True
+
+
 def verify(
     paths: list[str | Path],
     root: Path | None = None,
@@ -116,6 +127,8 @@ def verify(
     out: Callable[[str], object] = print,
     rederive_records: bool = False,
     retrain: int = 0,
+    retrain_sample: int = 0,
+    sample_seed: int | None = None,
 ) -> int:
     """Verify every record of ``paths``; prints one line per record; returns the number that failed (a file
     that does not parse counts as one failure).
@@ -125,11 +138,20 @@ def verify(
     supersedes it; the old line stays as history. Anything else that differs still fails.
 
     With ``retrain`` > 0, every record that verifies also has the first ``retrain`` outer iterations of its run
-    re-trained from its config and compared (:mod:`barc_bench.benchmark.retrain`)."""
+    re-trained from its config and compared (:mod:`barc_bench.benchmark.retrain`).
+
+    With ``retrain_sample`` > 0, every record of ours that verifies has that many of its outer iterations,
+    drawn with ``sample_seed`` (None: a fresh one, printed), each retrained alone from the kept state before it
+    (:func:`~barc_bench.benchmark.retrain.iteration_problems`). One spliced iteration among n escapes k draws
+    with probability 1 - k / n. A run without kept states cannot be bound this way: it is reported as
+    checked by evaluation only, not as a failure."""
     from barc_bench.benchmark.results import append_record, recover
 
     root = Path.cwd() if root is None else root
     failed = 0
+    if retrain_sample and sample_seed is None:
+        sample_seed = int.from_bytes(__import__("os").urandom(4), "little")
+        out(f"retrain sample seed {sample_seed} (pass --sample-seed {sample_seed} to draw the same iterations)")
     for folder in {Path(p).parent for p in results_files(paths)}:
         for done in recover(folder):  # a submission a kill interrupted: finished first
             out(f"recovered {done} (an interrupted submission)")
@@ -153,6 +175,11 @@ def verify(
 
                 problems = [f"retrain: {p}" for p in retrain_problems(_run_dir(record, root), retrain)]
                 keys = ["retrain"] if problems else []
+            if not problems and retrain_sample and record["curriculum"] != EXTERNAL:
+                problems, bound = _sample_problems(_run_dir(record, root), retrain_sample, sample_seed, record)
+                keys = ["retrain"] if problems else []
+                if not bound:
+                    out(f"eval {name}: checked by evaluation only (its run keeps no per-iteration states)")
             if problems and rederive_records and fresh is not None and set(keys) <= set(EVALUATED):
                 append_record(path.parent, fresh)
                 good.append(record_digest(fresh))

@@ -156,6 +156,16 @@ def _verify(p: argparse.ArgumentParser):
         help="also re-train the first N outer iterations (default 1) of each record's run from its config and "
         "compare log rows and policies (bit-identical only on the trainer's CPU type)",
     )
+    p.add_argument(
+        "--retrain-sample",
+        type=int,
+        default=0,
+        metavar="K",
+        help="also re-train K randomly drawn outer iterations of each record's run, each alone from the kept state "
+        "before it (states/iter_NNNN.pt), and compare row, policy and end state; runs without kept states are "
+        "reported as checked by evaluation only",
+    )
+    p.add_argument("--sample-seed", type=int, help="the seed of --retrain-sample's draw (default: a fresh one)")
 
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
@@ -168,6 +178,8 @@ def _verify(p: argparse.ArgumentParser):
         root = Path(args.root) if args.root else None
         if args.retrain < 0:
             raise ValueError(f"--retrain takes a number of iterations >= 1, got {args.retrain}")
+        if args.retrain_sample < 0:
+            raise ValueError(f"--retrain-sample takes a number of iterations >= 1, got {args.retrain_sample}")
         results = args.results or [default_results_dir()]
         total = 0
         for path in results_files(results):
@@ -182,7 +194,16 @@ def _verify(p: argparse.ArgumentParser):
                 if line.startswith(("ok ", "FAIL ", "new ", "skip ")) and " record " in line:
                     bar.step()
 
-            failed = verify(results, root, args.update, out=out, rederive_records=args.rederive, retrain=args.retrain)
+            failed = verify(
+                results,
+                root,
+                args.update,
+                out=out,
+                rederive_records=args.rederive,
+                retrain=args.retrain,
+                retrain_sample=args.retrain_sample,
+                sample_seed=args.sample_seed,
+            )
         print(f"verify: {'all records verified' if not failed else f'{failed} record(s) failed'}")
         return 1 if failed else 0
 
