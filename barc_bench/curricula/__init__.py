@@ -118,6 +118,16 @@ CURRICULA: dict[str, CurriculumEntry] = {
             fixed_config={"sampler": "contour_edges"},
         ),
         CurriculumEntry(
+            "barc-algorithm1",
+            _barc,
+            "BaRC (Algorithm 1, no round cap)",
+            "the reference configuration without its round cap: a stage repeats TrainPolicy until Evaluate(rho) "
+            ">= C_pass, as Algorithm 1 states it",
+            "tab:pink",
+            fixed_ppo=RELEASED_PPO,
+            fixed_config={"sampler": "contour_edges", "max_rounds": 0},
+        ),
+        CurriculumEntry(
             "random-released",
             _random,
             "random curriculum as released",

@@ -32,6 +32,9 @@ CAR = "barc_bench/CarReleased-v1"
 JOBS: dict[str, Job] = {
     "car_reference": Job(CAR, "barc-reference", portable=True, what="Algorithm 1's pass test in the released profile"),
     "car_released": Job(CAR, "barc-released", portable=True, what="the released profile"),
+    # the reference's 10-round cap binds on some seeds (stages of 10 rounds that did not pass): Algorithm 1
+    # exactly, with no cap, on the same seeds
+    "car_algorithm1": Job(CAR, "barc-algorithm1", portable=True, what="Algorithm 1's pass test with no round cap"),
 }
 # the paper's robustness claims (Fig. 5) under the reference configuration, against the baselines with the same
 # learner: seeds 0-4 of each variant first, 5-9 where those do not separate the methods
