@@ -70,3 +70,31 @@ def test_tasks_benchmarking_and_errors():
     spec = env.action_spec()
     assert spec.shape == (2,) and np.all(spec.minimum == -1) and np.all(spec.maximum == 1)
     assert list(env.observation_spec()) == ["position_velocity", "attitude", "angular_velocity", "ranges"]
+
+
+@pytest.mark.parametrize("domain, task", [("car", "nominal"), ("car", "control_bias"), ("planar_quad", "nominal")])
+def test_shimmy_reset_seeds_the_task_through_task_random(domain, task):
+    """Shimmy's DmControlCompatibilityV0 seeds by replacing ``task.random``: two wrapped envs reset with one
+    seed step identically, and another seed gives another start."""
+    from shimmy.dm_control_compatibility import DmControlCompatibilityV0
+
+    from barc_bench.envs import suite
+
+    envs = [DmControlCompatibilityV0(suite.load(domain, task)) for _ in range(2)]
+    first = [env.reset(seed=7)[0] for env in envs]
+    _same(first[0], first[1])
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        action = rng.uniform(envs[0].action_space.low, envs[0].action_space.high) * 0.2
+        a, b = (env.step(action) for env in envs)
+        _same(a[0], b[0])
+        assert a[1:4] == b[1:4]
+    if domain == "car":  # the car draws its start: another seed, another start
+        other = envs[0].reset(seed=8)[0]
+        assert any(not np.array_equal(other[k], first[0][k]) for k in other)
+    for env in envs:
+        env.close()
+
+
+def _same(x, y):
+    assert x.keys() == y.keys() and all(np.array_equal(x[k], y[k]) for k in x)

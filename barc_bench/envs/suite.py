@@ -16,7 +16,8 @@ controls, disturbances, reward and episode rules as the Gymnasium id of that spe
   (x, vx, y, vy), ``attitude`` (cos, sin), ``angular_velocity``, ``ranges``).
 - **Random numbers.** ``task_kwargs={"random": seed}`` seeds the task's generator exactly as
   ``env.reset(seed=seed)`` seeds a Gymnasium env. The first episode's start and all the disturbance noise
-  then match.
+  then match. A ``task.random`` replaced later (as Shimmy's ``reset(seed=...)`` does) reseeds the task's
+  generator from it at the next episode, so equal seeds give equal episodes there too.
 - **Start states.** dm_control has no reset options, so a start state is set on the task:
   ``env.task.set_start(state)`` makes the next ``reset()`` start exactly at that curriculum state. Without
   it, starts are drawn from the task's own starts. ``env.task.curriculum_state(env.physics)`` reads the
@@ -83,14 +84,22 @@ class BarcTask(control.Task):
 
     def __init__(self, spec: TaskSpec, goal: Sequence[float] | None = None, random: int | None = None):
         super().__init__()
+        # dm_control's convention: task.random, a RandomState (Shimmy seeds by replacing it)
+        self._random = np.random.RandomState(random)
         # one-env simulator: the task logic, the disturbance and the maps between curriculum states,
         # actions and MuJoCo controls; its physics array mirrors the dm_control physics' state
         self.sim = TaskSimulator(spec, 1, goal=goal, nthread=0)
         self.spec_data, self.task_logic = spec, self.sim.task
         self.rng = seeding.np_random(random)[0]
+        self._followed = self._random  # the dm_control RandomState self.rng was last drawn from
         self._start: np.ndarray | None = None
         self._outcome = (0.0, False, False)
         self._controls = self._token = None
+
+    @property
+    def random(self) -> np.random.RandomState:
+        """The task's dm_control RandomState; replacing it (``task._random``) reseeds the next episode."""
+        return self._random
 
     # -- starts ------------------------------------------------------------------------------------------
     def set_start(self, state: npt.ArrayLike) -> None:
@@ -101,6 +110,9 @@ class BarcTask(control.Task):
         return self.sim.physics.curriculum_state(physics.full_state()[None])[0]
 
     def initialize_episode(self, physics: Physics) -> None:
+        if self._random is not self._followed:  # task.random replaced (Shimmy's reset(seed)): follow it
+            self.rng = seeding.np_random(int(self._random.randint(2**31 - 1)))[0]
+            self._followed = self._random
         if self._start is not None:
             state, self._start = self._start, None
         else:
