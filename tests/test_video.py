@@ -159,3 +159,22 @@ def test_caption_has_a_legend_line():
     legend_rows = two[dark(one) + 1 : dark(two)]
     assert ((legend_rows > 120) & (legend_rows < 230)).any()  # grey legend text in the band's second line
     assert all(k.legend for k in KINDS.values())
+
+
+def test_a_policy_file_renders_on_its_task_and_seed(tmp_path, capsys):
+    """``barc-bench video POLICY.npz --task ID --seed K``: any barc-bench-mlp-v1 file (an outside agent's)
+    rolls out from the seed's test starts; a policy file without its task and seed is one line of error."""
+    import torch
+    from torch import nn
+
+    from barc_bench.rl.mlp_file import export_sequential
+
+    torch.manual_seed(0)
+    net = nn.Sequential(nn.Linear(6, 16), nn.Tanh(), nn.Linear(16, 2))
+    policy = export_sequential(net, tmp_path / "agent.npz", act_low=-np.ones(2), act_high=np.ones(2))
+    out = tmp_path / "agent.mp4"
+    args = ["video", str(policy), "--out", str(out), "--starts", "2", "--width", str(SIZE), "--height", str(SIZE)]
+    assert main([*args, "--task", "barc_bench/Car-v0", "--seed", "1", "--max-steps", "20"]) == 0
+    video = _read(out)
+    assert video.shape[1:] == (SIZE, SIZE, 3) and len(video) >= 2 * 20
+    assert main(args) == 2 and "give --task and --seed" in capsys.readouterr().err

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from barc_bench.cli import ITERATION_HELP, command
 
@@ -18,7 +19,14 @@ def _published_arg(values: list[str]) -> tuple[str, str, int]:
 
 @command("video", "render deterministic rollouts of a run's policy (or a published run's) to an mp4 (offscreen MuJoCo)")
 def _video(p: argparse.ArgumentParser):
-    p.add_argument("run_dir", nargs="?", metavar="RUN_DIR", help="run folder (or give --published)")
+    p.add_argument(
+        "run_dir",
+        nargs="?",
+        metavar="RUN_DIR",
+        help="run folder, or a barc-bench-mlp-v1 policy file (.npz, with --task and --seed), or give --published",
+    )
+    p.add_argument("--task", help="the task of a policy file, e.g. barc_bench/PlanarQuad-v0")
+    p.add_argument("--seed", type=int, help="the protocol seed of a policy file (its goal and rollout seeds)")
     p.add_argument(
         "--published",
         nargs=3,
@@ -47,6 +55,14 @@ def _video(p: argparse.ArgumentParser):
         if (args.run_dir is None) == (args.published is None):
             raise ValueError("give a run folder or --published TASK METHOD SEED (one of them)")
         run_dir, iteration = args.run_dir, args.iteration
+        if run_dir is not None and Path(run_dir).is_file():
+            from barc_bench.viz.video import FilePolicy
+
+            if args.task is None or args.seed is None:
+                raise ValueError(f"{run_dir} is a policy file: give --task and --seed (a protocol seed)")
+            run_dir = FilePolicy(run_dir, args.task, args.seed)
+        elif args.task is not None or args.seed is not None:
+            raise ValueError("--task and --seed go with a policy file, not a run folder")
         if args.published is not None:
             from barc_bench.benchmark.published import published_run
 

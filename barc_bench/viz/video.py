@@ -86,8 +86,28 @@ def _episode(env, policy, state, seed: int, horizon: int):
     return np.array(full), np.array(cs), np.array(rewards), ok, failed
 
 
+class FilePolicy:
+    """A ``barc-bench-mlp-v1`` policy file (an outside agent's, or an exported run's) on a task's protocol
+    seed, shaped like a run's loaded policy for the video: ``act``, ``spec``, ``goal``, the seed."""
+
+    def __init__(self, path: str | Path, task: str, seed: int):
+        from barc_bench.benchmark.protocol import benchmark_task
+        from barc_bench.rl.mlp_file import load_mlp
+        from barc_bench.spec import goal_for_seed, load_spec
+
+        self.spec = benchmark_task(load_spec(task))
+        self.goal = goal_for_seed(self.spec, seed)
+        self.mlp = load_mlp(path)
+        self.iteration = None
+        self.config = {"run": {"seed": seed}}
+        self.name = Path(path).name
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.mlp(np.asarray(obs, dtype=np.float64))
+
+
 def render_rollouts(
-    run_dir: str | Path,
+    run_dir: str | Path | FilePolicy,
     starts: int = 3,
     iteration: int | None = None,
     width: int = 480,
@@ -112,7 +132,7 @@ def render_rollouts(
     from barc_bench.experiment.rundir import load_policy
 
     _check_video_args(starts, layout, hold)
-    policy = load_policy(run_dir, iteration)
+    policy = run_dir if isinstance(run_dir, FilePolicy) else load_policy(run_dir, iteration)
     spec = policy.spec
     env = gym.make(spec.id, render_mode="rgb_array", width=width, height=height, goal=policy.goal, camera=camera)
     clips: list[list[np.ndarray]] = []
@@ -133,7 +153,8 @@ def render_rollouts(
             renderer.extra = task.video_decorations()
             cut = len(full) - 1 < spec["time"]["horizon"] and not (ok or failed)  # stopped by max_steps
             outcome = "success" if ok else "failure" if failed else "stopped (max steps)" if cut else "time out"
-            head = f"iteration {policy.iteration + 1}  start {i + 1}/{len(chosen)}"
+            what = policy.name if policy.iteration is None else f"iteration {policy.iteration + 1}"
+            head = f"{what}  start {i + 1}/{len(chosen)}"
             clip = _draw(task, renderer, full, cs, rewards, outcome, head, horizon, legend)
             clips.append(clip)
             steps.append(len(full) - 1)
@@ -202,7 +223,7 @@ def _layout(clips: list[list[np.ndarray]], layout: str, pause: int) -> list[np.n
 
 
 def render_video(
-    run_dir: str | Path,
+    run_dir: str | Path | FilePolicy,
     out_mp4: str | Path,
     starts: int = 3,
     iteration: int | None = None,

@@ -7,10 +7,11 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 
 def write_video(
-    run_dir: str,
+    run_dir: Any,
     out: str,
     iteration: int | None = None,
     starts: int = 3,
