@@ -91,11 +91,10 @@ class FilePolicy:
     seed, shaped like a run's loaded policy for the video: ``act``, ``spec``, ``goal``, the seed."""
 
     def __init__(self, path: str | Path, task: str, seed: int):
-        from barc_bench.benchmark.protocol import benchmark_task
         from barc_bench.rl.mlp_file import load_mlp
         from barc_bench.spec import goal_for_seed, load_spec
 
-        self.spec = benchmark_task(load_spec(task))
+        self.spec = load_spec(task)
         self.goal = goal_for_seed(self.spec, seed)
         self.mlp = load_mlp(path)
         self.iteration = None
