@@ -9,7 +9,7 @@ import torch
 from barc_bench import numerics
 from barc_bench.rl.agent import Agent
 from barc_bench.rl.config import PPOConfig
-from barc_bench.rl.exact import ExactPolicy
+from barc_bench.rl.exact import of_agent
 
 
 def _ulps(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -74,7 +74,7 @@ def test_exact_policy_is_the_agents_mean_action():
         for p in agent.head.net.parameters():
             p.add_(torch.randn_like(p) * 0.3)  # leave the near-zero initial output layer
     obs = np.random.default_rng(4).normal(size=(64, 6)) * 8
-    exact = ExactPolicy.of_agent(agent)(obs)
+    exact = of_agent(agent)(obs)
     with torch.no_grad():
         torch64 = agent.double().head(torch.as_tensor(obs))[0].numpy()
     assert exact.shape == (64, 2) and exact.dtype == np.float64

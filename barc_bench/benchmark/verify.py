@@ -104,11 +104,6 @@ def rederive(record: dict[str, Any], root: Path) -> tuple[dict[str, Any] | None,
     return fresh, [f"{key}: recorded {record[key]!r}, re-derived {fresh[key]!r}" for key in keys], keys
 
 
-def verify_record(record: dict[str, Any], root: Path) -> list[str]:
-    """Problems of one record (empty when it verifies); ``root`` resolves a relative ``run_dir``."""
-    return rederive(record, root)[1]
-
-
 def _sample_problems(run_dir: Path, k: int, seed: int | None, record: dict[str, Any]) -> tuple[list[str], bool]:
     """(problems, bound) of retraining ``k`` sampled outer iterations of a record's run alone; not bound when
     the run keeps no per-iteration states."""

@@ -160,10 +160,6 @@ class BarcVectorEnv(VectorEnv):
         self._sampler_version += 1
         return self._sampler_version
 
-    @property
-    def start_sampler(self) -> StartDistribution | SamplerFn:
-        return self._sampler
-
     def _draw_starts(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         rngs = [self.sim.rngs[r] for r in rows]
         if isinstance(self._sampler, StartDistribution):

@@ -184,12 +184,12 @@ class LoadedPolicy:
     goal: tuple[float, float] | None
 
     frames: int | None = None  # frames trained when it was saved (policy files since the population runner)
-    exact: Any = field(init=False)  # barc_bench.rl.exact.ExactPolicy of the agent's weights
+    exact: Any = field(init=False)  # the float64 MlpPolicy of the agent's weights (barc_bench.rl.exact)
 
     def __post_init__(self) -> None:
-        from barc_bench.rl.exact import ExactPolicy
+        from barc_bench.rl.exact import of_agent
 
-        self.exact = ExactPolicy.of_agent(self.agent)
+        self.exact = of_agent(self.agent)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The protocol's deterministic action: float64, the same bits on every CPU (:mod:`barc_bench.rl.exact`)."""
@@ -249,19 +249,8 @@ def load_policy(run_dir: str | Path, iteration: int | None = None) -> LoadedPoli
 
 def export_run_policy(run_dir: str | Path, path: str | Path, iteration: int | None = None) -> Path:
     """Write one of our own runs' policies (``RUN_DIR/policies/iter_NNNN.pt``) as a policy file: the same
-    actions, bit for bit, as the protocol's :class:`~barc_bench.rl.exact.ExactPolicy` of it."""
-    from barc_bench.rl.mlp_file import MlpPolicy, save_mlp
+    actions, bit for bit, as the protocol's float64 policy of it (:func:`barc_bench.rl.exact.of_agent`)."""
+    from barc_bench.rl.mlp_file import save_mlp
 
-    exact = load_policy(run_dir, iteration).exact
-    layers = [(weight.T.copy(), bias) for weight, bias in exact.layers]
-    acts = ["tanh"] * (len(layers) - 1) + ["identity"]
-    policy = MlpPolicy(
-        layers,
-        acts,
-        obs_mean=exact.shift,
-        obs_std=exact.scale,
-        obs_clip=exact.clip,
-        act_shift=exact.centre,
-        act_scale=exact.half,
-    )
+    policy = load_policy(run_dir, iteration).exact
     return save_mlp(policy, path)

@@ -108,16 +108,3 @@ def max_speeds(fz: Frozen) -> list[Array]:
         spread = sum(np.abs(mat[i][j]) * half[j] for mat, _, half, _ in fz.blocks for j in range(len(half)))
         out.append(np.abs(centre) + spread)
     return out
-
-
-def velocity(dyn: ControlAffine, x: Coords, u: Sequence, d: Sequence = ()) -> list:
-    """``xdot`` for given inputs (an array or scalar per input); for simulations and tests."""
-    g = dyn.g(x)
-    gd = dyn.g_d(x) if len(d) else None
-    out = []
-    for i, fi in enumerate(dyn.f(x)):
-        v = fi + sum(g[i][j] * u[j] for j in range(len(u)))
-        if gd is not None:
-            v = v + sum(gd[i][j] * d[j] for j in range(len(d)))
-        out.append(v)
-    return out

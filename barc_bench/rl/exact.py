@@ -1,4 +1,5 @@
-"""The protocol's deterministic policy in float64 with a fixed order of operations.
+"""The protocol's deterministic policy of our own runs: an agent's weights as a float64
+:class:`~barc_bench.rl.mlp_file.MlpPolicy`, the one float64 policy of the suite.
 
 Training runs the networks in float32 through torch (MKL's and ATen's kernels, chosen by CPU). The protocol's
 evaluation (``evaluate``, ``verify``, the reproduce claims) instead reads the same weights into float64 and
@@ -14,36 +15,31 @@ import re
 import numpy as np
 import torch
 
-from barc_bench import numerics
 from barc_bench.rl.agent import Agent
+from barc_bench.rl.mlp_file import MlpPolicy
 
 _LAYER = re.compile(r"head\.net\.(\d+)\.weight")
 
 
-class ExactPolicy:
+def exact_policy(state: dict[str, torch.Tensor], obs_clip: float) -> MlpPolicy:
     """``obs (B, d) -> mean actions (B, m)``, float64, from an :class:`~barc_bench.rl.agent.Agent` state dict."""
 
-    def __init__(self, state: dict[str, torch.Tensor], obs_clip: float):
-        def f64(key: str) -> np.ndarray:
-            return state[key].detach().to(torch.float64).numpy().copy()
+    def f64(key: str) -> np.ndarray:
+        return state[key].detach().to(torch.float64).numpy().copy()
 
-        self.shift = f64("norm.mean")
-        self.scale = np.maximum(np.sqrt(f64("norm.var")), 1e-8)
-        self.clip = float(obs_clip)
-        index = sorted(int(m.group(1)) for key in state if (m := _LAYER.fullmatch(key)))
-        # (in, out) weights: row i multiplies input i
-        self.layers = [(f64(f"head.net.{j}.weight").T.copy(), f64(f"head.net.{j}.bias")) for j in index]
-        self.centre = f64("head.act_centre")
-        self.half = f64("head.act_half")
+    index = sorted(int(m.group(1)) for key in state if (m := _LAYER.fullmatch(key)))
+    layers = [(f64(f"head.net.{j}.weight"), f64(f"head.net.{j}.bias")) for j in index]  # (out, in), torch's
+    return MlpPolicy(
+        layers,
+        ["tanh"] * (len(layers) - 1) + ["identity"],
+        obs_mean=f64("norm.mean"),
+        obs_std=np.maximum(np.sqrt(f64("norm.var")), 1e-8),
+        obs_clip=float(obs_clip),
+        act_shift=f64("head.act_centre"),
+        act_scale=f64("head.act_half"),
+    )
 
-    @classmethod
-    def of_agent(cls, agent: Agent) -> ExactPolicy:
-        return cls(agent.state_dict(), agent.norm.clip)
 
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        h = np.clip((np.asarray(obs, dtype=np.float64) - self.shift) / self.scale, -self.clip, self.clip)
-        for i, (weight, bias) in enumerate(self.layers):
-            h = numerics.linear(h, weight, bias)
-            if i < len(self.layers) - 1:
-                h = numerics.tanh(h)
-        return self.centre + self.half * h
+def of_agent(agent: Agent) -> MlpPolicy:
+    """The float64 policy of an agent's current weights."""
+    return exact_policy(agent.state_dict(), agent.norm.clip)
