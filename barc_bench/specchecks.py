@@ -14,8 +14,16 @@ MAX_GRID_NODES = 4_000_000  # nodes of one subsystem grid (the solver holds ~20 
 MAX_TEST_STARTS = 100_000
 MAX_CURRICULUM_HORIZON = 10.0  # s, T of one ExpandBackwards
 MAX_HORIZON_STEPS = 100_000  # env steps per episode
+MAX_DISTURBANCE = 100.0  # |mean|, std or scale of a disturbance (the paper's are at most 1.5)
 _NAME = re.compile(r"[A-Z][A-Za-z0-9]*")
 METRICS = ("success", "return")
+
+
+def _check_disturbance(where: str, data: dict) -> None:
+    """A disturbance's numbers within :data:`MAX_DISTURBANCE` (noise of more only breaks the simulation)."""
+    for key, value in data.get("disturbance", {}).items():
+        if isinstance(value, _NUM) and not isinstance(value, bool) and abs(value) > MAX_DISTURBANCE:
+            raise SpecError(f"{where}: key 'disturbance.{key}' = {value} exceeds {MAX_DISTURBANCE:g} in size")
 
 
 def _check_sane(where: str, data: dict) -> None:
@@ -43,6 +51,7 @@ def _check_sane(where: str, data: dict) -> None:
             raise SpecError(
                 f"{where}: key 'goal.{key}' = {v} exceeds the arena's half width {scale}: every state succeeds"
             )
+    _check_disturbance(where, data)
     if data["time"]["horizon"] > MAX_HORIZON_STEPS:
         raise SpecError(f"{where}: key 'time.horizon' = {data['time']['horizon']} exceeds {MAX_HORIZON_STEPS} steps")
     count = data.get("test_starts", {}).get("count")

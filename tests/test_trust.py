@@ -638,6 +638,18 @@ def test_bad_command_lines_fail_with_one_line(tmp_path, quad_run, capsys):
         ),
         ([*train, "--max-iters", "0"], "max_iters must be a positive integer"),
         ([*train, "--max-frames", "0"], "max_frames must be a positive integer"),
+        ([*train, "--seed", str(10**20)], "seed must be below 2**31"),
+        ([*train, "--ppo", '{"epochs": 1000000000}'], "PPO epochs = 1000000000 exceeds 1,000"),
+        ([*train, "--ppo", '{"hidden": [100000]}'], "PPO hidden must be at most 16 layers"),
+        (["verify", "--retrain", "0"], "--retrain takes a number of iterations >= 1"),
+        (
+            ["sweep", "--tasks", "barc_bench/PlanarQuad-v0", "--curricula", "none", "--workers", "0"],
+            "--workers must be at least 1",
+        ),
+        (
+            ["sweep", "--tasks", "barc_bench/PlanarQuad-v0", "--curricula", "none", "--retries", "-1"],
+            "--retries must be 0 or more",
+        ),
     ]
     for argv, message in cases:
         assert main(argv) == 2, argv
@@ -701,3 +713,41 @@ def test_each_iteration_retrains_alone_and_a_splice_fails_where_it_went_in(tmp_p
     (state_path(run, 0)).unlink()
     assert "no kept state iter_0000.pt" in iteration_problems(run, 1)[0]
     assert sample_iterations(3, 5, seed=0) == [0, 1, 2] and len(sample_iterations(30, 4, seed=7)) == 4
+
+
+def test_outside_agents_declarations_names_and_actions_are_checked(tmp_path):
+    """A method name that is a built-in curriculum in other letters, CPU-hours or frames beyond any real run,
+    and actions that are strings or complex numbers: each refused with its reason."""
+    import numpy as np
+
+    from barc_bench.benchmark.agents import build_agent_record, evaluate_agent
+    from barc_bench.benchmark.record import is_agent_method
+
+    assert not is_agent_method("BARC") and not is_agent_method("None") and is_agent_method("my-ppo")
+    policy = tmp_path / "p.npz"
+    rng = np.random.default_rng(0)
+    np.savez(
+        policy,
+        format=np.array("barc-bench-mlp-v1"),
+        activations=np.array(["identity"]),
+        weight_0=rng.normal(size=(2, 15)),
+        bias_0=np.zeros(2),
+    )
+    quad = "barc_bench/PlanarQuad-v0"
+    with pytest.raises(ValueError, match="CPU-hours must be in"):
+        build_agent_record(policy, quad, 0, "mine", "https://example.org/x", frames=10, cpu_hours=1e300)
+    with pytest.raises(ValueError, match="frames must be an integer in"):
+        build_agent_record(policy, quad, 0, "mine", "https://example.org/x", frames=10**15)
+    for bad in (lambda o: np.full((len(o), 2), "1.0"), lambda o: np.ones((len(o), 2)) * (1 + 1j)):
+        with pytest.raises(ValueError, match="they must be real numbers"):
+            evaluate_agent(bad, quad, 0)
+
+
+def test_a_disturbance_beyond_any_real_noise_is_refused_at_load(tmp_path):
+    """A disturbance mean of 1e300 would load and then blow the simulation up: the spec is refused instead."""
+    (tmp_path / "car.toml").write_text((REPO / "tasks" / "car.toml").read_text())
+    (tmp_path / "huge.toml").write_text(
+        'extends = "car.toml"\n[task]\nname = "Huge"\n[disturbance]\nkind = "control_noise"\nmean = 1e300\nstd = 0.1\n'
+    )
+    with pytest.raises(SpecError, match="'disturbance.mean' = 1e\\+300 exceeds 100"):
+        load_spec_file(tmp_path / "huge.toml")

@@ -75,7 +75,10 @@ def evaluate_agent(policy: Policy | str | Path, task_id: str, seed: int) -> dict
         )
 
     def act(obs: np.ndarray) -> np.ndarray:
-        out = np.asarray(policy(obs), dtype=np.float64)
+        raw = np.asarray(policy(obs))
+        if raw.dtype.kind not in "fiu":  # strings, complex numbers, objects: not actions
+            raise ValueError(f"policy returned actions of dtype {raw.dtype}; they must be real numbers")
+        out = raw.astype(np.float64)
         if out.shape != (len(obs), act_dim):
             raise ValueError(
                 f"policy returned actions of shape {out.shape} for {len(obs)} observations; it must map "
@@ -116,8 +119,10 @@ def build_agent_record(
 
     if not is_agent_method(method):
         raise ValueError(f"method {method!r}: {EXTERNAL_FIELDS['method'][1]}")
-    if not isinstance(frames, int) or isinstance(frames, bool) or frames < 0:
-        raise ValueError(f"declared frames must be a non-negative integer, got {frames!r}")
+    if not isinstance(frames, int) or isinstance(frames, bool) or not 0 <= frames <= 10**12:
+        raise ValueError(f"declared frames must be an integer in [0, 10^12], got {frames!r}")
+    if cpu_hours is not None and not (isinstance(cpu_hours, int | float) and 0 <= cpu_hours <= 10**6):
+        raise ValueError(f"declared CPU-hours must be in [0, 10^6], got {cpu_hours!r}")
     if cpu_hours is not None and not (np.isfinite(cpu_hours) and cpu_hours >= 0):
         raise ValueError(f"declared CPU-hours must be a non-negative number, got {cpu_hours!r}")
     policy = load_mlp(policy_file)

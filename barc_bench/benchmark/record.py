@@ -169,7 +169,8 @@ def is_source(v: Any) -> bool:
 
 def is_agent_method(v: Any) -> bool:
     """Whether ``v`` may name an outside agent: a short plain name, not a built-in curriculum."""
-    return isinstance(v, str) and bool(_METHOD_NAME.fullmatch(v)) and v not in (*CURRICULA, EXTERNAL)
+    reserved = {n.lower() for n in (*CURRICULA, EXTERNAL)}
+    return isinstance(v, str) and bool(_METHOD_NAME.fullmatch(v)) and v.lower() not in reserved  # BARC is barc
 
 
 def _benchmark_task_id(v: Any) -> bool:

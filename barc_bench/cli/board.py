@@ -151,7 +151,7 @@ def _verify(p: argparse.ArgumentParser):
         type=int,
         nargs="?",
         const=1,
-        default=0,
+        default=None,
         metavar="N",
         help="also re-train the first N outer iterations (default 1) of each record's run from its config and "
         "compare log rows and policies (bit-identical only on the trainer's CPU type)",
@@ -176,7 +176,7 @@ def _verify(p: argparse.ArgumentParser):
         from barc_bench.progress import Progress
 
         root = Path(args.root) if args.root else None
-        if args.retrain < 0:
+        if args.retrain is not None and args.retrain < 1:
             raise ValueError(f"--retrain takes a number of iterations >= 1, got {args.retrain}")
         if args.retrain_sample < 0:
             raise ValueError(f"--retrain-sample takes a number of iterations >= 1, got {args.retrain_sample}")
@@ -200,7 +200,7 @@ def _verify(p: argparse.ArgumentParser):
                 args.update,
                 out=out,
                 rederive_records=args.rederive,
-                retrain=args.retrain,
+                retrain=args.retrain or 0,
                 retrain_sample=args.retrain_sample,
                 sample_seed=args.sample_seed,
             )

@@ -55,6 +55,8 @@ class RunConfig:
         # a named configuration's own settings are stored with the run, so config.json says what it ran
         ppo = fixed_settings(self.curriculum, self.ppo, named.fixed_ppo, "PPO")
         curriculum_config = fixed_settings(self.curriculum, self.curriculum_config, named.fixed_config, "curriculum")
+        if self.seed is not None and isinstance(self.seed, int) and self.seed >= 2**31:
+            raise ValueError(f"seed must be below 2**31, got {self.seed}")
         PPOConfig.from_dict(dict(ppo))  # bad settings fail here, before any folder is touched
         build_curriculum_config(self.curriculum, curriculum_config)
         return RunConfig(

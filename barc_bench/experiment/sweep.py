@@ -58,6 +58,10 @@ class SweepSettings:
             raise ValueError(f"--launcher must be one of {LAUNCHERS}, got {self.launcher!r}")
         if self.address and self.launcher != "ray":
             raise ValueError("--address needs --launcher ray")
+        if not isinstance(self.workers, int) or self.workers < 1:
+            raise ValueError(f"--workers must be at least 1, got {self.workers!r}")
+        if not isinstance(self.retries, int) or self.retries < 0:
+            raise ValueError(f"--retries must be 0 or more, got {self.retries!r}")
 
 
 def population_root(root: str | Path, task: str, curriculum: str) -> Path:

@@ -10,6 +10,10 @@ INITS = ("orthogonal", "normc")
 LATER_OPTIONS = ("target_kl", "critic_init")  # left out of to_dict while None
 
 
+# the largest settings a run may ask for (beyond them a typo, not an experiment, exhausts the machine)
+PPO_LIMITS = {"frames_per_iter": 1_000_000, "num_envs": 4096, "epochs": 1000, "minibatch_size": 1_000_000}
+
+
 @dataclass
 class PPOConfig:
     frames_per_iter: int = 2048
@@ -73,6 +77,13 @@ class PPOConfig:
         for name in ("frames_per_iter", "num_envs", "epochs", "minibatch_size"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 raise ValueError(f"PPO {name} must be a positive integer, got {getattr(self, name)!r}")
+            if getattr(self, name) > PPO_LIMITS[name]:
+                raise ValueError(f"PPO {name} = {getattr(self, name)!r} exceeds {PPO_LIMITS[name]:,}")
+        if (
+            any(not isinstance(h, int) or isinstance(h, bool) or not 1 <= h <= 4096 for h in self.hidden)
+            or len(self.hidden) > 16
+        ):
+            raise ValueError(f"PPO hidden must be at most 16 layers of 1 to 4096 units, got {self.hidden!r}")
         for name in ("lr", "adam_eps", "clip_epsilon"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"PPO {name} must be positive, got {getattr(self, name)!r}")
