@@ -99,3 +99,22 @@ def test_the_wheel_installs_and_runs_outside_the_checkout(tmp_path):
     assert tasks.returncode == 0 and "barc_bench/Car-v0" in tasks.stdout, tasks.stderr[-2000:]
     check = subprocess.run([sys.executable, "-c", WHEEL_CHECK, str(site)], **run)
     assert check.returncode == 0 and "wheel ok" in check.stdout, check.stdout[-2000:] + check.stderr[-3000:]
+
+
+def test_metadata_asks_for_ranges_and_constraints_pin_them():
+    """The package's dependencies are ranges (it shares an environment with other RL code); the tested set is
+    pinned in constraints.txt, which `make` installs with, and every pin lies inside its range."""
+    from packaging.requirements import Requirement
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert project["requires-python"] == ">=3.11"
+    deps = {Requirement(d).name: Requirement(d) for d in project["dependencies"]}
+    assert not [d for d in deps.values() if str(d.specifier).startswith("==")]
+    pins = {}
+    for line in (ROOT / "constraints.txt").read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            name, _, version = line.partition("==")
+            pins[name.strip()] = version.strip()
+    for name in ("torch", "mujoco", "dm-control", "gymnasium", "torchrl"):
+        assert name in pins and deps[name].specifier.contains(pins[name], prereleases=True), name
+    assert "-c constraints.txt" in (ROOT / "Makefile").read_text()
