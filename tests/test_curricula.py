@@ -207,3 +207,36 @@ def test_barc_horizon_schedule_refuses_bad_values(bad):
     spec, task = barc_bench.load_spec("Car"), _task("Car")
     with pytest.raises(ValueError, match="horizon"):
         make_curriculum("barc", spec, task, np.random.default_rng(0), bad)
+
+
+@pytest.mark.parametrize("name", ["Car", "PlanarQuad"])
+def test_alp_gmm_draws_uniform_starts_then_follows_the_learning_progress(name):
+    """ALP-GMM: uniform valid starts until ``fit_rate`` of them have a competence; then a mixture (2 to
+    max_components, by AIC) whose components with learning progress draw most of the starts. The state
+    round-trips, and the same seed gives the same draws."""
+    from barc_bench.curricula.alpgmm import fit_mixture
+
+    spec, task = barc_bench.load_spec(name), _task(name)
+    config = {"n_new": 100, "fit_rate": 150, "max_components": 4, "em_iters": 20}
+    cur = make_curriculum("alp-gmm", spec, task, np.random.default_rng(0), config)
+    run = Driver(cur)
+    rho = run.propose()
+    assert rho.shape == (100, len(task.state_low)) and valid_starts(task, rho).all()
+    span = task.state_high - task.state_low
+    near = lambda s: (s - task.state_low)[:, 0] / span[0] < 0.3  # noqa: E731
+    # progress only in one slab of the box: competence rises there from one round to the next
+    assert run.answer(_fake_map(rho, np.zeros(len(rho)))).log["components"] == 0
+    rho2 = run.propose()
+    end = run.answer(_fake_map(rho2, near(rho2).astype(float)))
+    assert cur.mixture is not None and 2 <= end.log["components"] <= 4 and end.log["mean_alp"] > 0
+    rho3 = run.propose()
+    assert near(rho3).mean() > near(rho2).mean()  # the teacher moves towards the progress
+    twin = make_curriculum("alp-gmm", spec, task, np.random.default_rng(1), config)
+    twin.load_state_dict(cur.state_dict())
+    np.testing.assert_array_equal(twin.mixture.means, cur.mixture.means)
+    again = make_curriculum("alp-gmm", spec, task, np.random.default_rng(0), config)
+    np.testing.assert_array_equal(Driver(again).propose(), rho)
+    x = np.random.default_rng(3).normal(size=(200, 2)) + np.repeat([[0, 0], [6, 6]], 100, axis=0)
+    two, aic2 = fit_mixture(x, 2, np.random.default_rng(0), 30)
+    _, aic1 = fit_mixture(x, 1, np.random.default_rng(0), 30)
+    assert aic2 < aic1 and sorted(np.round(two.means[:, 0]).tolist()) == [0.0, 6.0]

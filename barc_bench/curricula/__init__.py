@@ -56,6 +56,12 @@ def _random() -> tuple[type[Curriculum], type]:
     return RandomCurriculum, RandomConfig
 
 
+def _alpgmm() -> tuple[type[Curriculum], type]:
+    from barc_bench.curricula.alpgmm import ALPGMM, ALPGMMConfig
+
+    return ALPGMM, ALPGMMConfig
+
+
 def _none() -> tuple[type[Curriculum], type]:
     from barc_bench.curricula.none import NoCurriculum, NoneConfig
 
@@ -95,6 +101,14 @@ CURRICULA: dict[str, CurriculumEntry] = {
             "PPO",
             "PPO only (from the task's own starts)",
             "tab:green",
+        ),
+        CurriculumEntry(
+            "alp-gmm",
+            _alpgmm,
+            "ALP-GMM",
+            "ALP-GMM (Portelas et al. 2019): starts drawn from a Gaussian mixture over (start, absolute learning "
+            "progress), refit every round",
+            "tab:gray",
         ),
         CurriculumEntry(
             "barc-released",

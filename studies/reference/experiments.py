@@ -36,6 +36,10 @@ JOBS: dict[str, Job] = {
     # exactly, with no cap, on the same seeds
     "car_algorithm1": Job(CAR, "barc-algorithm1", portable=True, what="Algorithm 1's pass test with no round cap"),
 }
+# a modern teacher beside BaRC, random and none: ALP-GMM at each task's protocol seeds and budget (its
+# defaults are Portelas et al.'s: barc_bench/curricula/alpgmm.py)
+for task in ("barc_bench/Car-v0", CAR, "barc_bench/PlanarQuad-v0"):
+    JOBS[f"alpgmm_{task.split('/')[1].split('-')[0]}"] = Job(task, "alp-gmm", portable=True, what=f"ALP-GMM on {task}")
 # the paper's robustness claims (Fig. 5) under the reference configuration, against the baselines with the same
 # learner: seeds 0-4 of each variant first, 5-9 where those do not separate the methods
 for variant in ("VelocityNoise", "ControlBias", "Oversteer"):
