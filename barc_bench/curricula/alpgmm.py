@@ -14,10 +14,18 @@ The teacher's task parameters are start states, normalized to [0, 1] over the ta
 - the (start, ALP) pairs join the history; the mixture is refit on the last ``fit_rate`` pairs, with 2 to
   ``max_components`` full-covariance components, the one of lowest AIC kept.
 
-Deviations from the reference code (``flowersteam/teachDeepRL``): its tasks are environment parameters, here
-they are start states; its competence is the episode return, here the success rate (the car's return is its
-success); the mixture is this module's EM (numpy: k-means++ starts, ``em_iters`` iterations, a 1e-6
-covariance floor), not scikit-learn's, with the curriculum's own RNG, so a run is reproducible bit for bit.
+Hyperparameters are the reference code's (``flowersteam/teachDeepRL``, ``TeachMyAgent``'s ``alp_gmm.py``):
+fit on the last 250 pairs, 2 to 10 components by AIC, 20 % random draws, a component chosen in proportion to
+its mean ALP (uniformly when all are 0). Deviations:
+
+- its tasks are environment parameters, here start states, and its competence the episode return normalized,
+  here the training success rate of a start over its episodes of the round;
+- it refits every 250 episodes, here after every round (``n_new`` = 200 starts, each several episodes);
+- its nearest neighbour and mixture live in the raw parameter space, here in coordinates normalized to the
+  state box (the state components have different units);
+- the mixture is this module's EM (numpy with elementwise linear algebra: k-means++ starts, ``em_iters``
+  iterations, a 1e-6 covariance floor), not scikit-learn's, drawn with the curriculum's own RNG, so that a
+  ``--portable`` run draws the same starts on every CPU.
 """
 
 from __future__ import annotations
