@@ -285,14 +285,25 @@ def test_derived_names_car_v0s_bounds_and_nothing_else_is_a_string(tmp_path):
             _variant(tmp_path, f'[curriculum]\n{key} = "bogus"\n')
 
 
-def test_the_quads_released_variant_is_the_released_step_and_the_set_mode():
+def test_the_quads_released_variant_is_the_released_step_scale_brs_and_set_mode():
+    """PlanarQuadReleased: the released 0.099 s step, the released action scale (a in [-3, 3], thrust
+    (0.5 + a / 6) T_max, so PPO's unit std explores a third of the suite's thrust noise), the released BRS
+    ranges and omega radius, the set mode; everything else is PlanarQuad's."""
+    from barc_bench.sim.quad import max_thrust, thrusts
+
     quad, released = barc_bench.load_spec("PlanarQuad"), barc_bench.load_spec("PlanarQuadReleased")
     assert released["time"]["control_dt"] == 0.099 and released.substeps == quad.substeps == 20
     assert from_spec(released).mode == "set" and from_spec(quad).mode == "tube"
     for table in quad.data:
-        if table not in ("task", "paper", "time", "curriculum"):
+        if table not in ("task", "paper", "time", "curriculum", "dynamics"):
             assert released[table] == quad[table], table
-    assert {**released["curriculum"], "mode": "tube"} == quad["curriculum"]
+    assert {**released["dynamics"], "action_limit": 1.0} == quad["dynamics"]
+    a = np.array([-3.0, -1.0, 0.0, 1.5, 3.0])
+    np.testing.assert_allclose(thrusts(released, a), (0.5 + a / 6) * max_thrust(released))
+    cur = released["curriculum"]
+    assert cur["range"] == {"vx": [-2.5, 2.5], "vy": [-2.5, 2.5], "omega": [-0.5236, 0.5236]}
+    assert cur["radius"]["omega"] == 0.1 and {**cur["radius"], "omega": 0.25} == quad["curriculum"]["radius"]
+    assert barc_bench.make(released.id).action_space.high.tolist() == [3.0, 3.0]
     env = barc_bench.make(released.id)
     obs, _ = env.reset(seed=0)
     obs2, *_ = env.step(np.zeros(2))

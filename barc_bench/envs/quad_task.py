@@ -15,7 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from barc_bench import numerics
-from barc_bench.sim.quad import ACTION_LIMIT, ARENA_HALF_DEPTH, QuadPhysics, max_thrust, thrusts
+from barc_bench.sim.quad import ARENA_HALF_DEPTH, QuadPhysics, action_limit, max_thrust, thrusts
 from barc_bench.spec import KINDS, TaskSpec
 
 if TYPE_CHECKING:
@@ -46,8 +46,8 @@ class QuadTask:
     """Planar quadrotor with rangefinders flying through clutter into a goal box.
 
     Ids: ``barc_bench/PlanarQuad-v0``, ``barc_bench/PlanarQuadDense-v0`` and
-    ``barc_bench/PlanarQuadReleased-v0``. Task numbers are cited by their key in ``tasks/planar_quad.toml``
-    (planar_quad_dense.toml overrides one; planar_quad_released.toml the step and the BRS mode), with
+    ``barc_bench/PlanarQuadReleased-v1``. Task numbers are cited by their key in ``tasks/planar_quad.toml``
+    (planar_quad_dense.toml overrides one; planar_quad_released.toml the step, the action scale and the BRS), with
     planar_quad.toml's value in parentheses.
 
     **Dynamics.** A MuJoCo body (``assets/planar_quad.xml``, compiled by
@@ -60,16 +60,16 @@ class QuadTask:
     ``time.control_dt / time.physics_dt`` physics steps (0.1 s / 0.005 s = 20, RK4). There are no contacts:
     collisions are a geometric check (episode end, below).
 
-    **Action space.** ``Box(-1, 1, (2,), float32)`` (``barc_bench.sim.quad.ACTION_LIMIT``); actions outside
-    it are clipped (a wrong shape, NaN or inf raises ``ValueError``).
+    **Action space.** ``Box(-L, L, (2,), float32)``, L = ``dynamics.action_limit`` (1; the released scale:
+    3); actions outside it are clipped (a wrong shape, NaN or inf raises ``ValueError``).
 
     | Index | Action | Range | Unit |
     |-------|--------|-------|------|
-    | 0 | a_1, rotor 1 (body x = -arm) command | [-1, 1] | - |
-    | 1 | a_2, rotor 2 (body x = +arm) command | [-1, 1] | - |
+    | 0 | a_1, rotor 1 (body x = -arm) command | [-L, L] | - |
+    | 1 | a_2, rotor 2 (body x = +arm) command | [-L, L] | - |
 
-    Rotor thrust T_i = (1 + a_i) m g / 2 N, within [0, T_max], T_max = ``dynamics.thrust_to_weight`` (2)
-    x m g / 2 = 12.26 N: a = 0 hovers, a_i = -1 gives no thrust, a_i = 1 gives T_max.
+    Rotor thrust T_i = (1 + a_i / L) m g / 2 N, within [0, T_max], T_max = ``dynamics.thrust_to_weight`` (2)
+    x m g / 2 = 12.26 N: a = 0 hovers, a_i = -L gives no thrust, a_i = L gives T_max.
 
     **Observation.** ``Box((7 + sensors.count,), float64)`` = (15,), at the step's end state.
 
@@ -139,6 +139,8 @@ class QuadTask:
     - v0: initial release. PlanarQuad-v0 is the paper's planar quadrotor (section V-B); PlanarQuadDense-v0 is
       its "PPO + smoothed reward" baseline (the dense distance-to-goal cost); PlanarQuadReleased-v0 is the
       task side of the released code's quad profile (its 0.099 s step, the BRS at exactly T).
+    - PlanarQuadReleased-v1: the released action scale (``dynamics.action_limit`` = 3) and the released BRS
+      ranges and omega radius; records of v0 left the board.
     """
 
     state_names = KINDS["planar_quad"].state
@@ -170,7 +172,8 @@ class QuadTask:
         high = {"x": wx1, "vx": v, "y": wy1, "vy": v, "phi": np.pi, "omega": w}
         self.state_low = np.array([low[n] for n in self.state_names])
         self.state_high = np.array([high[n] for n in self.state_names])
-        self.action_space = spaces.Box(-ACTION_LIMIT, ACTION_LIMIT, shape=(2,), dtype=np.float32)
+        limit = action_limit(spec)
+        self.action_space = spaces.Box(-limit, limit, shape=(2,), dtype=np.float32)
         n = spec["sensors"]["count"]
         # Positions and velocities are unbounded (a terminal step may end beyond a wall).
         o_lo = np.concatenate([[-np.inf] * 4, [-1.0, -1.0, -np.inf], np.zeros(n)])

@@ -23,10 +23,6 @@ from barc_bench.sim.core import STATE_SPEC, BatchedPhysics
 from barc_bench.spec import KINDS, TaskSpec, data_dir
 
 STATE_NAMES = KINDS["planar_quad"].state  # alias of the layout defined in KINDS (imported by other modules)
-# Normalized rotor command bound: a_i in [-ACTION_LIMIT, ACTION_LIMIT] maps to T_i = (1 + a_i) m g / 2, so
-# 1 is the value that makes -1 no thrust, 0 hover and +1 twice hover (the force limit when thrust_to_weight
-# is 2). The actuators' ctrlrange, thrusts() and the task's action space use it.
-ACTION_LIMIT = 1.0
 _WALL_THICKNESS = 0.1  # m, walls are boxes just outside the arena: their inner faces are the walls
 # m, half-extent along MuJoCo y of walls and obstacles (visual only; rays stay at y = 0). The goal region is
 # drawn at y = +ARENA_HALF_DEPTH (behind the arena), trajectory traces at y = -ARENA_HALF_DEPTH (in front).
@@ -50,9 +46,18 @@ def max_thrust(spec: TaskSpec) -> float:
     return dyn["thrust_to_weight"] * dyn["mass"] * dyn["gravity"] / 2
 
 
+def action_limit(spec: TaskSpec) -> float:
+    """The rotor command bound L (``dynamics.action_limit``): a_i in [-L, L] maps to T_i = (1 + a_i / L) m g / 2,
+    so -L is no thrust, 0 hover and +L twice hover (the force limit when thrust_to_weight is 2). L = 1 is the
+    suite's scale; the released code's is 3 (T = (0.5 + a / 6) T_max), where PPO's unit std explores a third
+    of the thrust. The actuators' ctrlrange, :func:`thrusts` and the task's action space use it."""
+    return float(spec["dynamics"]["action_limit"])
+
+
 def thrusts(spec: TaskSpec, u: np.ndarray) -> np.ndarray:
     """Rotor thrusts (N) the actuators apply for controls ``u`` (..., 2): ctrl- and force-range clipped."""
-    t = (1.0 + np.clip(u, -ACTION_LIMIT, ACTION_LIMIT)) * hover_thrust(spec)
+    limit = action_limit(spec)
+    t = (1.0 + np.clip(u, -limit, limit) / limit) * hover_thrust(spec)
     return np.clip(t, 0.0, max_thrust(spec))
 
 
@@ -132,8 +137,8 @@ def build_quad_model(spec: TaskSpec) -> mujoco.MjModel:
         s.site(f"rotor_{i}").pos[0] = sign * arm
         s.geom(f"rotor_{i}").pos[0] = sign * arm  # the rotor's height above the arm is the XML's
         act = s.actuator(f"thrust_{i}")
-        act.ctrlrange = [-ACTION_LIMIT, ACTION_LIMIT]
-        act.gainprm[0] = hover_thrust(spec)
+        act.ctrlrange = [-action_limit(spec), action_limit(spec)]
+        act.gainprm[0] = hover_thrust(spec) / action_limit(spec)
         act.biasprm[:3] = [hover_thrust(spec), 0.0, 0.0]
         act.forcerange = [0.0, max_thrust(spec)]
     _add_arena(s, spec)
@@ -189,7 +194,7 @@ class QuadPhysics(BatchedPhysics):
 
     def controls(self, u: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
         """Actuator controls (k, nu): action i drives actuator ``thrust_{i+1}`` as it is (gain and bias make
-        T_i = (1 + a_i) m g / 2)."""
+        T_i = (1 + a_i / L) m g / 2, L = :func:`action_limit`)."""
         u = np.asarray(u, dtype=np.float64).reshape(-1, len(self._thrust_ids))
         ctrl = np.zeros((u.shape[0], self.model.nu))
         ctrl[:, self._thrust_ids] = u

@@ -8,8 +8,9 @@ Car-v0's choice, on seeds 0-9 at one common budget (30 outer iterations, the cla
 protocol's 8 M frames), trained ``--portable``; its count is compared with the profile's 15 seeds.
 ``studies/released/README.md`` has the table of items.
 
-The published experiments (``EXPERIMENTS``) are the profile on the protocol's five goals and on the
-quadrotor; their runs are on the board (``leaderboard/runs/released``).
+The published experiments (``EXPERIMENTS``) are the profile on the protocol's five goals (its runs are on
+the board, ``leaderboard/runs/released``) and on the quadrotor as released (``PlanarQuadReleased-v1``: the
+released action scale and BRS ranges; its ten protocol seeds are still to run).
 
 Usage::
 
@@ -35,7 +36,7 @@ PPO = {**RELEASED_PPO, "log_extremes": True}  # log_extremes: evidence that the 
 # name -> task of the published experiments (trained with BARC and PPO on the task's protocol seeds and budget)
 EXPERIMENTS: dict[str, str] = {
     "barc_released_goals": "barc_bench/CarReleasedGoals-v0",
-    "quad_released": "barc_bench/PlanarQuadReleased-v0",
+    "quad_released": "barc_bench/PlanarQuadReleased-v1",
 }
 
 RELEASED = "barc_bench/CarReleased-v1"
