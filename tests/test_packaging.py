@@ -15,9 +15,13 @@ def test_pyproject_lists_every_subpackage():
     cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     listed = set(cfg["packages"])
     found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "barc_bench").rglob("__init__.py")}
-    mapped = {f"barc_bench.{name}" for name in ("assets", "tasks")}
+    mapped = {f"barc_bench.{name}" for name in ("assets", "tasks", "leaderboard")}
     assert listed == found | mapped
-    assert cfg["package-dir"] == {"barc_bench.assets": "assets", "barc_bench.tasks": "tasks"}
+    assert cfg["package-dir"] == {
+        "barc_bench.assets": "assets",
+        "barc_bench.tasks": "tasks",
+        "barc_bench.leaderboard": "leaderboard",
+    }
     data = cfg["package-data"]
     assert "*.toml" in data["barc_bench.tasks"] and "*.xml" in data["barc_bench.assets"]
     assert "*.toml" in data["barc_bench.paper"] and (ROOT / "barc_bench" / "paper" / "barc.toml").is_file()
@@ -68,6 +72,13 @@ code = main(["train", "--task", "barc_bench/PlanarQuad-v0", "--curriculum", "non
              "--max-iters", "1", "--ppo", '{"frames_per_iter": 256, "num_envs": 2, "epochs": 1}',
              "--curriculum-config", '{"ppo_iters": 1}', "--threads", "1"])
 assert code == 0, code
+from barc_bench import published_policy
+policy = published_policy("Car", "barc", 1)  # a published policy, from the records shipped in the wheel
+assert policy.path.is_relative_to(sys.argv[1]), policy.path
+video = os.path.join(out, "published.mp4")
+code = main(["video", "--published", "Car", "barc", "1", "--out", video, "--starts", "1", "--max-steps", "5",
+             "--width", "64", "--height", "64"])
+assert code == 0 and os.path.getsize(video) > 0, code
 print("wheel ok", len(ids))
 """
 

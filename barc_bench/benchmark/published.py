@@ -28,9 +28,15 @@ class Published:
 
 
 def default_board() -> Path:
-    """``./leaderboard`` when the working directory has one, else the checkout's."""
+    """``./leaderboard`` when the working directory has one, else the checkout's, else the one shipped inside
+    the installed package (its records and the policy files they evaluated: ``barc_bench/leaderboard``)."""
     here = Path.cwd() / "leaderboard"
-    return here if (here / "results").is_dir() else SOURCE_ROOT / "leaderboard"
+    if (here / "results").is_dir():
+        return here
+    for board in (SOURCE_ROOT / "leaderboard", Path(__file__).resolve().parents[1] / "leaderboard"):
+        if (board / "results").is_dir():
+            return board
+    return SOURCE_ROOT / "leaderboard"
 
 
 def published_runs(
