@@ -1,6 +1,7 @@
 """Trustworthy results and run folders: forged or inconsistent records are caught, nothing is overwritten or
 written twice, bad inputs fail with one clear line naming the problem."""
 
+import contextlib
 import json
 import shutil
 import subprocess
@@ -484,24 +485,31 @@ def test_demo_fresh_never_deletes_a_running_demo(tmp_path, capsys):
     (out / ".barc-bench-demo").write_text("a demo folder\n")
     (out / "run" / "seed0").mkdir(parents=True)
     (out / "run" / "seed0" / "config.json").write_text("{}")
-    holder = subprocess.Popen(  # the running demo: it holds the demo folder's lock
+    with _holding(out / ".demo.lock"):  # the running demo: it holds the demo folder's lock
+        before = _snapshot(out)
+        demo = ["demo", "--out", str(out), "--task", "barc_bench/PlanarQuad-v0", "--max-iters", "1", "--seeds", "0"]
+        assert main([*demo, "--fresh"]) == 2
+        assert "another barc-bench demo is running" in capsys.readouterr().err
+        assert _snapshot(out) == before
+
+
+@contextlib.contextmanager
+def _holding(lock: Path):
+    """Another process holding the flock of ``lock`` for the block."""
+    holder = subprocess.Popen(
         [
             sys.executable,
             "-c",
             "import fcntl, os, sys, time; fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT); "
             "fcntl.flock(fd, fcntl.LOCK_EX); print('locked', flush=True); time.sleep(60)",
-            str(out / ".demo.lock"),
+            str(lock),
         ],
         stdout=subprocess.PIPE,
         text=True,
     )
     try:
         assert holder.stdout.readline().strip() == "locked"
-        before = _snapshot(out)
-        demo = ["demo", "--out", str(out), "--task", "barc_bench/PlanarQuad-v0", "--max-iters", "1", "--seeds", "0"]
-        assert main([*demo, "--fresh"]) == 2
-        assert "another barc-bench demo is running" in capsys.readouterr().err
-        assert _snapshot(out) == before
+        yield
     finally:
         holder.kill()
         holder.wait()
@@ -515,19 +523,7 @@ def test_demo_fresh_never_deletes_a_run_folder_a_trainer_holds(tmp_path, capsys)
     (out / ".barc-bench-demo").write_text("a demo folder\n")
     (out / "run" / "seed0" / "config.json").write_text("{}")
     (out / "curve.png").write_bytes(b"png")
-    holder = subprocess.Popen(  # the trainer: it holds the run folder's lock
-        [
-            sys.executable,
-            "-c",
-            "import fcntl, os, sys, time; fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT); "
-            "fcntl.flock(fd, fcntl.LOCK_EX); print('locked', flush=True); time.sleep(60)",
-            str(out / "run" / "seed0" / ".lock"),
-        ],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        assert holder.stdout.readline().strip() == "locked"
+    with _holding(out / "run" / "seed0" / ".lock"):  # the trainer: it holds the run folder's lock
         before = _snapshot(out)
         demo = ["demo", "--out", str(out), "--task", "barc_bench/PlanarQuad-v0", "--max-iters", "1", "--seeds", "0"]
         assert main([*demo, "--fresh"]) == 2
@@ -536,9 +532,6 @@ def test_demo_fresh_never_deletes_a_run_folder_a_trainer_holds(tmp_path, capsys)
         after = _snapshot(out)
         after.pop(".demo.lock")  # the demo's own lock, taken before anything else
         assert after == before
-    finally:
-        holder.kill()
-        holder.wait()
 
 
 def test_demo_refuses_a_symlinked_out(tmp_path, capsys):
