@@ -2,10 +2,12 @@
 
 ``save`` copies, for every seed folder under ``--root`` that holds a run not yet finished, what resuming it
 needs: ``config.json``, ``log.jsonl``, ``checkpoint.pt`` (the latest full state) and the first policy
-``policies/iter_0000.pt`` (publishing keeps it); finished seeds are left out, and their copies removed.
+``policies/iter_0000.pt`` (publishing keeps it); of a finished seed it keeps what publishing needs
+(config, log, first, solving and final policies: ``barc_bench.benchmark.publish.publish_run``).
 ``restore`` copies them back under ``--root`` where the root has no newer run; then the study's own ``run``
-command resumes every seed bit for bit. The per-iteration ``states/`` and the other policies stay behind: a
-run moved this way is checked from its first iteration (``verify --retrain``), not from any one of them.
+command resumes every unfinished seed bit for bit (and skips the finished ones). The per-iteration
+``states/`` and the other policies stay behind: a run moved this way is checked from its first iteration
+(``verify --retrain``), not from any one of them.
 
 Usage::
 
@@ -20,7 +22,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from barc_bench.benchmark.publish import is_finished
+from barc_bench.benchmark.publish import is_finished, publish_run
 from barc_bench.experiment.rundir import read_log
 
 FILES = ("config.json", "log.jsonl", "checkpoint.pt", "policies/iter_0000.pt")
@@ -39,7 +41,8 @@ def save(root: Path, into: Path) -> list[str]:
         if is_finished(src):
             if dst.exists():
                 shutil.rmtree(dst)
-                lines.append(f"{rel}: finished, its copy removed")
+            publish_run(src, dst)
+            lines.append(f"{rel}: finished, kept as publishing keeps it")
             continue
         if not (src / "checkpoint.pt").is_file():
             continue  # not through its first outer iteration yet: nothing to carry

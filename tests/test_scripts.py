@@ -131,8 +131,8 @@ def test_the_released_publish_refuses_ablations_and_unfinished_runs(tmp_path):
 
 def test_progress_carries_unfinished_runs_and_drops_finished_ones(tmp_path):
     """``studies/progress.py``: ``save`` copies an unfinished seed's resume files (not its other policies or
-    per-iteration states) and removes the copy of a seed that has since finished; ``restore`` puts them back
-    and never over a run that has come further."""
+    per-iteration states) and keeps of a finished seed what publishing keeps; ``restore`` puts them back and
+    never over a run that has come further."""
     from log_rows import log_row
 
     progress = runpy.run_path(str(REPO / "studies" / "progress.py"))
@@ -146,7 +146,8 @@ def test_progress_carries_unfinished_runs_and_drops_finished_ones(tmp_path):
         (d / "config.json").write_text(json.dumps({"run": config}))
         rows = [log_row(iteration=i, frames=100 * (i + 1)) for i in range(iterations)]
         (d / "log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
-        for name in ("checkpoint.pt", "policies/iter_0000.pt", "policies/iter_0001.pt", "states/iter_0000.pt"):
+        names = ["checkpoint.pt", "states/iter_0000.pt", *(f"policies/iter_{i:04d}.pt" for i in range(iterations))]
+        for name in names:
             (d / name).write_bytes(f"{name} {iterations}".encode())
         return d
 
@@ -154,7 +155,9 @@ def test_progress_carries_unfinished_runs_and_drops_finished_ones(tmp_path):
     progress["save"](root, into)
     saved = into / "Task" / "method" / "seed0"
     assert sorted(str(p.relative_to(saved)) for p in saved.rglob("*") if p.is_file()) == sorted(progress["FILES"])
-    assert not (into / "Task" / "method" / "seed1").exists()
+    done = into / "Task" / "method" / "seed1"  # finished: what publishing keeps (no checkpoint, no states)
+    assert (done / "log.jsonl").is_file() and not (done / "checkpoint.pt").exists() and not (done / "states").exists()
+    shutil.rmtree(done)
     shutil.rmtree(root)
     progress["restore"](root, into)
     assert (root / "Task" / "method" / "seed0" / "checkpoint.pt").read_bytes() == b"checkpoint.pt 2"
@@ -162,4 +165,4 @@ def test_progress_carries_unfinished_runs_and_drops_finished_ones(tmp_path):
     assert "left as it is" in progress["restore"](root, into)[0]
     assert (root / "Task" / "method" / "seed0" / "checkpoint.pt").read_bytes() == b"checkpoint.pt 3"
     progress["save"](root, into)
-    assert not saved.exists()
+    assert not (saved / "checkpoint.pt").exists() and (saved / "log.jsonl").is_file()  # finished now

@@ -157,11 +157,8 @@ def iteration_problems(run_dir: str | Path, iteration: int) -> list[str]:
         if problems:
             return [f"{run_dir}: {p}" for p in problems]
         fresh = read_log(out)[iteration]
-        keys = sorted(
-            k
-            for k in set(rows[iteration]) | set(fresh)
-            if strip_timing(rows[iteration]).get(k) != strip_timing(fresh).get(k)
-        )
+        want, got = strip_timing(dict(rows[iteration])), strip_timing(dict(fresh))
+        keys = sorted(k for k in set(want) | set(got) if want.get(k) != got.get(k))
         problems = [f"log row {iteration}: {', '.join(keys)} differ from the retrained row"] if keys else []
         try:
             problems += _policy_problems(policy_path(run_dir, iteration), policy_path(out, iteration))

@@ -171,7 +171,9 @@ def verify(
                 problems = [f"retrain: {p}" for p in retrain_problems(_run_dir(record, root), retrain)]
                 keys = ["retrain"] if problems else []
             if not problems and retrain_sample and record["curriculum"] != EXTERNAL:
-                problems, bound = _sample_problems(_run_dir(record, root), retrain_sample, sample_seed, record)
+                problems, bound = _sample_problems(
+                    _run_dir(dict(record), root), retrain_sample, sample_seed, dict(record)
+                )
                 keys = ["retrain"] if problems else []
                 if not bound:
                     out(f"eval {name}: checked by evaluation only (its run keeps no per-iteration states)")

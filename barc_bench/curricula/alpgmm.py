@@ -190,6 +190,7 @@ class ALPGMM(Curriculum):
         each start's competence and ALP, and the mixture is refit. (``resume`` is never given.)"""
         rho = self.sample_starts(self.config.n_new)
         trained = yield Train(rho)
+        assert trained is not None  # the runner answers every Train
         smap = trained.success_map
         rate = smap.success_rate
         seen = np.isfinite(rate)

@@ -95,11 +95,17 @@ def main() -> int:
     if args.action == "status":
         print("\n".join(status(args.root)))
         return 0
+    from barc_bench.benchmark.publish import is_finished
+
     commands = {}
     for n in names:
         seeds = JOBS[n].seed_list()
         if args.seeds:
             seeds = [s for s in parse_seeds(args.seeds) if s in seeds]
+        if args.action == "run":  # finished seeds stay as they are (a restored one has no checkpoint)
+            seeds = [s for s in seeds if not is_finished(JOBS[n].run_dir(args.root, s))]
+            if not seeds:
+                continue
         commands[n] = JOBS[n].command(args.root, seeds=seeds)
     if args.action == "list":
         for n, argv in commands.items():
