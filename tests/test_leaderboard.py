@@ -127,11 +127,15 @@ def test_no_results_yet_and_cli(tmp_path, capsys):
 
 
 def test_committed_page_matches_committed_results():
+    from barc_bench.benchmark.page import bound_digests
     from barc_bench.benchmark.verify import read_verified
 
     root = Path(__file__).resolve().parent.parent / "leaderboard"
     verified = {d for ds in read_verified(root / "results").values() for d in ds}
-    assert (root / "README.md").read_text() == build_page(read_all(root / "results"), verified)
+    records = read_all(root / "results")
+    page = build_page(records, verified, bound=bound_digests(records, root.parent))
+    assert (root / "README.md").read_text() == page
+    assert "training checked by evaluation only" in page  # no committed run keeps its per-iteration states
 
 
 def test_committed_results_verify():

@@ -94,9 +94,12 @@ def summarize(
     records: list[dict[str, Any]],
     verified: set[str] | None = None,
     page_dir: str = PAGE_DIR,
+    bound: set[str] | None = None,
 ) -> dict[str, str]:
     """The table cells of one (task, method) from its latest records (one per seed), without the rank;
-    ``verified``: digests of the records ``barc-bench verify`` re-derived (others mark the row unverified)."""
+    ``verified``: digests of the records ``barc-bench verify`` re-derived (others mark the row unverified);
+    ``bound``: digests of our records whose runs keep their per-iteration states, so that their training can
+    be retrained iteration by iteration (None: not known; the others are marked checked by evaluation only)."""
     from barc_bench.benchmark.verify import record_digest
 
     records = sorted(records, key=lambda r: r["seed"])
@@ -107,6 +110,11 @@ def summarize(
     unverified = sum(record_digest(r) not in (verified or set()) for r in records)
     if unverified:
         notes.append(f"**unverified** ({unverified} of {len(records)} records)")
+    unbound = 0 if bound is None else sum(record_digest(r) not in bound for r in records if not is_external(r))
+    if unbound:
+        notes.append(
+            f"training checked by evaluation only ({unbound} of {len(records)} runs keep no per-iteration states)"
+        )
     if len(seeds) < len(proto["seeds"]):
         notes.append(f"(n={len(seeds)} < {len(proto['seeds'])} seeds)")
     extra = sorted(set(seeds) - set(proto["seeds"]))
@@ -176,6 +184,7 @@ def task_table(
     methods: dict[str, list[dict[str, Any]]],
     verified: set[str] | None = None,
     page_dir: str = PAGE_DIR,
+    bound: set[str] | None = None,
 ) -> list[str]:
     """The ranked table of one task (see the module docstring for the rank rule). Only a method with a record
     for every protocol seed is ranked, on those seeds' records; the others follow, unranked."""
@@ -185,10 +194,10 @@ def task_table(
     intervals = {m: _interval(primary_scores(spec, rs), "mean") for m, rs in full.items()}
     rows = []
     for method, rank in ranked(intervals):
-        row = summarize(spec, method, methods[method], verified, page_dir)
+        row = summarize(spec, method, methods[method], verified, page_dir, bound)
         rows.append({"Rank": rank, **row})
     for method in sorted(set(methods) - set(full), key=method_key):
-        rows.append({"Rank": UNRANKED, **summarize(spec, method, methods[method], verified, page_dir)})
+        rows.append({"Rank": UNRANKED, **summarize(spec, method, methods[method], verified, page_dir, bound)})
     return _table(rows)
 
 
@@ -225,12 +234,17 @@ def _header() -> list[str]:
         "  *Runs* links their source.",
         "- A row is **unverified** unless `barc-bench verify --update` re-derived each of its records from the run",
         "  folder and policy file (listed in `results/verified.json`).",
+        "- *Training checked by evaluation only*: the row's runs keep no per-iteration states, so `barc-bench verify",
+        "  --retrain-sample` cannot retrain their iterations one by one; their scores still re-derive bit for bit.",
         "",
     ]
 
 
 def build_page(
-    records_by_file: dict[str, list[dict[str, Any]]], verified: set[str] | None = None, page_dir: str = PAGE_DIR
+    records_by_file: dict[str, list[dict[str, Any]]],
+    verified: set[str] | None = None,
+    page_dir: str = PAGE_DIR,
+    bound: set[str] | None = None,
 ) -> str:
     """The Markdown page from the records of every results file (see the module docstring); ``page_dir`` is the
     page's folder relative to the repository root, the base of the run-folder links."""
@@ -267,10 +281,23 @@ def build_page(
             "",
             *_paper_line(spec),
         ]
-        lines += task_table(spec, methods, verified, page_dir)
+        lines += task_table(spec, methods, verified, page_dir, bound)
         lines.append("")
     lines += aggregate_section(by_task)
     return "\n".join(lines)
+
+
+def bound_digests(records_by_file: dict[str, list[dict[str, Any]]], root: Path) -> set[str]:
+    """Digests of our records whose run folder (``run_dir`` from ``root``) keeps its per-iteration states:
+    ``verify --retrain-sample`` can retrain any of their iterations."""
+    from barc_bench.benchmark.verify import record_digest
+
+    out = set()
+    for records in records_by_file.values():
+        for r in records:
+            if not is_external(r) and (Path(root) / r["run_dir"] / "states" / "iter_0000.pt").is_file():
+                out.add(record_digest(r))
+    return out
 
 
 def write_leaderboard(results_dir: str | Path, out: str | Path) -> Path:
@@ -283,6 +310,7 @@ def write_leaderboard(results_dir: str | Path, out: str | Path) -> Path:
     if out.is_dir():
         raise ValueError(f"{out} is a folder; the page needs a file name, e.g. {out / 'README.md'}")
     verified = {d for digests in read_verified(Path(results_dir)).values() for d in digests}
-    page = build_page(read_all(results_dir), verified)
+    records = read_all(results_dir)
+    page = build_page(records, verified, bound=bound_digests(records, Path(results_dir).resolve().parent.parent))
     atomic_write_bytes(out, page.encode())
     return out
