@@ -102,9 +102,12 @@ def test_aggregate_table(page):
 def test_page_is_idempotent_and_independent_of_line_order(tmp_path, page):
     d = tmp_path / "res"
     shutil.copytree(FIXTURES, d)
+    from barc_bench.benchmark.page import bound_digests
+
     a = write_leaderboard(d, tmp_path / "a.md").read_bytes()
     b = write_leaderboard(d, tmp_path / "b.md").read_bytes()
-    assert a == b == page.encode()
+    records = read_all(d)
+    assert a == b == build_page(records, None, bound=bound_digests(records, d.parent.parent)).encode()
     lines = (d / "Car.jsonl").read_text().splitlines(keepends=True)
     rest = lines[1:]  # keep the superseded record first: only duplicates depend on order
     random.Random(0).shuffle(rest)
