@@ -71,6 +71,8 @@ class TaskKind(Protocol):
     tables: Mapping[str, Mapping[str, Any]]  # the spec tables it needs: required keys and their types
     optional: frozenset[str]  # dotted keys a spec may add, beyond the common ones
     legend: str  # a video caption's second line: what the colours of a frame mean
+    # Optional: ``disturbances``, the disturbance kinds (spec ``[disturbance] kind``) its physics and actions
+    # support; a kind without the attribute supports "none" only (spec validation refuses any other).
 
     def check(self, where: str, data: dict) -> None:
         """The kind's value checks of a merged spec (SpecError naming ``where`` and the key)."""

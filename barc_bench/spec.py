@@ -189,6 +189,12 @@ def validate(path: Path, data: dict[str, Any]) -> TaskSpec:
     dist = data["disturbance"]["kind"]
     if dist not in _DISTURBANCES:
         raise SpecError(f"{where}: key 'disturbance.kind' is {dist!r}; known: {sorted(_DISTURBANCES)}")
+    supported = getattr(KINDS[kind], "disturbances", ("none",))
+    if dist not in supported:
+        raise SpecError(
+            f"{where}: key 'disturbance.kind' is {dist!r}, which the {kind} kind does not support "
+            f"(it supports {list(supported)})"
+        )
     _check_table(where, "disturbance", data, _DISTURBANCES[dist])
     _check_known(where, data, kind)
     t = data["time"]

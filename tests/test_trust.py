@@ -744,3 +744,14 @@ def test_a_disturbance_beyond_any_real_noise_is_refused_at_load(tmp_path):
     )
     with pytest.raises(SpecError, match="'disturbance.mean' = 1e\\+300 exceeds 100"):
         load_spec_file(tmp_path / "huge.toml")
+
+
+def test_a_kind_refuses_a_disturbance_it_does_not_have(tmp_path):
+    """The quad has no drive speed to shift and no curvature command to scale: a quad spec with the car's
+    velocity noise or oversteer is refused at load, in one line (it used to crash on its first step)."""
+    (tmp_path / "planar_quad.toml").write_text((REPO / "tasks" / "planar_quad.toml").read_text())
+    for dist in ('kind = "velocity_noise"\nmean = 0.0\nstd = 1.0', 'kind = "oversteer"\nkappa_rate_scale = 1.5'):
+        (tmp_path / "q.toml").write_text(f'extends = "planar_quad.toml"\n[task]\nname = "Q"\n[disturbance]\n{dist}\n')
+        with pytest.raises(SpecError, match="which the planar_quad kind does not support") as err:
+            load_spec_file(tmp_path / "q.toml")
+        assert "\n" not in str(err.value)

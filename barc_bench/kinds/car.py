@@ -128,6 +128,9 @@ class CarKind:
         },
     )
     legend = "green: goal (disc: tolerance, arrow: heading)  orange dots: path  red: arena wall"
+    # the model mismatches its physics and actions support (velocity noise shifts the drive speed; oversteer
+    # scales the curvature-rate command)
+    disturbances = ("none", "velocity_noise", "control_noise", "oversteer")
 
     def check(self, where: str, data: dict) -> None:
         _check_car(where, data)

@@ -83,6 +83,7 @@ class PlanarQuadKind:
     tables = _QUAD_TABLES
     optional = optional_keys(state, subsystems, {f"curriculum.range.{n}" for n in ("vx", "vy", "omega")})
     legend = "green: goal box  red: obstacles  yellow: rangefinders  orange dots: path"
+    disturbances = ("none", "control_noise")  # velocity noise and oversteer are the car's
 
     def check(self, where: str, data: dict) -> None:
         _check_planar_quad(where, data)
