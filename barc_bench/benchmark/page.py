@@ -35,6 +35,7 @@ The page is a pure function of the records (no clock, sorted rows), so rebuildin
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -287,7 +288,7 @@ def build_page(
     return "\n".join(lines)
 
 
-def bound_digests(records_by_file: dict[str, list[dict[str, Any]]], root: Path) -> set[str]:
+def bound_digests(records_by_file: Mapping[str, Sequence[Any]], root: Path) -> set[str]:
     """Digests of our records whose run folder (``run_dir`` from ``root``) keeps its per-iteration states:
     ``verify --retrain-sample`` can retrain any of their iterations."""
     from barc_bench.benchmark.verify import record_digest
