@@ -49,10 +49,18 @@ def _policy_problems(published: Path, fresh: Path) -> list[str]:
     return problems
 
 
+def _changed_settings(cfg: dict[str, Any]) -> str:
+    """Why a run's config cannot replay it (settings changed during the run), or "" when it can."""
+    from barc_bench.experiment.runner import CHANGEABLE
+
+    changed = sorted({k for c in cfg.get("changes", []) for k in c.get("changed", {}) if k not in CHANGEABLE})
+    return f"settings changed during the run ({', '.join(changed)}): its config cannot replay it" if changed else ""
+
+
 def retrain_problems(run_dir: str | Path, iterations: int = 1) -> list[str]:
     """Problems of re-running the first ``iterations`` outer iterations of ``run_dir`` (empty when every log
     row, timing aside, and every policy of those iterations comes out the same)."""
-    from barc_bench.experiment.runner import CHANGEABLE, strip_timing
+    from barc_bench.experiment.runner import strip_timing
 
     run_dir = Path(run_dir)
     cfg = read_config(run_dir)
@@ -68,9 +76,9 @@ def retrain_problems(run_dir: str | Path, iterations: int = 1) -> list[str]:
             missing.append(it)
     if missing:
         return [f"{run_dir}: no policy for iteration(s) {missing}; a published folder keeps its first iteration's"]
-    changed = sorted({k for c in cfg.get("changes", []) for k in c.get("changed", {}) if k not in CHANGEABLE})
+    changed = _changed_settings(cfg)
     if changed:
-        return [f"{run_dir}: settings changed during the run ({', '.join(changed)}): its config cannot replay it"]
+        return [f"{run_dir}: {changed}"]
     portable = bool(cfg["run"].get("portable"))
     with tempfile.TemporaryDirectory(prefix="barc-bench-retrain-") as tmp:
         out = Path(tmp) / "run"
@@ -132,15 +140,15 @@ def iteration_problems(run_dir: str | Path, iteration: int) -> list[str]:
     the iteration before (from the config for the first), in a fresh folder, then its log row (timing aside),
     its policy and its own kept end state compared bit for bit with the published ones. A splice (a policy,
     row or state put in from elsewhere) fails at the iteration where it went in."""
-    from barc_bench.experiment.runner import CHANGEABLE, strip_timing
+    from barc_bench.experiment.runner import strip_timing
 
     run_dir = Path(run_dir)
     cfg, rows = read_config(run_dir), read_log(run_dir)
     if not 0 <= iteration < len(rows):
         return [f"{run_dir}: no outer iteration {iteration + 1} (the log has {len(rows)})"]
-    changed = sorted({k for c in cfg.get("changes", []) for k in c.get("changed", {}) if k not in CHANGEABLE})
+    changed = _changed_settings(cfg)
     if changed:
-        return [f"{run_dir}: settings changed during the run ({', '.join(changed)}): its config cannot replay it"]
+        return [f"{run_dir}: {changed}"]
     need = [state_path(run_dir, iteration)] + ([state_path(run_dir, iteration - 1)] if iteration else [])
     missing = [p.name for p in need if not p.is_file()]
     if missing:

@@ -25,6 +25,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from barc_bench.cli import seeds_arg
 from barc_bench.experiment.job import Job
 from barc_bench.experiment.sweep import run_queue
 
@@ -47,15 +48,6 @@ for variant in ("VelocityNoise", "ControlBias", "Oversteer"):
         JOBS[f"mismatch_{variant}_{method}"] = Job(
             f"barc_bench/CarReleased{variant}-v0", method, portable=True, what=f"{method} under {variant}"
         )
-
-
-def parse_seeds(text: str) -> list[int]:
-    """``"0-4"`` or ``"0,3,7"`` or a mix, as a sorted list of distinct seeds."""
-    out: set[int] = set()
-    for part in text.split(","):
-        lo, _, hi = part.partition("-")
-        out.update(range(int(lo), int(hi or lo) + 1))
-    return sorted(out)
 
 
 def status(root: Path) -> list[str]:
@@ -85,7 +77,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("action", choices=["list", "run", "status"])
     ap.add_argument("--only", nargs="*", help="job names (default: all, in order)")
-    ap.add_argument("--seeds", help="a subset of the jobs' seeds, e.g. 0-7 (default: all of them)")
+    ap.add_argument("--seeds", type=seeds_arg, help="a subset of the jobs' seeds, e.g. 0-7 (default: all of them)")
     ap.add_argument("--root", type=Path, default=Path("/work/runs/reference"))
     args = ap.parse_args()
     names = args.only or list(JOBS)
@@ -101,7 +93,7 @@ def main() -> int:
     for n in names:
         seeds = JOBS[n].seed_list()
         if args.seeds:
-            seeds = [s for s in parse_seeds(args.seeds) if s in seeds]
+            seeds = [s for s in args.seeds if s in seeds]
         if args.action == "run":  # finished seeds stay as they are (a restored one has no checkpoint)
             seeds = [s for s in seeds if not is_finished(JOBS[n].run_dir(args.root, s))]
             if not seeds:
