@@ -7,8 +7,8 @@ episode end, video framing) and its analytic curriculum models (for the BRS). A 
 it is defined (:func:`barc_bench.spec.register_kind`), as dm_control's domains do; the built-in kinds are the
 modules of :mod:`barc_bench.kinds`, and a kind from outside is one module plus its task TOML and MJCF files.
 
-This module sits below every part: it imports nothing of barc-bench's but the spec helpers, so the
-simulators and task modules can read their kind's state layout from :data:`KINDS` at import.
+This module sits below every part: it imports nothing of barc-bench's at run time. Nothing a kind is made of
+(its simulator, task logic, model, disturbances) reads the registry: a kind's parts share its layout module.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ if TYPE_CHECKING:
 
     from barc_bench.reach.system import DecomposedSystem
     from barc_bench.sim.core import BatchedPhysics
+    from barc_bench.sim.disturbances import Disturbance
     from barc_bench.spec import TaskSpec
 
 
@@ -32,16 +33,47 @@ class TaskLogic(Protocol):
 
     States are curriculum states, rows ``(k, len(state_names))`` in the kind's layout."""
 
-    spec: TaskSpec
-    state_names: tuple[str, ...]
-    outcome_uses_substeps: bool  # outcome() needs every substep's state (collisions), not only the step's end
-    observation_groups: Sequence[tuple[str, int | None]]  # named parts of the observation (None: the rest)
-    blocked_reason: str  # why start_blocked() refuses a state (error messages)
-    state_low: np.ndarray  # the curriculum-state box a reset accepts
-    state_high: np.ndarray
-    action_space: spaces.Box
-    observation_space: spaces.Box
-    goal: Any  # the goal this instance judges (None for a kind with one goal region)
+    # Its data, read-only members (plain attributes in a task class):
+
+    @property
+    def spec(self) -> TaskSpec:
+        """The task spec it judges."""
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """The kind's curriculum state layout."""
+
+    @property
+    def outcome_uses_substeps(self) -> bool:
+        """Whether ``outcome()`` needs every substep's state (collisions), not only the step's end."""
+
+    @property
+    def observation_groups(self) -> Sequence[tuple[str, int | None]]:
+        """Named parts of the observation (None: the rest)."""
+
+    @property
+    def blocked_reason(self) -> str:
+        """Why ``start_blocked()`` refuses a state (error messages)."""
+
+    @property
+    def state_low(self) -> np.ndarray:
+        """The curriculum-state box a reset accepts."""
+
+    @property
+    def state_high(self) -> np.ndarray:
+        """The upper corner of that box."""
+
+    @property
+    def action_space(self) -> spaces.Box[Any]:
+        """The env's action space."""
+
+    @property
+    def observation_space(self) -> spaces.Box[Any]:
+        """The env's observation space."""
+
+    @property
+    def goal(self) -> Any:
+        """The goal this instance judges (None for a kind with one goal region)."""
 
     def observe(self, physics: Any, rows: np.ndarray | None = None) -> np.ndarray: ...
     def outcome(
@@ -53,7 +85,7 @@ class TaskLogic(Protocol):
     def goal_state(self) -> np.ndarray: ...
     def configure_renderer(self, renderer: Any) -> None: ...
     def world_point(self, cs: np.ndarray) -> np.ndarray: ...
-    def video_decorations(self) -> list[tuple]: ...
+    def video_decorations(self) -> list[tuple[Any, ...]]: ...
     def video_framing(self, states: np.ndarray) -> tuple[list[float], float, float, float] | None: ...
     def render(self, renderer: Any, state: np.ndarray) -> np.ndarray: ...
 
@@ -63,18 +95,47 @@ class TaskKind(Protocol):
     """One kind of task, as a plug-in: its data (read when a spec is validated, without importing MuJoCo) and
     the builders of its parts (imported on use)."""
 
-    name: str  # ``task.kind`` of its specs; the suite's domain name
-    state: tuple[str, ...]  # curriculum state layout: simulator, task logic and models all use it
-    subsystems: tuple[str, ...]  # the BRS subsystems of its models: keys of ``[curriculum.grid]``
-    models: tuple[str, ...]  # the curriculum models it offers (``curriculum.model``)
-    default_task: str  # the task (spec name) a model is built from when none is given
-    tables: Mapping[str, Mapping[str, Any]]  # the spec tables it needs: required keys and their types
-    optional: frozenset[str]  # dotted keys a spec may add, beyond the common ones
-    legend: str  # a video caption's second line: what the colours of a frame mean
-    # Optional: ``disturbances``, the disturbance kinds (spec ``[disturbance] kind``) its physics and actions
-    # support; a kind without the attribute supports "none" only (spec validation refuses any other).
+    # Its data, read-only members (a kind may give them as plain class attributes):
 
-    def check(self, where: str, data: dict) -> None:
+    @property
+    def name(self) -> str:
+        """``task.kind`` of its specs; the suite's domain name."""
+
+    @property
+    def state(self) -> tuple[str, ...]:
+        """The curriculum state layout: simulator, task logic and models all use it."""
+
+    @property
+    def subsystems(self) -> tuple[str, ...]:
+        """The BRS subsystems of its models: keys of ``[curriculum.grid]``."""
+
+    @property
+    def models(self) -> tuple[str, ...]:
+        """The curriculum models it offers (``curriculum.model``)."""
+
+    @property
+    def default_task(self) -> str:
+        """The task (spec name) a model is built from when none is given."""
+
+    @property
+    def tables(self) -> Mapping[str, Mapping[str, Any]]:
+        """The spec tables it needs: required keys and their types."""
+
+    @property
+    def optional(self) -> frozenset[str]:
+        """Dotted keys a spec may add, beyond the common ones."""
+
+    @property
+    def legend(self) -> str:
+        """A video caption's second line: what the colours of a frame mean."""
+
+    @property
+    def disturbances(self) -> Mapping[str, type[Disturbance]]:
+        """The disturbances its physics and actions support: spec ``[disturbance] kind`` -> the class (a
+        :class:`~barc_bench.sim.disturbances.Disturbance`; "none" for the nominal system). A spec asking for
+        another is refused at load."""
+
+    def check(self, where: str, data: dict[str, Any]) -> None:
         """The kind's value checks of a merged spec (SpecError naming ``where`` and the key)."""
         ...
 
@@ -130,7 +191,7 @@ def add_kind(kind: TaskKind, tasks: Path | None = None) -> None:
     """Put ``kind`` in the registry (and ``tasks``, a folder of its spec files). Use
     :func:`barc_bench.spec.register_kind`, which also registers the folder's tasks."""
     if not isinstance(kind, TaskKind):
-        members = {**TaskKind.__annotations__, **vars(TaskKind)}  # the protocol's data and methods
+        members = vars(TaskKind)  # the protocol's data (properties) and methods
         missing = [n for n in members if not n.startswith("_") and not hasattr(kind, n)]
         raise TypeError(f"{type(kind).__name__} is not a TaskKind: it lacks {missing}")
     if not (isinstance(kind.name, str) and kind.name.isidentifier()):
@@ -161,6 +222,13 @@ def add_kind(kind: TaskKind, tasks: Path | None = None) -> None:
 def task_folders() -> tuple[Path, ...]:
     """The task folders registered by kinds from outside the package (in registration order)."""
     return tuple(_FOLDERS)
+
+
+def disturbance_of(spec: TaskSpec) -> Disturbance:
+    """The disturbance of a spec's ``[disturbance]`` table, built by the class its kind names for it."""
+    table = spec["disturbance"]
+    cls = task_kind(spec).disturbances[table["kind"]]  # spec validation refused any other kind
+    return cls(**{k: table[k] for k in cls.keys})
 
 
 def task_kind(spec_or_kind: TaskSpec | str) -> TaskKind:

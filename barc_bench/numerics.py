@@ -25,6 +25,12 @@ from collections.abc import Callable
 import numpy as np
 
 
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Wrap angles (rad) to [-pi, pi) (basic operations only: the same bits on every CPU)."""
+    out: np.ndarray = (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+    return out
+
+
 def _elementwise(fn: Callable[[float], float]) -> Callable[[np.ndarray], np.ndarray]:
     def apply(x: np.ndarray) -> np.ndarray:
         a = np.asarray(x, dtype=np.float64)
@@ -68,7 +74,8 @@ def tanh(x: np.ndarray) -> np.ndarray:
     ulp from the correctly rounded value, and the same bits on every CPU."""
     x = np.asarray(x, dtype=np.float64)
     e = expm1_nonpositive(-2.0 * np.minimum(np.abs(x), _TANH_SATURATION))
-    return np.copysign(-e / (2.0 + e), x)
+    out: np.ndarray = np.copysign(-e / (2.0 + e), x)
+    return out
 
 
 def linear(x: np.ndarray, weight: np.ndarray, bias: np.ndarray) -> np.ndarray:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
@@ -41,15 +42,12 @@ _COMMON: dict[str, dict[str, Any]] = {
     },
     "disturbance": {"kind": str},
 }
-# Model-mismatch disturbances (``[disturbance]`` table): kind -> (the class in barc_bench.sim.disturbances,
-# its keys and their types; the keys are the class's constructor arguments).
-DISTURBANCES: dict[str, tuple[str, dict[str, Any]]] = {
-    "none": ("Disturbance", {}),
-    "velocity_noise": ("VelocityNoise", {"mean": _NUM, "std": _NUM}),
-    "control_noise": ("ControlNoise", {"mean": _NUM, "std": _NUM}),
-    "oversteer": ("Oversteer", {"kappa_rate_scale": _NUM}),
-}
-_DISTURBANCES = {kind: keys for kind, (_, keys) in DISTURBANCES.items()}
+
+
+def disturbance_keys() -> dict[str, Mapping[str, Any]]:
+    """Model-mismatch disturbances (``[disturbance]`` table) that some registered kind supports: kind -> its
+    keys and their types (the class's constructor arguments; the classes live with the kinds)."""
+    return {name: cls.keys for k in KINDS.values() for name, cls in k.disturbances.items()}
 
 
 def _dotted(d: dict, prefix: str = "") -> list[str]:
@@ -61,7 +59,8 @@ def _dotted(d: dict, prefix: str = "") -> list[str]:
 
 def _check_known(where: str, data: dict, kind: str) -> None:
     known = {f"{t}.{k}" for t, keys in (*_COMMON.items(), *KINDS[kind].tables.items()) for k in keys}
-    known |= {f"disturbance.{k}" for keys in _DISTURBANCES.values() for k in keys} | KINDS[kind].optional
+    disturbances = disturbance_keys()
+    known |= {f"disturbance.{k}" for keys in disturbances.values() for k in keys} | KINDS[kind].optional
     tables = {k.split(".")[0] for k in known} | {"paper"}
     for key in _dotted({k: v for k, v in data.items() if k != "paper"}):  # [paper]: _check_paper
         if key not in known:
@@ -69,7 +68,7 @@ def _check_known(where: str, data: dict, kind: str) -> None:
             what = f"table [{table}]" if table not in tables else f"key '{key}'"
             raise SpecError(f"{where}: unknown {what} (a typo? known tables: {sorted(tables)})")
     dist = data["disturbance"]
-    extra = sorted(set(dist) - {"kind"} - set(_DISTURBANCES[dist["kind"]]))
+    extra = sorted(set(dist) - {"kind"} - set(disturbances[dist["kind"]]))
     if extra:
         raise SpecError(f"{where}: key 'disturbance.{extra[0]}' does not belong to disturbance kind {dist['kind']!r}")
 
@@ -96,7 +95,7 @@ def _check_values(where: str, data: dict, kind: str) -> None:
     ):
         raise SpecError(f"{where}: key 'protocol.seeds' must be distinct non-negative integers, got {seeds!r}")
     _positive(where, data, ["protocol.max_outer_iters", "protocol.max_frames"])
-    if data["disturbance"]["kind"] in ("velocity_noise", "control_noise"):
+    if "std" in data["disturbance"]:
         _positive(where, data, ["disturbance.std"], allow_zero=True)
     KINDS[kind].check(where, data)
 
@@ -187,15 +186,16 @@ def validate(path: Path, data: dict[str, Any]) -> TaskSpec:
     for table, required in KINDS[kind].tables.items():
         _check_table(where, table, data, required)
     dist = data["disturbance"]["kind"]
-    if dist not in _DISTURBANCES:
-        raise SpecError(f"{where}: key 'disturbance.kind' is {dist!r}; known: {sorted(_DISTURBANCES)}")
-    supported = getattr(KINDS[kind], "disturbances", ("none",))
+    disturbances = disturbance_keys()
+    if dist not in disturbances:
+        raise SpecError(f"{where}: key 'disturbance.kind' is {dist!r}; known: {sorted(disturbances)}")
+    supported = KINDS[kind].disturbances
     if dist not in supported:
         raise SpecError(
             f"{where}: key 'disturbance.kind' is {dist!r}, which the {kind} kind does not support "
             f"(it supports {list(supported)})"
         )
-    _check_table(where, "disturbance", data, _DISTURBANCES[dist])
+    _check_table(where, "disturbance", data, dict(disturbances[dist]))
     _check_known(where, data, kind)
     t = data["time"]
     for key in ("control_dt", "physics_dt"):

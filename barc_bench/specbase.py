@@ -16,7 +16,7 @@ SOURCE_ROOT = Path(__file__).resolve().parents[1]
 
 
 def data_dir(name: str) -> Path:
-    """Folder ``assets`` or ``tasks``: inside the installed package, else at the source tree's top."""
+    """Folder ``tasks``: inside the installed package, else at the source tree's top."""
     here = Path(__file__).resolve().parent
     for candidate in (here / name, here.parent / name):
         if candidate.is_dir():

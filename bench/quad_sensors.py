@@ -28,9 +28,9 @@ from _summary import summary  # bench/ is on sys.path when a bench script runs
 
 import barc_bench
 from barc_bench.envs.core import TaskSimulator
+from barc_bench.kinds.planar_quad.physics import QuadPhysics, ranges_per_env
 from barc_bench.rl import PopulationTrainer, PPOConfig
 from barc_bench.sim.core import set_thread_cap
-from barc_bench.sim.quad import QuadPhysics, ranges_per_env
 from barc_bench.spec import goal_for_seed
 
 TASK = "barc_bench/PlanarQuad-v0"

@@ -6,7 +6,7 @@ import pytest
 
 import barc_bench
 from barc_bench.envs.core import TaskSimulator
-from barc_bench.sim.car import wrap_angle
+from barc_bench.numerics import wrap_angle
 
 SPEC = barc_bench.load_spec("Car")
 DYN, GOAL, TS = SPEC["dynamics"], SPEC["goal"], SPEC["test_starts"]

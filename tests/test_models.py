@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from barc_bench import models
-from barc_bench.models.car5d import heading_rate_range
+from barc_bench.kinds.car.model import heading_rate_range
 from barc_bench.reach import expand_backwards
 from barc_bench.spec import SpecError, load_spec
 

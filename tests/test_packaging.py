@@ -1,12 +1,16 @@
-"""The installed package ships every subpackage, the MJCF assets and the task specs; the CLI lists tasks."""
+"""The installed package ships every subpackage, the kinds' MJCF models and the task specs; the CLI lists tasks."""
 
+import dataclasses
 import subprocess
 import sys
 import tomllib
 from pathlib import Path
 
+import pytest
+
 import barc_bench
-from barc_bench.spec import all_specs, data_dir
+from barc_bench.sim.core import asset_file
+from barc_bench.spec import all_specs, load_spec, task_kind
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -15,22 +19,37 @@ def test_pyproject_lists_every_subpackage():
     cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     listed = set(cfg["packages"])
     found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "barc_bench").rglob("__init__.py")}
-    mapped = {f"barc_bench.{name}" for name in ("assets", "tasks", "leaderboard")}
+    mapped = {f"barc_bench.{name}" for name in ("tasks", "leaderboard")}
     assert listed == found | mapped
     assert cfg["package-dir"] == {
-        "barc_bench.assets": "assets",
         "barc_bench.tasks": "tasks",
         "barc_bench.leaderboard": "leaderboard",
     }
     data = cfg["package-data"]
-    assert "*.toml" in data["barc_bench.tasks"] and "*.xml" in data["barc_bench.assets"]
+    assert "*.toml" in data["barc_bench.tasks"]
+    for kind in ("car", "planar_quad"):  # a kind's MJCF ships in its folder
+        assert "*.xml" in data[f"barc_bench.kinds.{kind}"] and list(
+            (ROOT / "barc_bench" / "kinds" / kind).glob("*.xml")
+        )
     assert "*.toml" in data["barc_bench.paper"] and (ROOT / "barc_bench" / "paper" / "barc.toml").is_file()
     assert data["barc_bench"] == ["py.typed"] and (ROOT / "barc_bench" / "py.typed").is_file()  # PEP 561
 
 
 def test_every_spec_names_an_existing_asset():
     for spec in all_specs().values():
-        assert (data_dir("assets") / spec["task"]["asset"]).is_file(), spec.path.name
+        folder = Path(str(sys.modules[type(task_kind(spec)).__module__].__file__)).parent  # the kind's folder
+        assert asset_file(folder, spec).is_file(), spec.path.name
+
+
+def test_an_asset_outside_the_kind_folder_is_refused():
+    spec = load_spec("Car")
+    folder = ROOT / "barc_bench" / "kinds" / "car"
+    for name in ("../planar_quad/planar_quad.xml", "nowhere.xml"):
+        bad = dataclasses.replace(spec, data={**spec.data, "task": {**spec["task"], "asset": name}})
+        with pytest.raises(
+            FileNotFoundError, match=r"key 'task.asset' is .*not a model of this kind; known: \['car.xml'\]"
+        ):
+            asset_file(folder, bad)
 
 
 def test_cli_tasks_lists_every_id_with_a_description():

@@ -17,8 +17,8 @@ from gymnasium.utils.env_checker import check_env
 from mujoco import rollout
 
 from barc_bench.envs.env import BarcEnv
-from barc_bench.envs.quad_task import QuadTask
-from barc_bench.sim.quad import QuadPhysics, ranges_per_env
+from barc_bench.kinds.planar_quad.physics import QuadPhysics, ranges_per_env
+from barc_bench.kinds.planar_quad.task import QuadTask
 from barc_bench.spec import load_spec, validate
 
 SPEC = load_spec("PlanarQuad")

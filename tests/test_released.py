@@ -6,8 +6,8 @@ import pytest
 import torch
 
 import barc_bench
-from barc_bench.envs.car_task import CarTask
 from barc_bench.envs.core import TaskSimulator
+from barc_bench.kinds.car.task import CarTask
 from barc_bench.models import from_spec
 from barc_bench.reach import expand_backwards
 from barc_bench.rl import PPOConfig
@@ -289,7 +289,7 @@ def test_the_quads_released_variant_is_the_released_step_scale_brs_and_set_mode(
     """PlanarQuadReleased: the released 0.099 s step, the released action scale (a in [-3, 3], thrust
     (0.5 + a / 6) T_max, so PPO's unit std explores a third of the suite's thrust noise), the released BRS
     ranges and omega radius, the set mode; everything else is PlanarQuad's."""
-    from barc_bench.sim.quad import max_thrust, thrusts
+    from barc_bench.kinds.planar_quad.physics import max_thrust, thrusts
 
     quad, released = barc_bench.load_spec("PlanarQuad"), barc_bench.load_spec("PlanarQuadReleased")
     assert released["time"]["control_dt"] == 0.099 and released.substeps == quad.substeps == 20

@@ -17,7 +17,7 @@ from log_rows import log_row
 from barc_bench.benchmark.publish import is_finished
 from barc_bench.benchmark.results import read_all
 from barc_bench.experiment.rundir import read_log
-from barc_bench.paper.evidence import quad_place
+from barc_bench.kinds.planar_quad.geometry import quad_place
 from barc_bench.paper.report import claim_tables
 from barc_bench.paper.spec import load_paper
 from barc_bench.spec import load_spec

@@ -9,8 +9,8 @@ import pytest
 import torch
 
 import barc_bench
+from barc_bench.kinds.car.disturbances import VelocityNoise
 from barc_bench.rl import PopulationTrainer, PPOConfig, SuccessMap, evaluate, rollouts
-from barc_bench.sim.disturbances import VelocityNoise
 from barc_bench.spec import goal_for_seed
 
 SPEC = barc_bench.load_spec("Car")

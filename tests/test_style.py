@@ -2,6 +2,7 @@
 types of its parameters and its return (``__init__``: parameters only)."""
 
 import ast
+import re
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent / "barc_bench"
@@ -108,6 +109,22 @@ def test_no_import_points_up_the_layers():
                 if (rel, module) not in UPWARD_EXCEPTIONS and (rel, module.rsplit(".", 1)[0]) not in UPWARD_EXCEPTIONS:
                     problems.append(f"{rel} imports {module} (layer {_layer(top)} above {mine})")
     assert not problems, "\n".join(sorted(set(problems)))
+
+
+def test_nothing_a_kind_is_made_of_reads_the_kind_registry():
+    """A kind's parts (its folder's modules but the one that registers it, and what every kind's parts share:
+    ``sim``, ``models.base``) read their layout from the kind's own layout module, never from the registry."""
+    registry = re.compile(r"\bKINDS\b|\btask_kind\b|\bdisturbance_of\b|\bregister_kind\b")
+    parts = [p for p in (PACKAGE / "kinds").rglob("*.py") if p.parent != PACKAGE / "kinds" and p.name != "__init__.py"]
+    parts += [*(PACKAGE / "sim").glob("*.py"), PACKAGE / "models" / "base.py"]
+    assert len(parts) >= 14
+    found = [f"{p.relative_to(PACKAGE)}: {m.group()}" for p in parts for m in registry.finditer(p.read_text())]
+    assert not found, found
+    folders = sorted(p.name for p in (PACKAGE / "kinds").iterdir() if (p / "__init__.py").is_file())
+    assert folders == ["car", "planar_quad"]
+    for folder in folders:  # one folder per kind: its layout, kind, physics and MJCF, task logic and model
+        have = {p.name for p in (PACKAGE / "kinds" / folder).iterdir()}
+        assert {"layout.py", "kind.py", "physics.py", "task.py", "model.py", f"{folder}.xml"} <= have, folder
 
 
 def test_contributing_draws_the_layers_of_this_test():

@@ -29,7 +29,10 @@ from barc_bench.spec import data_dir
 
 folder, out = Path(sys.argv[1]), Path(sys.argv[2])
 def digests():
-    return {p: hashlib.sha256(p.read_bytes()).hexdigest() for d in ("tasks", "assets") for p in data_dir(d).iterdir()}
+    kinds = Path(barc_bench.__file__).parent / "kinds"
+    own = [p for p in kinds.rglob("*") if p.is_file() and "__pycache__" not in p.parts]
+    files = [*data_dir("tasks").iterdir(), *own]
+    return {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in files}
 
 
 package = digests()

@@ -2,8 +2,8 @@
 
 ``make_torchrl_env`` and ``BarcTorchEnv`` are imported lazily, so ``import barc_bench`` never imports torch.
 
-Each task's class docstring is its specification (:class:`~barc_bench.envs.car_task.CarTask`,
-:class:`~barc_bench.envs.quad_task.QuadTask`): action and observation spaces, reward, starting state,
+Each task's class docstring is its specification (:class:`~barc_bench.kinds.car.task.CarTask`,
+:class:`~barc_bench.kinds.planar_quad.task.QuadTask`): action and observation spaces, reward, starting state,
 episode end, ``gymnasium.make`` arguments and version history.
 
 **Versions.** A task id ends in ``-vN``, N = ``task.version`` of its spec file (``tasks/*.toml``). N is bumped

@@ -11,8 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from barc_bench.kindbase import TaskLogic
-from barc_bench.sim.disturbances import make_disturbance
+from barc_bench.kindbase import TaskLogic, disturbance_of
 from barc_bench.spec import TaskSpec, task_kind
 
 
@@ -63,7 +62,7 @@ class TaskSimulator:
         self.row_group = np.repeat(np.arange(len(goals)), group_sizes)
         self._group_start = np.concatenate([[0], np.cumsum(group_sizes)])
         self.physics = task_kind(spec).physics(spec, num_envs, nthread)
-        self.disturbance = make_disturbance(spec["disturbance"])
+        self.disturbance = disturbance_of(spec)
         self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(num_envs)]
         self.state_dim = len(self.task.state_names)
         self.action_dim = self.task.action_space.shape[0]

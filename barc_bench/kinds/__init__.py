@@ -1,10 +1,11 @@
-"""The built-in task kinds, one plug-in module each (:class:`~barc_bench.kindbase.TaskKind`): :mod:`.car`
-and :mod:`.planar_quad`. Importing this package registers them; ``import barc_bench`` does.
+"""The built-in task kinds, one folder each in the dm_control way (:class:`~barc_bench.kindbase.TaskKind`):
+:mod:`.car` and :mod:`.planar_quad`, each with its layout, kind, physics and MJCF, task logic, curriculum
+model and disturbances. Importing this package registers them; ``import barc_bench`` does.
 
-A kind from outside the package is one module of the same form: a class with the members of
-:class:`~barc_bench.kindbase.TaskKind` (its physics, task logic and curriculum model may live in the same
-module), registered with ``barc_bench.spec.register_kind(Kind(), tasks=<folder of its TOML files>)``.
-CONTRIBUTING ("Add a task kind") walks through one, and ``tests/test_toy_kind.py`` trains it.
+A kind from outside the package is one module (or folder) of the same form: a class with the members of
+:class:`~barc_bench.kindbase.TaskKind`, registered with ``barc_bench.spec.register_kind(Kind(), tasks=<folder
+of its TOML files>)``. CONTRIBUTING ("Add a task kind") walks through one, and ``tests/test_toy_kind.py``
+trains it.
 """
 
 from barc_bench.kinds import car, planar_quad

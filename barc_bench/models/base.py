@@ -11,7 +11,8 @@ import numpy as np
 
 from barc_bench.reach.grid import Grid
 from barc_bench.reach.system import DTYPES, MODES, SCHEMES, TARGETS, DecomposedSystem
-from barc_bench.spec import SpecError, TaskSpec
+from barc_bench.spec import TaskSpec
+from barc_bench.specbase import SpecError
 
 
 @dataclass(frozen=True)

@@ -11,10 +11,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from barc_bench.experiment.rundir import read_log
-from barc_bench.spec import TaskSpec, load_spec
+from barc_bench.spec import load_spec
 
 if TYPE_CHECKING:
     from barc_bench.paper.spec import Paper
@@ -118,32 +116,15 @@ def behaviour(record: dict[str, Any], root: Path) -> dict[str, Any]:
     final gap between the body disc and the nearest obstacle."""
     from barc_bench.benchmark.protocol import benchmark_task, protocol_starts
     from barc_bench.experiment.rundir import load_policy
+    from barc_bench.kinds.planar_quad.geometry import quad_place, state_xy
     from barc_bench.rl.rollouts import evaluate
-    from barc_bench.sim.quad import STATE_NAMES
 
     policy = load_policy(root / record["run_dir"])  # an absolute run_dir stays as it is
     bench = benchmark_task(policy.spec)
     starts, _ = protocol_starts(bench, policy.goal)
     ev = evaluate(policy.act, bench, starts, goal=policy.goal, seed=int(policy.config["run"]["seed"]))
     horizon = bench["time"]["horizon"]
-    x, y = ev.final_states[0, STATE_NAMES.index("x")], ev.final_states[0, STATE_NAMES.index("y")]
-    gap, to_goal = quad_place(bench, float(x), float(y))
+    x, y = state_xy(ev.final_states[0])
+    gap, to_goal = quad_place(bench, x, y)
     outcome = "goal" if ev.success[0] else "timeout" if ev.lengths[0] >= horizon else "crash"
-    return {"outcome": outcome, "obstacle_gap": gap, "goal_distance": to_goal, "final_xy": (float(x), float(y))}
-
-
-def start_xy(spec: TaskSpec) -> tuple[float, float]:
-    """The (x, y) of the quad task's start state (m)."""
-    from barc_bench.sim.quad import STATE_NAMES
-
-    state = spec["start"]["state"]
-    return float(state[STATE_NAMES.index("x")]), float(state[STATE_NAMES.index("y")])
-
-
-def quad_place(spec: TaskSpec, x: float, y: float) -> tuple[float, float]:
-    """Where a quad at (x, y) is: the gap between its body disc and the nearest obstacle, and its distance to
-    the goal region (m)."""
-    arena = spec["arena"]
-    gap = min(float(np.hypot(x - ox, y - oy) - r - arena["body_radius"]) for ox, oy, r in arena["obstacles"])
-    x_min, x_max, y_min, y_max = spec["goal"]["region"]
-    return gap, float(np.hypot(max(x_min - x, 0.0, x - x_max), max(y_min - y, 0.0, y - y_max)))
+    return {"outcome": outcome, "obstacle_gap": gap, "goal_distance": to_goal, "final_xy": (x, y)}

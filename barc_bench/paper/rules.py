@@ -281,7 +281,7 @@ def episode_outcome(claim: Claim, rule: EpisodeOutcome, board: Board) -> Outcome
 
 
 def _places(ends: list[dict[str, Any]], count: dict[str, int], spec: Any) -> str:
-    from barc_bench.paper.evidence import quad_place, start_xy
+    from barc_bench.kinds.planar_quad.geometry import quad_place, start_xy
 
     start_gap, start_to_goal = quad_place(spec, *start_xy(spec))
     airborne = [e["goal_distance"] for e in ends if e["outcome"] == "timeout"]

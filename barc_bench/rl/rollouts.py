@@ -11,8 +11,8 @@ import numpy as np
 import torch
 
 from barc_bench.envs.core import TaskSimulator
+from barc_bench.kindbase import disturbance_of
 from barc_bench.rl.stacked import StackedPolicy
-from barc_bench.sim.disturbances import make_disturbance
 from barc_bench.spec import TaskSpec
 
 
@@ -111,7 +111,7 @@ def rollouts(
     starts = np.concatenate([s for s, _, _ in groups])
     seeds = np.array([seed + i for (_, _, seed), size in zip(groups, sizes, strict=True) for i in range(size)])
     bounds = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-    if make_disturbance(spec["disturbance"]).draws_noise:  # start i's noise comes from seed + i
+    if disturbance_of(spec).draws_noise:  # start i's noise comes from seed + i
         first, of, sim_sizes = np.arange(n), np.arange(n), sizes
     else:
         parts = [distinct_starts(starts[lo:hi]) for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)]

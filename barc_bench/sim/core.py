@@ -9,12 +9,29 @@ from __future__ import annotations
 
 import copy
 import os
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 from mujoco import rollout
 
+if TYPE_CHECKING:
+    from barc_bench.spec import TaskSpec
+
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+def asset_file(folder: Path, spec: TaskSpec) -> Path:
+    """The MJCF file a spec names (``task.asset``), a file of its kind's ``folder``."""
+    name = str(spec["task"]["asset"])
+    path = folder / name
+    if Path(name).name != name or not path.is_file():
+        known = sorted(p.name for p in folder.glob("*.xml"))
+        raise FileNotFoundError(
+            f"{spec.path.name}: key 'task.asset' is {name!r}, not a model of this kind; known: {known}"
+        )
+    return path
 
 
 _THREAD_CAP: list[int | None] = [None]  # process-wide cap on stepping threads (``set_thread_cap``)
@@ -101,7 +118,7 @@ class BatchedPhysics:
             self._pool.close()
             self._pool = None
 
-    def __del__(self):  # the pool's threads must not outlive the object
+    def __del__(self) -> None:  # the pool's threads must not outlive the object
         try:
             self.close()
         except Exception:

@@ -24,6 +24,7 @@ from barc_bench.models.base import CurriculumModel, curriculum_settings, state_r
 from barc_bench.reach.dynamics import ControlAffine
 from barc_bench.reach.system import Subsystem
 from barc_bench.sim.core import BatchedPhysics
+from barc_bench.sim.disturbances import Disturbance
 from barc_bench.spec import TaskSpec, register_kind
 from barc_bench.specbase import _NUM, SpecError, _positive
 
@@ -166,6 +167,7 @@ class PointMassKind:
     }
     optional = optional_keys(state, subsystems, {"curriculum.range.v"})
     legend = "green: goal  blue: the mass"
+    disturbances: dict[str, type[Disturbance]] = {"none": Disturbance}  # the nominal system only
 
     def check(self, where: str, data: dict) -> None:
         _check(where, data)

@@ -28,8 +28,8 @@ from scipy.spatial import cKDTree
 
 import barc_bench
 from barc_bench.models import from_spec
+from barc_bench.numerics import wrap_angle
 from barc_bench.reach import expand_backwards
-from barc_bench.sim.car import wrap_angle
 from barc_bench.spec import goal_for_seed
 
 HERE = Path(__file__).resolve().parent

@@ -5,24 +5,26 @@ vx, vy in m/s; phi in rad, wrapped to [-pi, pi), positive turns the body x axis 
 MuJoCo -y), so thrust tilts towards -x; omega = dphi/dt in rad/s. Controls a in [-1, 1]^2 give rotor thrusts
 T_i = (1 + a_i) m g / 2 (N); rotor 1 at body x = -l, rotor 2 at +l. Rangefinder k points along body angle
 2 pi k / count; a reading is the distance (m) to the nearest wall or obstacle, ``max_range`` on a miss.
-Joints, actuators and sensors are looked up by their names (``assets/planar_quad.xml`` and the elements
-:func:`build_quad_model` adds); the curriculum state's layout is :data:`barc_bench.spec.KINDS`
-``["planar_quad"].state``.
+Joints, actuators and sensors are looked up by their names (``planar_quad.xml`` and the elements
+:func:`build_quad_model` adds); the curriculum state's layout is
+:data:`barc_bench.kinds.planar_quad.layout.STATE`.
 """
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import mujoco
 import numpy as np
 from mujoco import batch
 
-from barc_bench.sim.car import wrap_angle
-from barc_bench.sim.core import STATE_SPEC, BatchedPhysics
-from barc_bench.spec import KINDS, TaskSpec, data_dir
+from barc_bench.kinds.planar_quad.layout import STATE
+from barc_bench.numerics import wrap_angle
+from barc_bench.sim.core import STATE_SPEC, BatchedPhysics, asset_file
+from barc_bench.spec import TaskSpec
 
-STATE_NAMES = KINDS["planar_quad"].state  # alias of the layout defined in KINDS (imported by other modules)
+STATE_NAMES = STATE  # alias of the layout (imported by other modules)
 _WALL_THICKNESS = 0.1  # m, walls are boxes just outside the arena: their inner faces are the walls
 # m, half-extent along MuJoCo y of walls and obstacles (visual only; rays stay at y = 0). The goal region is
 # drawn at y = +ARENA_HALF_DEPTH (behind the arena), trajectory traces at y = -ARENA_HALF_DEPTH (in front).
@@ -37,13 +39,13 @@ _RAY_SITE_SIZE, _RAY_RGBA = 0.01, [1, 0.85, 0, 1]
 def hover_thrust(spec: TaskSpec) -> float:
     """Per-rotor thrust (N) at a = 0: half the weight."""
     dyn = spec["dynamics"]
-    return dyn["mass"] * dyn["gravity"] / 2
+    return float(dyn["mass"] * dyn["gravity"] / 2)
 
 
 def max_thrust(spec: TaskSpec) -> float:
     """Per-rotor thrust limit (N): thrust_to_weight m g / 2 (= m g, reached at a = 1, for the spec's 2)."""
     dyn = spec["dynamics"]
-    return dyn["thrust_to_weight"] * dyn["mass"] * dyn["gravity"] / 2
+    return float(dyn["thrust_to_weight"] * dyn["mass"] * dyn["gravity"] / 2)
 
 
 def action_limit(spec: TaskSpec) -> float:
@@ -58,7 +60,8 @@ def thrusts(spec: TaskSpec, u: np.ndarray) -> np.ndarray:
     """Rotor thrusts (N) the actuators apply for controls ``u`` (..., 2): ctrl- and force-range clipped."""
     limit = action_limit(spec)
     t = (1.0 + np.clip(u, -limit, limit) / limit) * hover_thrust(spec)
-    return np.clip(t, 0.0, max_thrust(spec))
+    out: np.ndarray = np.clip(t, 0.0, max_thrust(spec))
+    return out
 
 
 def _add_arena(s: mujoco.MjSpec, spec: TaskSpec) -> None:
@@ -119,9 +122,9 @@ def _add_rangefinders(s: mujoco.MjSpec, spec: TaskSpec) -> None:
 
 
 def build_quad_model(spec: TaskSpec) -> mujoco.MjModel:
-    """Compile ``assets/planar_quad.xml`` with every number and the arena taken from the task spec."""
+    """Compile the kind's ``planar_quad.xml`` with every number and the arena taken from the task spec."""
     dyn = spec["dynamics"]
-    s = mujoco.MjSpec.from_file(str(data_dir("assets") / spec["task"]["asset"]))
+    s = mujoco.MjSpec.from_file(str(asset_file(Path(__file__).parent, spec)))
     s.option.timestep = spec["time"]["physics_dt"]
     s.option.gravity = [0.0, 0.0, -dyn["gravity"]]
     quad = s.body("quad")
@@ -154,7 +157,7 @@ class QuadPhysics(BatchedPhysics):
     sensors of all of them in one ``mujoco.batch`` call, on the physics' threads.
     """
 
-    state_names = KINDS["planar_quad"].state  # curriculum state layout, (x, vx, y, vy, phi, omega)
+    state_names = STATE  # curriculum state layout, (x, vx, y, vy, phi, omega)
 
     def __init__(self, spec: TaskSpec, num_envs: int, nthread: int | None = None):
         super().__init__(build_quad_model(spec), num_envs, spec.substeps, nthread)
@@ -174,7 +177,7 @@ class QuadPhysics(BatchedPhysics):
         # Sensing batch: mjb_forward to mjSTAGE_POS runs mj_fwdPosition + mj_sensorPos per simulation, the same
         # bits as one MjData at any thread count. Its threads include the caller's (1: the caller alone).
         self._sense = batch.Batch(m, num_envs, nthread=max(1, self.nthread))
-        columns = {"time": 0, "qpos": self.qpos, "qvel": self.qvel, "act": self.act}  # of BatchedPhysics.state
+        columns: dict[str, int | slice] = {"time": 0, "qpos": self.qpos, "qvel": self.qvel, "act": self.act}
         self._sense_in = [(self._sense.bind(field), cols) for field, cols in columns.items()]
         self._sensordata = self._sense.bind("sensordata")
         self._all_ids = np.arange(num_envs, dtype=np.int32)

@@ -1,9 +1,7 @@
 """The planar quadrotor kind (``task.kind = "planar_quad"``): the paper's 6-D quad with eight rangefinders,
 a plug-in :class:`~barc_bench.kindbase.TaskKind`.
 
-Its parts: the MuJoCo simulator :class:`~barc_bench.sim.quad.QuadPhysics` (``assets/planar_quad.xml``), the
-task logic :class:`~barc_bench.envs.quad_task.QuadTask` and the curriculum model ``quad6d``
-(:func:`~barc_bench.models.quad6d.build_quad6d`); they are imported when first built.
+Its spec tables, their checks, and the builders of its parts (imported when first built).
 """
 
 from __future__ import annotations
@@ -11,13 +9,14 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from barc_bench.kindbase import optional_keys
-from barc_bench.spec import register_kind
+from barc_bench.kinds.planar_quad.layout import STATE, SUBSYSTEMS
+from barc_bench.sim.disturbances import ControlNoise, Disturbance
 from barc_bench.specbase import _LIST, _NUM, SpecError, _numbers, _positive
 
 if TYPE_CHECKING:
-    from barc_bench.envs.quad_task import QuadTask
+    from barc_bench.kinds.planar_quad.physics import QuadPhysics
+    from barc_bench.kinds.planar_quad.task import QuadTask
     from barc_bench.models.base import CurriculumModel
-    from barc_bench.sim.quad import QuadPhysics
     from barc_bench.spec import TaskSpec
 
 _QUAD_TABLES: dict[str, dict[str, Any]] = {
@@ -39,7 +38,7 @@ _QUAD_TABLES: dict[str, dict[str, Any]] = {
 }
 
 
-def _check_planar_quad(where: str, data: dict) -> None:
+def _check_planar_quad(where: str, data: dict[str, Any]) -> None:
     """The planar quadrotor kind's value checks."""
     _positive(
         where,
@@ -76,32 +75,30 @@ class PlanarQuadKind:
     """The planar quadrotor: state (x, vx, y, vy, phi, omega), BRS subsystems (vx, phi), (vy, phi), x, y, omega."""
 
     name = "planar_quad"
-    state = ("x", "vx", "y", "vy", "phi", "omega")
-    subsystems = ("vx_phi", "vy_phi", "x", "y", "omega")
+    state = STATE
+    subsystems = SUBSYSTEMS
     models = ("quad6d",)
     default_task = "PlanarQuad"
     tables = _QUAD_TABLES
     optional = optional_keys(state, subsystems, {f"curriculum.range.{n}" for n in ("vx", "vy", "omega")})
     legend = "green: goal box  red: obstacles  yellow: rangefinders  orange dots: path"
-    disturbances = ("none", "control_noise")  # velocity noise and oversteer are the car's
+    # velocity noise and oversteer are the car's
+    disturbances: dict[str, type[Disturbance]] = {"none": Disturbance, "control_noise": ControlNoise}
 
-    def check(self, where: str, data: dict) -> None:
+    def check(self, where: str, data: dict[str, Any]) -> None:
         _check_planar_quad(where, data)
 
     def physics(self, spec: TaskSpec, num_envs: int, nthread: int | None) -> QuadPhysics:
-        from barc_bench.sim.quad import QuadPhysics
+        from barc_bench.kinds.planar_quad.physics import QuadPhysics
 
         return QuadPhysics(spec, num_envs, nthread)
 
     def task_class(self) -> type[QuadTask]:
-        from barc_bench.envs.quad_task import QuadTask
+        from barc_bench.kinds.planar_quad.task import QuadTask
 
         return QuadTask
 
     def model(self, name: str, spec: TaskSpec) -> CurriculumModel:
-        from barc_bench.models.quad6d import build_quad6d
+        from barc_bench.kinds.planar_quad.model import build_quad6d
 
         return build_quad6d(spec)
-
-
-register_kind(PlanarQuadKind())

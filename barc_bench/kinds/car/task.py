@@ -1,25 +1,30 @@
 """The car task: goal, observation, reward and termination, test starts (:class:`CarTask` is its spec).
 
 All functions are vectorized over a batch of curriculum states ``(k, 5)`` in the layout
-``barc_bench.spec.KINDS["car"].state`` = (x, y, theta, v, kappa).
+``barc_bench.kinds.car.layout.STATE`` = (x, y, theta, v, kappa).
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from gymnasium import spaces
 
 from barc_bench import numerics
-from barc_bench.sim.car import CarPhysics, wrap_angle
-from barc_bench.spec import KINDS, TaskSpec
+from barc_bench.kinds.car.layout import KAPPA as _KAPPA
+from barc_bench.kinds.car.layout import STATE
+from barc_bench.kinds.car.layout import THETA as _THETA
+from barc_bench.kinds.car.layout import V as _V
+from barc_bench.kinds.car.layout import X as _X
+from barc_bench.kinds.car.layout import Y as _Y
+from barc_bench.kinds.car.physics import CarPhysics
+from barc_bench.numerics import wrap_angle
+from barc_bench.spec import TaskSpec
 
 if TYPE_CHECKING:
     from barc_bench.envs.render import StateRenderer
 
-# Columns of the curriculum state (x, y, theta, v, kappa), whose layout is defined once, in KINDS.
-_X, _Y, _THETA, _V, _KAPPA = (KINDS["car"].state.index(n) for n in ("x", "y", "theta", "v", "kappa"))
 
 # Observation-space headroom over the set-point limits of v and kappa: the observed v and kappa are the
 # physical (servo-tracked) ones, which overshoot the set-points (held within +-v_limit, +-kappa_limit)
@@ -43,7 +48,7 @@ class CarTask:
     Ids: ``barc_bench/Car-v0`` and its model-mismatch variants (table below). Task numbers are cited by their
     key in ``tasks/car.toml`` (the variants' files override a few), with car.toml's value in parentheses.
 
-    **Dynamics.** A MuJoCo car (``assets/car.xml``, compiled by :func:`barc_bench.sim.car.build_car_model`)
+    **Dynamics.** A MuJoCo car (``car.xml``, compiled by :func:`barc_bench.kinds.car.physics.build_car_model`)
     with its origin at the rear axle and a steered front axle ``dynamics.wheelbase`` (0.25 m) ahead. Planar
     joints move the chassis; a velocity servo holds the rear axle's forward speed at a speed set-point, a
     position servo holds the steering angle delta at a set-point, and lateral no-slip servos at both axles
@@ -75,7 +80,7 @@ class CarTask:
     | 5 | kappa, curvature tan(delta) / wheelbase | +-``OBS_HEADROOM`` x ``dynamics.kappa_limit`` | 1/m |
 
     The bounds are declared, never clipped. Curriculum states (``curriculum_state()``, ``options["state"]``)
-    are (x, y, theta, v, kappa) in m, m, rad (wrapped to [-pi, pi)), m/s, 1/m: ``KINDS["car"].state``.
+    are (x, y, theta, v, kappa) in m, m, rad (wrapped to [-pi, pi)), m/s, 1/m: ``barc_bench.kinds.car.layout.STATE``.
 
     **Reward.** ``reward.success`` (1.0) on the step that reaches the goal, 0 on every other step (a
     failure costs nothing). The goal is reached when, at the step's end state, ``||(x, y)|| <= goal.pos_tol``
@@ -147,7 +152,7 @@ class CarTask:
       authority (its actions were unclipped), not in the paper.
     """
 
-    state_names = KINDS["car"].state
+    state_names = STATE
     outcome_uses_substeps = False  # outcome() judges the step's end state only
     blocked_reason = "no car start is blocked (start_blocked is all False)"
     # the observation's named parts, in order (dm_control suite observations: ``barc_bench.envs.suite``)
@@ -156,11 +161,12 @@ class CarTask:
     def __init__(self, spec: TaskSpec, goal: tuple[float, float] | None = None):
         self.spec = spec
         g, dyn, arena = spec["goal"], spec["dynamics"], spec["arena"]
-        if goal is None:
-            goal = spec["protocol"]["goals"][0]
-        goal = tuple(float(v) for v in np.asarray(goal, dtype=np.float64).reshape(-1))
-        if len(goal) != 2 or not all(np.isfinite(goal)):
-            raise ValueError(f"goal must be (theta_g, v_g), got {goal}")
+        values = tuple(
+            float(v) for v in np.asarray(spec["protocol"]["goals"][0] if goal is None else goal, np.float64).reshape(-1)
+        )
+        if len(values) != 2 or not all(np.isfinite(values)):
+            raise ValueError(f"goal must be (theta_g, v_g), got {values}")
+        goal = (values[0], values[1])
         (th_lo, th_hi), (v_lo, v_hi) = g["theta_range"], g["v_range"]
         if not (th_lo <= goal[0] <= th_hi):
             raise ValueError(f"goal theta_g={goal[0]} outside [{th_lo}, {th_hi}]")
@@ -200,11 +206,12 @@ class CarTask:
 
     def is_success(self, cs: np.ndarray) -> np.ndarray:
         pos_tol, th_tol, v_tol = self.tol
-        return (
+        success: np.ndarray = (
             (np.hypot(cs[..., _X], cs[..., _Y]) <= pos_tol)
             & (np.abs(wrap_angle(cs[..., _THETA] - self.goal[0])) <= th_tol)
             & (np.abs(cs[..., _V] - self.goal[1]) <= v_tol)
         )
+        return success
 
     def outcome(
         self, cs: np.ndarray, substep_cs: np.ndarray | None, controls: np.ndarray
@@ -277,7 +284,7 @@ class CarTask:
         """World position (m) drawn for a curriculum state in videos (the rear axle, just above the floor)."""
         return np.array([cs[_X], cs[_Y], TRACE_Z])
 
-    def video_decorations(self) -> list[tuple]:
+    def video_decorations(self) -> list[tuple[Any, ...]]:
         """The goal pose as an arrow: from the goal position along theta_g, GOAL_ARROW_LENGTH (m)."""
         th, n, z = self.goal[0], GOAL_ARROW_LENGTH, GOAL_ARROW_Z
         return [("arrow", [0.0, 0.0, z], [n * np.cos(th), n * np.sin(th), z], GOAL_ARROW_WIDTH, GOAL_ARROW_RGBA)]
@@ -296,7 +303,7 @@ class CarTask:
     def render(self, renderer: StateRenderer, state: np.ndarray) -> np.ndarray:
         """Top-down frame with the goal pose drawn (green disc of radius pos_tol, heading bar)."""
         half = self.goal[0] / 2
-        return renderer.render(state, mocap_quat=[np.cos(half), 0.0, 0.0, np.sin(half)])
+        return renderer.render(state, mocap_quat=np.array([np.cos(half), 0.0, 0.0, np.sin(half)]))
 
     def goal_state(self) -> np.ndarray:
         """The curriculum's seed state s_g: at the origin with the goal heading and speed, kappa = 0."""

@@ -1,23 +1,21 @@
-"""The car kind (``task.kind = "car"``): the paper's 5-D car, a plug-in :class:`~barc_bench.kindbase.TaskKind`.
-
-Its parts: the MuJoCo simulator :class:`~barc_bench.sim.car.CarPhysics` (``assets/car.xml``), the task logic
-:class:`~barc_bench.envs.car_task.CarTask` and the curriculum model ``car5d``
-(:func:`~barc_bench.models.car5d.build_car5d`); they are imported when first built, so validating a spec
-needs no MuJoCo.
-"""
+"""The car kind (``task.kind = "car"``): the paper's 5-D car, a plug-in :class:`~barc_bench.kindbase.TaskKind`:
+its spec tables, their checks, and the builders of its parts (imported when first built, so validating a spec
+needs no MuJoCo)."""
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
 from barc_bench.kindbase import optional_keys
-from barc_bench.spec import register_kind
+from barc_bench.kinds.car.disturbances import Oversteer, VelocityNoise
+from barc_bench.kinds.car.layout import STATE, SUBSYSTEMS
+from barc_bench.sim.disturbances import ControlNoise, Disturbance
 from barc_bench.specbase import _LIST, _NUM, DERIVED, SpecError, _numbers, _positive
 
 if TYPE_CHECKING:
-    from barc_bench.envs.car_task import CarTask
+    from barc_bench.kinds.car.physics import CarPhysics
+    from barc_bench.kinds.car.task import CarTask
     from barc_bench.models.base import CurriculumModel
-    from barc_bench.sim.car import CarPhysics
     from barc_bench.spec import TaskSpec
 
 # How a car task draws its test starts (``test_starts.sampler``): "oversample" (default) keeps the first
@@ -54,7 +52,7 @@ _CAR_TABLES: dict[str, dict[str, Any]] = {
 }
 
 
-def _check_car(where: str, data: dict) -> None:
+def _check_car(where: str, data: dict[str, Any]) -> None:
     """The car kind's value checks."""
     p = data["protocol"]
     if len(p.get("goals", [])) != len(p["seeds"]):
@@ -104,8 +102,8 @@ class CarKind:
     """The car: state (x, y, theta, v, kappa), BRS subsystems (x, theta), (y, theta), v, kappa."""
 
     name = "car"
-    state = ("x", "y", "theta", "v", "kappa")
-    subsystems = ("x_theta", "y_theta", "v", "kappa")
+    state = STATE
+    subsystems = SUBSYSTEMS
     models = ("car5d",)
     default_task = "Car"
     tables = _CAR_TABLES
@@ -130,25 +128,27 @@ class CarKind:
     legend = "green: goal (disc: tolerance, arrow: heading)  orange dots: path  red: arena wall"
     # the model mismatches its physics and actions support (velocity noise shifts the drive speed; oversteer
     # scales the curvature-rate command)
-    disturbances = ("none", "velocity_noise", "control_noise", "oversteer")
+    disturbances: dict[str, type[Disturbance]] = {
+        "none": Disturbance,
+        "velocity_noise": VelocityNoise,
+        "control_noise": ControlNoise,
+        "oversteer": Oversteer,
+    }
 
-    def check(self, where: str, data: dict) -> None:
+    def check(self, where: str, data: dict[str, Any]) -> None:
         _check_car(where, data)
 
     def physics(self, spec: TaskSpec, num_envs: int, nthread: int | None) -> CarPhysics:
-        from barc_bench.sim.car import CarPhysics
+        from barc_bench.kinds.car.physics import CarPhysics
 
         return CarPhysics(spec, num_envs, nthread)
 
     def task_class(self) -> type[CarTask]:
-        from barc_bench.envs.car_task import CarTask
+        from barc_bench.kinds.car.task import CarTask
 
         return CarTask
 
     def model(self, name: str, spec: TaskSpec) -> CurriculumModel:
-        from barc_bench.models.car5d import build_car5d
+        from barc_bench.kinds.car.model import build_car5d
 
         return build_car5d(spec)
-
-
-register_kind(CarKind())

@@ -13,16 +13,19 @@ vy ranges of those tubes bound xdot and ydot. phi is periodic with period 2 pi.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from barc_bench.kinds.planar_quad.layout import STATE
 from barc_bench.models.base import CurriculumModel, curriculum_settings, need, state_range, subsystem_grid
 from barc_bench.reach.dynamics import ControlAffine
+from barc_bench.reach.grid import Grid
 from barc_bench.reach.system import Ranges, Subsystem
-from barc_bench.spec import KINDS, SpecError, TaskSpec
+from barc_bench.spec import TaskSpec
+from barc_bench.specbase import SpecError
 
-STATE = KINDS["planar_quad"].state  # the task kind's state layout (defined once, in the spec registry)
 X, VX, Y, VY, PHI, OMEGA = (STATE.index(n) for n in ("x", "vx", "y", "vy", "phi", "omega"))
 
 
@@ -76,7 +79,7 @@ class _Quad:
         )
 
 
-def _position(speed: int):
+def _position(speed: int) -> Callable[[Ranges], ControlAffine]:
     def build(ranges: Ranges) -> ControlAffine:
         lo, hi = ranges[speed]
         return ControlAffine(f=lambda x: [0.0], g=lambda x: [[1.0]], u_lo=[lo], u_hi=[hi])
@@ -102,7 +105,7 @@ def build_quad6d(spec: TaskSpec) -> CurriculumModel:
     hi = np.array([walls[1], vx_hi, walls[3], vy_hi, np.pi, w_hi], dtype=float)
     periodic = (False, False, False, False, True, False)
 
-    def grid(name: str, dims: tuple[int, ...]):
+    def grid(name: str, dims: tuple[int, ...]) -> Grid:
         return subsystem_grid(spec, name, dims, lo, hi, periodic)
 
     subsystems = (

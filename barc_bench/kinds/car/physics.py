@@ -4,20 +4,23 @@ Conventions: x, y in m (rear-axle position, the chassis origin); theta in rad, w
 v in m/s, the rear axle's forward speed (physical, from qvel); kappa in 1/m, tan(delta) / wheelbase with
 delta the front steering-joint angle (physical). Controls (a_v, a_kappa) drive integrator activations:
 the activation of actuator ``drive`` is the speed set-point, that of ``steer`` the steering-angle set-point.
-Joints, actuators and bodies are looked up by their names in ``assets/car.xml``; the curriculum state's
-layout is :data:`barc_bench.spec.KINDS` ``["car"].state``.
+Joints, actuators and bodies are looked up by their names in ``car.xml``; the curriculum state's
+layout is :data:`barc_bench.kinds.car.layout.STATE`.
 """
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from barc_bench import numerics
-from barc_bench.sim.core import BatchedPhysics
-from barc_bench.spec import KINDS, TaskSpec, data_dir
+from barc_bench.kinds.car.layout import STATE
+from barc_bench.numerics import wrap_angle
+from barc_bench.sim.core import BatchedPhysics, asset_file
+from barc_bench.spec import TaskSpec
 
 # Drive activation range margin for VelocityNoise, in standard deviations of the noise: the noise shifts the
 # speed set-point by d_v ~ N(mean, std) during a step; with the specs' zero mean a 10-std draw never happens
@@ -47,9 +50,9 @@ def _add_arena(s: mujoco.MjSpec, spec: TaskSpec) -> None:
 
 
 def build_car_model(spec: TaskSpec) -> mujoco.MjModel:
-    """Compile ``assets/car.xml`` with every number taken from the task spec."""
+    """Compile the kind's ``car.xml`` with every number taken from the task spec."""
     dyn = spec["dynamics"]
-    s = mujoco.MjSpec.from_file(str(data_dir("assets") / spec["task"]["asset"]))
+    s = mujoco.MjSpec.from_file(str(asset_file(Path(__file__).parent, spec)))
     s.option.timestep = spec["time"]["physics_dt"]
     wheelbase = dyn["wheelbase"]
     s.body("front_axle").pos = [wheelbase, 0.0, 0.0]
@@ -81,15 +84,10 @@ def build_car_model(spec: TaskSpec) -> mujoco.MjModel:
     return s.compile()
 
 
-def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Wrap angles (rad) to [-pi, pi)."""
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
-
-
 class CarPhysics(BatchedPhysics):
     """N cars; reads and writes curriculum states, maps (a_v, a_kappa) to actuator controls."""
 
-    state_names = KINDS["car"].state  # curriculum state layout, (x, y, theta, v, kappa)
+    state_names = STATE  # curriculum state layout, (x, y, theta, v, kappa)
 
     def __init__(self, spec: TaskSpec, num_envs: int, nthread: int | None = None):
         super().__init__(build_car_model(spec), num_envs, spec.substeps, nthread)

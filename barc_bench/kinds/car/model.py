@@ -13,15 +13,18 @@ give the model its own v range (``curriculum.v_limit``); the value ``"derived"``
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
+from barc_bench.kinds.car.layout import STATE
 from barc_bench.models.base import CurriculumModel, curriculum_settings, need, subsystem_grid
 from barc_bench.reach.dynamics import ControlAffine
+from barc_bench.reach.grid import Grid
 from barc_bench.reach.system import Ranges, Subsystem
-from barc_bench.spec import KINDS, TaskSpec
+from barc_bench.spec import TaskSpec
 from barc_bench.specbase import DERIVED
 
-STATE = KINDS["car"].state  # the task kind's state layout (defined once, in the spec registry)
 X, Y, THETA, V, KAPPA = (STATE.index(n) for n in ("x", "y", "theta", "v", "kappa"))
 
 
@@ -38,7 +41,11 @@ def heading_rate_range(v: tuple[float, float], kappa: tuple[float, float]) -> tu
     return min(products), max(products)
 
 
-def _planar(axis_fn: object, speed: tuple[float, float] | None = None, heading_rate: float | None = None) -> object:
+def _planar(
+    axis_fn: Callable[[np.ndarray], np.ndarray],
+    speed: tuple[float, float] | None = None,
+    heading_rate: float | None = None,
+) -> Callable[[Ranges], ControlAffine]:
     """A 2-D (position, theta) subsystem. Its speed bound is ``speed`` if given (the released code's fixed
     "disturbance" range [0, v_max]), else the v set's range; its heading-rate bound is ``+-heading_rate`` if
     given (the released ``wMax``), else the interval product of the v and kappa sets' ranges."""
@@ -56,7 +63,7 @@ def _planar(axis_fn: object, speed: tuple[float, float] | None = None, heading_r
     return build
 
 
-def _integrator(limit: float) -> object:
+def _integrator(limit: float) -> Callable[[Ranges], ControlAffine]:
     def build(ranges: Ranges) -> ControlAffine:
         return ControlAffine(f=lambda x: [0.0], g=lambda x: [[1.0]], u_lo=[-limit], u_hi=[limit])
 
@@ -75,7 +82,7 @@ def build_car5d(spec: TaskSpec) -> CurriculumModel:
     # the released code's BRS model (CarReleased): a fixed speed range and heading-rate bound in the 2-D
     # subsystems instead of bounds derived from the v and kappa sets ("derived" or no key: the default)
     speed_range, rate = cur.get("speed_range", DERIVED), cur.get("heading_rate_limit", DERIVED)
-    speed = None if speed_range == DERIVED else tuple(float(b) for b in speed_range)
+    speed = None if speed_range == DERIVED else (float(speed_range[0]), float(speed_range[1]))  # checked: 2 numbers
     heading_rate = None if rate == DERIVED else float(rate)
     half = float(need(spec, "arena.half_width"))
     names = STATE
@@ -84,7 +91,7 @@ def build_car5d(spec: TaskSpec) -> CurriculumModel:
     hi = np.array([half, half, np.pi, v_lim, k_lim])
     periodic = (False, False, True, False, False)
 
-    def grid(name: str, dims: tuple[int, ...]):
+    def grid(name: str, dims: tuple[int, ...]) -> Grid:
         return subsystem_grid(spec, name, dims, lo, hi, periodic)
 
     subsystems = (

@@ -2,32 +2,37 @@
 is its spec).
 
 All functions are vectorized over curriculum states ``(..., 6)`` in the layout
-``barc_bench.spec.KINDS["planar_quad"].state`` = (x, vx, y, vy, phi, omega).
+``barc_bench.kinds.planar_quad.layout.STATE`` = (x, vx, y, vy, phi, omega).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
 from gymnasium import spaces
 
 from barc_bench import numerics
-from barc_bench.sim.quad import ARENA_HALF_DEPTH, QuadPhysics, action_limit, max_thrust, thrusts
-from barc_bench.spec import KINDS, TaskSpec
+from barc_bench.kinds.planar_quad.layout import OMEGA as _OMEGA
+from barc_bench.kinds.planar_quad.layout import PHI as _PHI
+from barc_bench.kinds.planar_quad.layout import STATE
+from barc_bench.kinds.planar_quad.layout import VX as _VX
+from barc_bench.kinds.planar_quad.layout import VY as _VY
+from barc_bench.kinds.planar_quad.layout import X as _X
+from barc_bench.kinds.planar_quad.layout import Y as _Y
+from barc_bench.kinds.planar_quad.physics import ARENA_HALF_DEPTH, QuadPhysics, action_limit, max_thrust, thrusts
+from barc_bench.spec import TaskSpec
 
 if TYPE_CHECKING:
     from barc_bench.envs.render import StateRenderer
 
-# Columns of the curriculum state (x, vx, y, vy, phi, omega), whose layout is defined once, in KINDS.
-_X, _VX, _Y, _VY, _PHI, _OMEGA = (KINDS["planar_quad"].state.index(n) for n in ("x", "vx", "y", "vy", "phi", "omega"))
 _XY = [_X, _Y]  # the position in the plane
 
 
 def disc_collides(
-    xy: np.ndarray, walls: Sequence[float], obstacles: Sequence[Sequence[float]], radius: float
+    xy: np.ndarray, walls: Sequence[float], obstacles: np.ndarray | Sequence[Sequence[float]], radius: float
 ) -> np.ndarray:
     """True where a disc of ``radius`` centred at ``xy`` (..., 2) overlaps a wall or an obstacle.
 
@@ -50,8 +55,9 @@ class QuadTask:
     (planar_quad_dense.toml overrides one; planar_quad_released.toml the step, the action scale and the BRS), with
     planar_quad.toml's value in parentheses.
 
-    **Dynamics.** A MuJoCo body (``assets/planar_quad.xml``, compiled by
-    :func:`barc_bench.sim.quad.build_quad_model`) in the vertical plane: the task's (x, y) is MuJoCo's (x, z),
+    **Dynamics.** A MuJoCo body (``planar_quad.xml``, compiled by
+    :func:`barc_bench.kinds.planar_quad.physics.build_quad_model`) in the vertical plane: the task's (x, y) is
+    MuJoCo's (x, z),
     gravity ``dynamics.gravity`` (9.81 m/s^2) along -y. Mass ``dynamics.mass`` (1.25 kg), inertia
     ``dynamics.inertia`` (0.03 kg m^2), rotors at body x = -``dynamics.arm`` (rotor 1) and +arm (rotor 2)
     (0.5 m), thrust along the body's up axis; linear drag ``dynamics.drag_v`` (0.25 N/(m/s)) on both
@@ -88,7 +94,7 @@ class QuadTask:
     centre to the nearest wall or obstacle (the goal region and the quad itself do not block rays),
     ``sensors.max_range`` on a miss or beyond it. Curriculum states (``curriculum_state()``,
     ``options["state"]``) are (x, vx, y, vy, phi, omega) in m, m/s, m, m/s, rad (wrapped to [-pi, pi)),
-    rad/s: ``KINDS["planar_quad"].state``.
+    rad/s: ``barc_bench.kinds.planar_quad.layout.STATE``.
 
     **Reward** per step, with T_i the thrusts of the step's (clipped) actions:
 
@@ -143,7 +149,7 @@ class QuadTask:
       ranges and omega radius; records of v0 left the board.
     """
 
-    state_names = KINDS["planar_quad"].state
+    state_names = STATE
     outcome_uses_substeps = True  # outcome() checks collisions at every substep
     # the observation's named parts, in order (None: the rest; dm_control suite observations)
     observation_groups = (("position_velocity", 4), ("attitude", 2), ("angular_velocity", 1), ("ranges", None))
@@ -194,16 +200,19 @@ class QuadTask:
     def in_goal(self, cs: np.ndarray) -> np.ndarray:
         x0, x1, y0, y1 = self.region
         x, y = cs[..., _X], cs[..., _Y]
-        return (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
+        inside: np.ndarray = (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
+        return inside
 
     def outcome(
-        self, cs: np.ndarray, substep_cs: np.ndarray, controls: np.ndarray
+        self, cs: np.ndarray, substep_cs: np.ndarray | None, controls: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(reward, success, failure) of steps ending at ``cs`` (k, 6) through ``substep_cs`` (k, substeps, 6)
         under controls (k, 2): collision at any substep, goal at the step end."""
-        failure = self.collides(substep_cs).any(axis=-1)
-        success = self.in_goal(cs) & ~failure
-        reward = -self.control_cost * np.sum(thrusts(self.spec, controls) ** 2, axis=-1)
+        if substep_cs is None:
+            raise ValueError("the quad judges every substep's state (outcome_uses_substeps), got none")
+        failure = np.asarray(self.collides(substep_cs).any(axis=-1))
+        success: np.ndarray = self.in_goal(cs) & ~failure
+        reward: np.ndarray = -self.control_cost * np.sum(thrusts(self.spec, controls) ** 2, axis=-1)
         if self.dense_goal_cost:
             reward -= self.dense_goal_cost * np.sum((cs[..., _XY] - self.goal_centre) ** 2, axis=-1)
         reward += np.where(success, self.goal_bonus, 0.0) + np.where(failure, self.collision_cost, 0.0)
@@ -239,7 +248,7 @@ class QuadTask:
         """World position (m) drawn for a curriculum state in videos (the body centre in the x-z plane)."""
         return np.array([cs[_X], -ARENA_HALF_DEPTH, cs[_Y]])  # in front of walls and obstacles
 
-    def video_decorations(self) -> list[tuple]:
+    def video_decorations(self) -> list[tuple[Any, ...]]:
         return []  # the goal region is part of the model
 
     def video_framing(self, states: np.ndarray) -> None:
