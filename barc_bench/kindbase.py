@@ -91,6 +91,22 @@ class TaskLogic(Protocol):
 
 
 @runtime_checkable
+class GoalConditioned(Protocol):
+    """Task logic whose goal may change between episodes (``goal.conditioned``, CarGoal): the goal is part of
+    the observation, and the gymnasium env draws one per episode."""
+
+    conditioned: bool
+
+    def sample_goal(self, rng: np.random.Generator) -> Any: ...
+    def set_goal(self, goal: Any) -> None: ...
+
+
+def goal_conditioned(task: object) -> GoalConditioned | None:
+    """``task`` where its goal changes per episode, else None."""
+    return task if isinstance(task, GoalConditioned) and task.conditioned else None
+
+
+@runtime_checkable
 class TaskKind(Protocol):
     """One kind of task, as a plug-in: its data (read when a spec is validated, without importing MuJoCo) and
     the builders of its parts (imported on use)."""

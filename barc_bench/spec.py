@@ -322,10 +322,13 @@ def register_all() -> list[str]:
     ids = []
     for spec in all_specs().values():
         if spec.id not in gym.registry:
+            # a goal-conditioned task draws a goal per episode, which the native vector env does not:
+            # gymnasium.make_vec vectorizes it with its own SyncVectorEnv instead
+            conditioned = spec.kind == "car" and spec.data["goal"].get("conditioned", False)
             gym.register(
                 id=spec.id,
                 entry_point=ENTRY_POINT,
-                vector_entry_point=VECTOR_ENTRY_POINT,
+                vector_entry_point=None if conditioned else VECTOR_ENTRY_POINT,
                 max_episode_steps=spec["time"]["horizon"],
                 kwargs={"task": spec.name},
             )

@@ -18,7 +18,15 @@ from barc_bench.envs.vector import BarcVectorEnv, StartDistribution
 CAR = "barc_bench/Car-v0"
 
 
-TASKS = barc_bench.task_ids()  # every registered task: one that fails to import or build fails its tests
+# every registered task with the native vector env (one that fails to import or build fails its tests); a
+# goal-conditioned task draws a goal per episode and is vectorized by gymnasium's SyncVectorEnv instead
+TASKS = [t for t in barc_bench.task_ids() if gym.spec(t).vector_entry_point is not None]
+
+
+def test_only_goal_conditioned_tasks_lack_the_native_vector_env():
+    others = sorted(set(barc_bench.task_ids()) - set(TASKS))
+    assert others == ["barc_bench/CarGoal-v0"]
+    assert all(barc_bench.get_spec(t)["goal"]["conditioned"] for t in others)
 
 
 def make_vec(task_id: str, n: int, **kwargs) -> BarcVectorEnv:

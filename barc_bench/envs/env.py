@@ -10,6 +10,7 @@ import numpy.typing as npt
 
 from barc_bench.envs.core import TaskSimulator
 from barc_bench.envs.render import StateRenderer
+from barc_bench.kindbase import goal_conditioned
 from barc_bench.spec import load_spec
 
 
@@ -17,7 +18,9 @@ class BarcEnv(gym.Env):
     """A barc-bench task; the task's spec (``tasks/*.toml``) and its docstring define it.
 
     ``reset(seed=..., options={"state": s})`` starts exactly at curriculum state ``s``; without a state it
-    draws one of the task's own starts (:meth:`default_starts`) with the env's RNG. ``step`` validates the
+    draws one of the task's own starts (:meth:`default_starts`) with the env's RNG. A goal-conditioned task
+    (CarGoal) first draws the episode's goal with the same RNG, or takes ``options={"goal": g}``; ``info``
+    of the reset carries it (``"goal"``). ``step`` validates the
     action (shape, NaN/inf raise ``ValueError``) and clips it to the action space. ``info`` carries
     ``is_success`` and ``is_failure``; both end the episode (terminated); the step limit (registered as
     ``max_episode_steps``) truncates. Stepping a terminated episode raises ``RuntimeError`` (Gymnasium leaves
@@ -64,6 +67,7 @@ class BarcEnv(gym.Env):
             "rng": None if self._np_random is None else self._np_random.bit_generator.state,
             "seed": self._np_random_seed,
             "terminated": self._terminated,
+            "goal": self.task.goal,
         }
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -76,6 +80,8 @@ class BarcEnv(gym.Env):
             self._np_random, self._np_random_seed = rng, state["seed"]
             self.sim.rngs[0] = rng
         self._terminated = state["terminated"]
+        if (task := goal_conditioned(self.task)) is not None:
+            task.set_goal(state["goal"])
 
     def renderer(self) -> StateRenderer:
         """The env's offscreen renderer (made on first use, with the render arguments given to the env)."""
@@ -89,9 +95,16 @@ class BarcEnv(gym.Env):
         super().reset(seed=seed)
         self.sim.rngs[0] = self.np_random
         options = options or {}
-        unknown = set(options) - {"state"}
+        conditioned = goal_conditioned(self.task)
+        supported = ["goal", "state"] if conditioned else ["state"]
+        unknown = set(options) - set(supported)
         if unknown:
-            raise ValueError(f"unknown reset options {sorted(unknown)}; supported: ['state']")
+            raise ValueError(f"unknown reset options {sorted(unknown)}; supported: {supported}")
+        info: dict[str, Any] = {}
+        if conditioned is not None:  # the episode's goal, before the start that depends on it
+            goal = options.get("goal")
+            conditioned.set_goal(conditioned.sample_goal(self.np_random) if goal is None else goal)
+            info["goal"] = np.array(self.task.goal)
         if "state" in options and options["state"] is not None:
             state = options["state"]
             if np.ndim(state) != 1:
@@ -103,7 +116,7 @@ class BarcEnv(gym.Env):
             state = starts[self.np_random.integers(len(starts))]
         self.sim.set_states(np.array([0]), state)
         self._terminated = False
-        return self.sim.observe()[0], {}
+        return self.sim.observe()[0], info
 
     def step(self, action: npt.ArrayLike) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if np.shape(action) != self.action_space.shape:

@@ -22,7 +22,9 @@ controls, disturbances, reward and episode rules as the Gymnasium id of that spe
   ``env.task.set_start(state)`` makes the next ``reset()`` start exactly at that curriculum state. Without
   it, starts are drawn from the task's own starts. ``env.task.curriculum_state(env.physics)`` reads the
   state.
-- **Goal.** The car's goal is ``task_kwargs={"goal": (theta_g, v_g)}``; the default is the spec's.
+- **Goal.** The car's goal is ``task_kwargs={"goal": (theta_g, v_g)}``; the default is the spec's. A
+  goal-conditioned task (CarGoal) draws each episode's goal first, from the same generator, as its
+  gymnasium env does.
 
 ``ALL_TASKS`` lists every (domain, task); ``BENCHMARKING`` those whose spec is tagged ``benchmark``.
 """
@@ -41,6 +43,7 @@ from dm_env import specs
 from gymnasium.utils import seeding
 
 from barc_bench.envs.core import TaskSimulator
+from barc_bench.kindbase import goal_conditioned
 from barc_bench.sim.core import STATE_SPEC
 from barc_bench.spec import TaskSpec, all_specs
 
@@ -113,6 +116,8 @@ class BarcTask(control.Task):
         if self._random is not self._followed:  # task.random replaced (Shimmy's reset(seed)): follow it
             self.rng = seeding.np_random(int(self._random.randint(2**31 - 1)))[0]
             self._followed = self._random
+        if (conditioned := goal_conditioned(self.task_logic)) is not None:  # as the gymnasium env's reset
+            conditioned.set_goal(conditioned.sample_goal(self.rng))
         if self._start is not None:
             state, self._start = self._start, None
         else:

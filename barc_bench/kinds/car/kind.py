@@ -81,6 +81,8 @@ def _check_car(where: str, data: dict[str, Any]) -> None:
         _numbers(where, f"protocol.goals[{i}]", g, 2)
     if not isinstance(data["arena"].get("failure", True), bool):
         raise SpecError(f"{where}: key 'arena.failure' must be true or false")
+    if not isinstance(data["goal"].get("conditioned", False), bool):
+        raise SpecError(f"{where}: key 'goal.conditioned' must be true or false")
     sampler = data["test_starts"].get("sampler", "oversample")
     if sampler not in CAR_TEST_START_SAMPLERS:
         known = list(CAR_TEST_START_SAMPLERS)
@@ -122,6 +124,7 @@ class CarKind:
             "curriculum.speed_range",
             "curriculum.heading_rate_limit",
             "arena.failure",
+            "goal.conditioned",
             "test_starts.sampler",
         },
     )

@@ -118,6 +118,7 @@ class CarTask:
     | CarWideControl-v0 | ``dynamics``: ``accel_limit`` 10, ``kappa_rate_limit`` 10, ``kappa_limit`` 4 (3) |
     | CarReleased-v1 | the released code's car (5): wide bounds, 0.099 s step, no arena failure, its goal |
     | CarReleasedGoals-v0 | CarReleased with car.toml's five protocol goals |
+    | CarGoal-v0 | Car-v0, goal-conditioned (6): the goal observed, a new one drawn per episode |
     | CarReleasedPaperEnv-v0 | CarReleased with car.toml's bounds, step and arena failure (an ablation) |
     | CarReleasedPaperBRS-v0 | CarReleased with Car-v0's BRS model (an ablation) |
 
@@ -126,7 +127,11 @@ class CarTask:
     curriculum model keeps car.toml's bounds (2, 0.5, 1; ``[curriculum]`` of car_wide_control.toml).
     (5) CarWideControl's bounds and ``v_limit`` 10; ``arena.failure`` false; the released goal (-0.3691,
     0.4524) and its 153 test starts (``test_starts.sampler``); the released BRS model. Each switch is listed in
-    ``tasks/car_released.toml`` and ``studies/released/README.md``.
+    ``tasks/car_released.toml`` and ``studies/released/README.md``. (6) ``goal.conditioned``: the observation
+    gains [cos theta_g, sin theta_g, v_g]; ``reset`` draws (theta_g, v_g) uniformly from ``goal.theta_range``
+    x ``goal.v_range`` with the env's RNG before the start (or takes ``options={"goal": g}``) and returns it in
+    ``info["goal"]``; the protocol scores one agent on seed k's goal ``protocol.goals[k]`` as Car-v0's.
+    ``gymnasium.make_vec`` vectorizes it with gymnasium's ``SyncVectorEnv``.
 
     **Arguments** of ``gymnasium.make(id, ...)``:
 
@@ -156,23 +161,22 @@ class CarTask:
     outcome_uses_substeps = False  # outcome() judges the step's end state only
     blocked_reason = "no car start is blocked (start_blocked is all False)"
     # the observation's named parts, in order (dm_control suite observations: ``barc_bench.envs.suite``)
-    observation_groups = (("position", 2), ("heading", 2), ("speed", 1), ("curvature", 1))
+    observation_groups: tuple[tuple[str, int | None], ...] = (
+        ("position", 2),
+        ("heading", 2),
+        ("speed", 1),
+        ("curvature", 1),
+    )
 
     def __init__(self, spec: TaskSpec, goal: tuple[float, float] | None = None):
         self.spec = spec
         g, dyn, arena = spec["goal"], spec["dynamics"], spec["arena"]
-        values = tuple(
-            float(v) for v in np.asarray(spec["protocol"]["goals"][0] if goal is None else goal, np.float64).reshape(-1)
-        )
-        if len(values) != 2 or not all(np.isfinite(values)):
-            raise ValueError(f"goal must be (theta_g, v_g), got {values}")
-        goal = (values[0], values[1])
-        (th_lo, th_hi), (v_lo, v_hi) = g["theta_range"], g["v_range"]
-        if not (th_lo <= goal[0] <= th_hi):
-            raise ValueError(f"goal theta_g={goal[0]} outside [{th_lo}, {th_hi}]")
-        if not (v_lo <= goal[1] <= v_hi):
-            raise ValueError(f"goal v_g={goal[1]} outside [{v_lo}, {v_hi}]")
-        self.goal = goal
+        self.goal = self.checked_goal(spec["protocol"]["goals"][0] if goal is None else goal)
+        # a goal-conditioned task (``goal.conditioned``, CarGoal): the goal is observed, and the gymnasium env
+        # draws a new one for every episode (:meth:`sample_goal`, :meth:`set_goal`)
+        self.conditioned = bool(g.get("conditioned", False))
+        if self.conditioned:
+            self.observation_groups = (*self.observation_groups, ("goal", 3))
         self.half_width = arena["half_width"]
         # ``arena.failure`` = false (CarReleased): leaving the arena ends nothing, as in the released code
         self.arena_failure = bool(arena.get("failure", True))
@@ -193,16 +197,48 @@ class CarTask:
         # x, y are unbounded (a terminal step may leave the arena, velocity noise is unbounded);
         # v, kappa get OBS_HEADROOM over the set-point limits for servo transients.
         o_hi = np.array([np.inf, np.inf, 1.0, 1.0, OBS_HEADROOM * dyn["v_limit"], OBS_HEADROOM * dyn["kappa_limit"]])
-        self.observation_space = spaces.Box(-o_hi, o_hi, dtype=np.float64)
+        o_lo = -o_hi
+        if self.conditioned:  # the goal's cos theta_g, sin theta_g and v_g
+            v_lo, v_hi = g["v_range"]
+            o_lo, o_hi = np.concatenate([o_lo, [-1.0, -1.0, v_lo]]), np.concatenate([o_hi, [1.0, 1.0, v_hi]])
+        self.observation_space = spaces.Box(o_lo, o_hi, dtype=np.float64)
+
+    def checked_goal(self, goal: Any) -> tuple[float, float]:
+        """``goal`` as (theta_g, v_g) floats; ValueError unless two finite numbers within ``goal.theta_range`` x
+        ``goal.v_range``."""
+        values = tuple(float(v) for v in np.asarray(goal, np.float64).reshape(-1))
+        if len(values) != 2 or not all(np.isfinite(values)):
+            raise ValueError(f"goal must be (theta_g, v_g), got {values}")
+        g = self.spec["goal"]
+        (th_lo, th_hi), (v_lo, v_hi) = g["theta_range"], g["v_range"]
+        if not (th_lo <= values[0] <= th_hi):
+            raise ValueError(f"goal theta_g={values[0]} outside [{th_lo}, {th_hi}]")
+        if not (v_lo <= values[1] <= v_hi):
+            raise ValueError(f"goal v_g={values[1]} outside [{v_lo}, {v_hi}]")
+        return values[0], values[1]
+
+    def sample_goal(self, rng: np.random.Generator) -> tuple[float, float]:
+        """A goal drawn uniformly from ``goal.theta_range`` x ``goal.v_range`` (a goal-conditioned task's
+        episode goal)."""
+        g = self.spec["goal"]
+        return float(rng.uniform(*g["theta_range"])), float(rng.uniform(*g["v_range"]))
+
+    def set_goal(self, goal: Any) -> None:
+        """Judge, observe and draw starts for ``goal`` from now on (validated as :meth:`checked_goal`)."""
+        self.goal = self.checked_goal(goal)
 
     def observe(self, physics: CarPhysics, rows: np.ndarray | None = None) -> np.ndarray:
         """Observations of env ``rows`` (default all) at the current state."""
         return self.observation(physics.curriculum_state(physics.state if rows is None else physics.state[rows]))
 
     def observation(self, cs: np.ndarray) -> np.ndarray:
-        """[x, y, cos theta, sin theta, v, kappa]."""
+        """[x, y, cos theta, sin theta, v, kappa], and [cos theta_g, sin theta_g, v_g] where goal-conditioned."""
         x, y, th, v, k = (cs[..., i] for i in (_X, _Y, _THETA, _V, _KAPPA))
-        return np.stack([x, y, numerics.cos(th), numerics.sin(th), v, k], axis=-1)
+        parts = [x, y, numerics.cos(th), numerics.sin(th), v, k]
+        if self.conditioned:
+            th_g = np.full_like(x, self.goal[0])
+            parts += [numerics.cos(th_g), numerics.sin(th_g), np.full_like(x, self.goal[1])]
+        return np.stack(parts, axis=-1)
 
     def is_success(self, cs: np.ndarray) -> np.ndarray:
         pos_tol, th_tol, v_tol = self.tol
