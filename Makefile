@@ -5,8 +5,10 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-# Debian packages for headless MuJoCo rendering (Mesa EGL); installed only where missing.
+# Debian packages for headless MuJoCo rendering (Mesa EGL) and for the test that renders the leaderboard's
+# HTML page in headless Chromium (tests/test_html_page.py); installed only where missing.
 GL_DEBS := libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0
+BROWSER_DEBS := chromium-headless-shell
 DEMO_OUT ?= runs/demo
 
 .PHONY: all setup demo test lint bench clean gl
@@ -14,9 +16,9 @@ DEMO_OUT ?= runs/demo
 all: test
 
 gl:
-	@missing=""; for p in $(GL_DEBS); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	@missing=""; for p in $(GL_DEBS) $(BROWSER_DEBS); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
 	if [ -n "$$missing" ]; then \
-	  echo "installing Debian packages for headless rendering:$$missing"; \
+	  echo "installing Debian packages for headless rendering and the HTML page's test:$$missing"; \
 	  if [ "$$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi; \
 	  $$SUDO apt-get update -q && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -q $$missing; \
 	fi
@@ -33,7 +35,7 @@ setup: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/barc-bench demo --out $(DEMO_OUT)
 
-test: $(STAMP)
+test: $(STAMP) gl  ## gl again: a .venv made before a package joined the lists gets it too
 	MUJOCO_GL=egl $(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 lint: $(STAMP)

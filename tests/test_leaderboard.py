@@ -1,6 +1,7 @@
 """Leaderboard page and statistics from hand-written fixture results (tests/fixtures/leaderboard_results)."""
 
 import random
+import re
 import shutil
 from pathlib import Path
 
@@ -10,7 +11,7 @@ from scipy import stats as sps
 
 import barc_bench  # noqa: F401
 from barc_bench.benchmark import stats
-from barc_bench.benchmark.page import build_page, write_leaderboard
+from barc_bench.benchmark.page import build_details, build_page, write_leaderboard
 from barc_bench.benchmark.results import latest, read_all
 from barc_bench.cli import main
 
@@ -24,8 +25,20 @@ def page() -> str:
     return build_page(read_all(FIXTURES))
 
 
+@pytest.fixture(scope="module")
+def details() -> str:
+    return build_details(read_all(FIXTURES))
+
+
+def _block(page: str, section: str) -> str:
+    """A section of the ranking page (``## Car (`id`)``) or of the details page (``## Car``)."""
+    found = re.search(rf"^## {re.escape(section)}[ \n]", page, re.M)
+    assert found, f"no section {section}"
+    return page[found.end() :].split("\n## ")[0]
+
+
 def _row(page: str, section: str, method: str) -> dict[str, str]:
-    block = page.split(f"## {section} ")[1].split("\n## ")[0]
+    block = _block(page, section)
     lines = [line for line in block.splitlines() if line.startswith("|")]
     header = [c.strip() for c in lines[0].strip("|").split("|")]
     for line in lines[2:]:
@@ -35,7 +48,7 @@ def _row(page: str, section: str, method: str) -> dict[str, str]:
     raise AssertionError(f"no row {method} in {section}")
 
 
-def test_mean_and_iqm_match_hand_computed_numbers(page):
+def test_mean_and_iqm_match_hand_computed_numbers(page, details):
     assert stats.mean(np.array(BARC_CAR)) == pytest.approx(4.82 / 5)
     assert stats.iqm(np.array(BARC_CAR)) == pytest.approx((0.96 + 0.97 + 0.99) / 3)  # middle three of five
     assert stats.iqm(np.arange(8.0)) == pytest.approx(np.mean([2, 3, 4, 5]))
@@ -44,16 +57,18 @@ def test_mean_and_iqm_match_hand_computed_numbers(page):
     assert row["Success mean [95% CI]"].startswith("0.964 [")
     assert row["Success IQM [95% CI]"].startswith("0.973 [")
     assert row["Solved"] == "4 of 5"
-    assert row["Frames to solve (median of solved)"] == "175,000"  # [1e5, 1.5e5, 2e5, 3e5]; seed 3 never solved
-    assert row["Iterations to solve (median of solved)"] == "9"  # [5, 8, 10, 15]
     assert row["Notes"] == "**unverified** (5 of 5 records)"  # the fixtures have no run folders to verify
+    more = _row(details, "Car", "barc")  # the times to solve are on the details page, beside the same count
+    assert more["Solved"] == "4 of 5"
+    assert more["Frames to solve (median of solved)"] == "175,000"  # [1e5, 1.5e5, 2e5, 3e5]; seed 3 never solved
+    assert more["Iterations to solve (median of solved)"] == "9"  # [5, 8, 10, 15]
     rnd = _row(page, "Car", "random")
     assert rnd["Success mean [95% CI]"].startswith("0.300 [") and rnd["Success IQM [95% CI]"].startswith("0.300 [")
-    assert rnd["Frames to solve (median of solved)"] == "—" and rnd["Solved"] == "0 of 5"
+    assert _row(details, "Car", "random")["Frames to solve (median of solved)"] == "—" and rnd["Solved"] == "0 of 5"
     quad = _row(page, "PlanarQuad", "barc")
     assert quad["Return mean [95% CI]"].startswith("876.0 [")
     assert quad["Return IQM [95% CI]"].startswith("933.3 [")  # (900 + 940 + 960) / 3
-    assert quad["Frames to solve (median of solved)"] == "150,000"
+    assert _row(details, "PlanarQuad", "barc")["Frames to solve (median of solved)"] == "150,000"
     dense = _row(page, "PlanarQuad", "none@PlanarQuadDense")
     assert dense["Return mean [95% CI]"].startswith("-610.0 [")
 
@@ -102,12 +117,14 @@ def test_aggregate_table(page):
 def test_page_is_idempotent_and_independent_of_line_order(tmp_path, page):
     d = tmp_path / "res"
     shutil.copytree(FIXTURES, d)
-    from barc_bench.benchmark.page import bound_digests
+    from barc_bench.benchmark.page import DETAILS_NAME, bound_digests
 
     a = write_leaderboard(d, tmp_path / "a.md").read_bytes()
+    more = (tmp_path / DETAILS_NAME).read_bytes()  # the details page, beside the ranking page
     b = write_leaderboard(d, tmp_path / "b.md").read_bytes()
     records = read_all(d)
     assert a == b == build_page(records, None, bound=bound_digests(records, d.parent.parent)).encode()
+    assert more == (tmp_path / DETAILS_NAME).read_bytes() == build_details(records, None).encode()
     lines = (d / "Car.jsonl").read_text().splitlines(keepends=True)
     rest = lines[1:]  # keep the superseded record first: only duplicates depend on order
     random.Random(0).shuffle(rest)
@@ -139,6 +156,7 @@ def test_committed_page_matches_committed_results():
     page = build_page(records, verified, bound=bound_digests(records, root.parent))
     assert (root / "README.md").read_text() == page
     assert "training checked by evaluation only" in page  # no committed run keeps its per-iteration states
+    assert (root / "details.md").read_text() == build_details(records, verified, bound=bound_digests(records, root))
 
 
 def test_committed_results_verify():
@@ -193,7 +211,7 @@ def _board(*groups: list[dict]) -> dict[str, list[dict]]:
 
 
 def _rows(page: str, section: str) -> list[dict[str, str]]:
-    block = page.split(f"## {section} ")[1].split("\n## ")[0]
+    block = _block(page, section)
     lines = [line for line in block.splitlines() if line.startswith("|")]
     header = [c.strip() for c in lines[0].strip("|").split("|")]
     return [dict(zip(header, [c.strip() for c in line.strip("|").split("|")], strict=True)) for line in lines[2:]]
@@ -273,22 +291,30 @@ def test_provenance_columns():
         )
         for s, f in enumerate([100, 300, 200, 400])
     ]
-    row = _rows(build_page(_board(recs)), "Car")[0]
+    row = _rows(build_details(_board(recs)), "Car")[0]
+    assert "Commit" not in _rows(build_page(_board(recs)), "Car")[0]  # provenance is on the details page only
     assert row["Frames (median)"] == "250"
     assert row["CPU-hours"] == "2.00 (Test CPU)"  # 4 x 1800 s
     assert row["Commit"] == "`0123456`, `0123456-dirty`"
     assert row["Date"] == "2026-01-01 to 2026-01-02"
     assert row["Runs"] == "[runs/Car/barc](runs/Car/barc)"  # relative to the page, leaderboard/README.md
-    one = _rows(build_page(_board(recs[:1])), "Car")[0]
+    one = _rows(build_details(_board(recs[:1])), "Car")[0]
     assert one["Runs"] == "[runs/Car/barc/seed0](runs/Car/barc/seed0)" and one["Date"] == "2026-01-01"
 
 
 def test_committed_page_links_resolve_to_run_folders():
-    import re
-
     root = Path(__file__).resolve().parent.parent / "leaderboard"
-    links = re.findall(r"\]\(((?!https?://)[^)]+)\)", (root / "README.md").read_text())
+    links = re.findall(r"\]\(((?!https?://)[^)]+)\)", (root / "details.md").read_text())
+    links = [x for x in links if x != "README.md"]
     assert links and all((root / link).is_dir() for link in links), [x for x in links if not (root / x).is_dir()]
+    # the ranking page links its companions, and each task's section of the details page
+    links = re.findall(r"\]\(((?!https?://)[^)]+)\)", (root / "README.md").read_text())
+    assert {"details.md", "index.html"} <= set(links)
+    details = (root / "details.md").read_text()
+    for link in links:
+        path, _, anchor = link.partition("#")
+        assert (root / path).is_file(), link
+        assert not anchor or re.search(rf"^## {anchor}$", details, re.M | re.I), link
 
 
 def test_paper_column_comes_from_the_task_files():
@@ -296,11 +322,12 @@ def test_paper_column_comes_from_the_task_files():
 
     board = _board(_seeds("Car", "barc", [1.0] * 5), _seeds("Car", "random", [0.3] * 5))
     board |= _board(_seeds("CarReleased", "barc", [1.0] * 5), _seeds("CarWideControl", "barc", [1.0] * 5))
-    page = build_page(board)
+    page = build_details(board)  # the paper's statements are on the details page
     car = load_spec("Car")["paper"]
     for method in ("barc", "random"):
         assert _row(page, "Car", method)[f"Paper ({car['metric']})"] == car["methods"][method]
-    assert car["reference"] in page.split("## Car ")[1].split("\n## ")[0]
+    assert car["reference"] in _block(page, "Car")
+    assert not any(c.startswith("Paper") for c in _row(build_page(board), "Car", "barc"))
     # CarReleased shows Car's statements (same_as) with its own note; CarWideControl has none
     released = paper_claims(load_spec("CarReleased"))
     assert released["methods"] == car["methods"] and released["note"] == load_spec("CarReleased")["paper"]["note"]
@@ -315,14 +342,14 @@ def test_to_solve_medians_count_solved_seeds_only():
     recs = [_rec("Car", "barc", s, 0.5) for s in range(5)]
     recs[1] |= solved
     recs[3] |= {"iterations_to_solve": 20, "frames_to_solve": 3000}
-    page = build_page(_board(recs, _seeds("Car", "none", [0.0] * 5)))
+    page = build_details(_board(recs, _seeds("Car", "none", [0.0] * 5)))
     row = _row(page, "Car", "barc")
     assert row["Solved"] == "2 of 5"
     assert row["Iterations to solve (median of solved)"] == "15"
     assert row["Frames to solve (median of solved)"] == "2,000"
     assert _row(page, "Car", "none")["Iterations to solve (median of solved)"] == "—"
     # nothing solved in a table: no to-solve columns at all
-    row = _row(build_page(_board(_seeds("Car", "none", [0.0] * 5))), "Car", "none")
+    row = _row(build_details(_board(_seeds("Car", "none", [0.0] * 5))), "Car", "none")
     assert row["Solved"] == "0 of 5" and not any("to solve" in c for c in row)
     assert stats.median_of_solved([None, 3, None, 1]) == (2.0, 2) and stats.median_of_solved([None]) == (None, 0)
 
@@ -373,13 +400,15 @@ def test_outside_agents_render_with_declared_compute():
     url = "https://example.org/my-agent"
     ext = [_external("Car", "my-agent", s, 0.9, url, 1.25) for s in range(5)]
     commit = [_external("Car", "their_ppo", s, 0.1, "abcdef0123456789abcdef0123456789abcdef01", None) for s in range(5)]
-    page = build_page(_board(ext, commit, _seeds("Car", "barc", [0.5] * 5)))
+    board = _board(ext, commit, _seeds("Car", "barc", [0.5] * 5))
+    page, more = build_page(board), build_details(board)
     row = _row(page, "Car", "my-agent")
     assert row["Rank"] == "1" and row["Solved"] == "—"
+    row = _row(more, "Car", "my-agent")
     assert row["Frames (median)"] == "3,000,000 (declared)"  # median of 1e6 .. 5e6
     assert row["CPU-hours"] == "6.25 (declared)" and row["Runs"] == f"[{url}]({url})"
     assert row["Paper (success)"] == "—"  # the paper has no statement for an outside agent
-    other = _row(page, "Car", "their_ppo")
+    other = _row(more, "Car", "their_ppo")
     assert other["CPU-hours"] == "— (declared)" and other["Runs"] == "`abcdef012345`"
     assert f"- `my-agent`: outside agent, policy format `onnx`, source [{url}]({url})" in page
     # unknown names never crash the descriptions
@@ -406,6 +435,7 @@ def test_rebuild_is_byte_identical_and_order_free():
     random.Random(1).shuffle(shuffled)
     b = build_page(dict(reversed(_board(shuffled).items()))).encode()
     assert a == b == build_page(_board(recs)).encode()
+    assert build_details(_board(recs)) == build_details(dict(reversed(_board(shuffled).items())))
 
 
 def test_only_methods_with_every_protocol_seed_are_ranked():

@@ -11,6 +11,7 @@ counts from 0.
 from __future__ import annotations
 
 import argparse
+import errno
 import sys
 from collections.abc import Callable, Sequence
 
@@ -180,6 +181,9 @@ def build_parser() -> argparse.ArgumentParser:
 _ARGV: list[str] = []  # the command line main() parsed
 
 
+_WRITE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EIO, errno.EFBIG}  # writes that fail, no path
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     _ARGV[:] = sys.argv[1:] if argv is None else list(argv)  # to re-run this command in a pinned process
@@ -192,6 +196,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, KeyError, FileNotFoundError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         print(f"barc-bench {args.command}: error: {msg}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a path the command cannot read or write (a folder given for a file, a full disk)
+        if exc.filename is None and exc.errno not in _WRITE_ERRNOS:
+            raise
+        where = f"{exc.filename}: " if exc.filename is not None else "cannot write its output: "
+        print(f"barc-bench {args.command}: error: {where}{exc.strerror}", file=sys.stderr)
         return 2
 
 

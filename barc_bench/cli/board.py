@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from barc_bench.cli import ITERATION_HELP, command
+from barc_bench.cli import ITERATION_HELP, Runner, command
 
 
 @command("publish", "copy a finished run folder for the leaderboard: config, log, first, solving and final policies")
@@ -101,26 +101,35 @@ def _submit(p: argparse.ArgumentParser):
     return run
 
 
-@command("leaderboard", "rebuild the leaderboard page from the result records")
-def _leaderboard(p: argparse.ArgumentParser):
+@command("leaderboard", "rebuild the leaderboard pages (Markdown, details, HTML) and figures from the result records")
+def _leaderboard(p: argparse.ArgumentParser) -> Runner:
     p.add_argument(
         "--results-dir", help="folder of <task name>.jsonl files (default: ./leaderboard/results of the project here)"
     )
     p.add_argument(
         "--out",
-        help="page to write (default: leaderboard/README.md, only from the default results; "
-        "with --results-dir, --out is required)",
+        help="ranking page to write (default: leaderboard/README.md, only from the default results; "
+        "with --results-dir, --out is required); details.md, index.html and figures/board_<task>.png go beside it",
     )
 
     def run(args: argparse.Namespace) -> int:
-        from barc_bench.benchmark.page import write_leaderboard
+        from barc_bench.benchmark.html import write_html
+        from barc_bench.benchmark.page import DETAILS_NAME, HTML_NAME, write_leaderboard
         from barc_bench.benchmark.scoring import default_results_dir
+        from barc_bench.benchmark.taskplots import FIGURES_DIR, figure_file, read_figures
+        from barc_bench.viz.board import write_figures
 
         if args.results_dir and not args.out:
             raise ValueError("--results-dir needs --out: the default page is built from the default results only")
         results = args.results_dir or default_results_dir()
         out = write_leaderboard(results, args.out or default_results_dir().parent / "README.md")
-        print(f"leaderboard: {out}")
+        html = write_html(results, out.parent / HTML_NAME)
+        figures = read_figures(results)
+        write_figures(figures, out.parent, {f.task: figure_file(f.task) for f in figures})
+        print(
+            f"leaderboard: {out}, {out.parent / DETAILS_NAME}, {html}, "
+            f"{len(figures)} figure(s) in {out.parent / FIGURES_DIR}"
+        )
         return 0
 
     return run

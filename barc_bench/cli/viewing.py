@@ -54,6 +54,9 @@ def _video(p: argparse.ArgumentParser):
     def run(args: argparse.Namespace) -> int:
         if (args.run_dir is None) == (args.published is None):
             raise ValueError("give a run folder or --published TASK METHOD SEED (one of them)")
+        from barc_bench.viz.watch import video_suffix
+
+        video_suffix(args.out)  # before any rollout
         run_dir, iteration = args.run_dir, args.iteration
         if run_dir is not None and Path(run_dir).is_file():
             from barc_bench.viz.video import FilePolicy

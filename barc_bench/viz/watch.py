@@ -52,6 +52,17 @@ def write_video(
     return str(path), outcomes
 
 
+VIDEO_SUFFIXES = (".mp4", ".gif", ".webm", ".mkv", ".avi", ".mov")  # what ffmpeg writes from the file name
+
+
+def video_suffix(out: str, flag: str = "--out") -> str:
+    """The suffix of video file ``out``; ValueError unless ffmpeg can tell the format from it."""
+    suffix = Path(out).suffix.lower()
+    if suffix not in VIDEO_SUFFIXES:
+        raise ValueError(f"{flag} {out!r} is not a video file name: end it in one of {list(VIDEO_SUFFIXES)}")
+    return suffix
+
+
 def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
@@ -61,6 +72,12 @@ def view(run_dir: str | None, task: str | None, iteration: int | None, episodes:
     viewer; without a display, write a video of the run instead (a random policy: exit status 2)."""
     if (run_dir is None) == (task is None):
         raise ValueError("give a run folder or --task ID (one of them)")
+    if task is not None:
+        from barc_bench.spec import load_spec
+
+        load_spec(task)  # an unknown id fails here, naming the known ones, display or not
+    if video_out is not None:
+        video_suffix(video_out, "--video-out")
     if has_display():
         return _watch(run_dir, task, iteration, episodes)
     if run_dir is None:
