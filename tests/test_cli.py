@@ -217,3 +217,33 @@ def test_progress_bar_on_a_terminal_lines_otherwise(capsys):
     captured = capsys.readouterr()
     assert captured.out == "above the bar\n" and "not printed" not in captured.out + captured.err
     assert "2/2" in captured.err and "outcome=success" in captured.err
+
+
+RUN = str(Path(__file__).resolve().parents[1] / "leaderboard" / "runs" / "Car" / "barc" / "seed0")
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["log-csv", RUN, "--out", "{tmp}"], "barc-bench log-csv: error: {tmp}: Is a directory"),
+        (["log-csv", RUN, "--out", "/dev/full"], "barc-bench log-csv: error: cannot write its output: No space left"),
+        (["video", RUN, "--out", "{tmp}/x.txt"], "--out '{tmp}/x.txt' is not a video file name: end it in one of"),
+        (["view", "--task", "barc_bench/Nope-v0"], "barc-bench view: error: unknown task 'barc_bench/Nope-v0'"),
+        (["view", "--task", "barc_bench/Car-v0", "--video-out", "v.png"], "--video-out 'v.png' is not a video file"),
+    ],
+)
+def test_bad_output_paths_and_names_end_in_one_line(argv, message, tmp_path, capsys):
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert message.replace("{tmp}", str(tmp_path)) in err and len(err.splitlines()) == 1, err
+
+
+def test_tensorboard_on_a_file_is_one_line_and_leaves_no_run_folder(tmp_path, capsys):
+    (tmp_path / "afile").write_text("mine")
+    out = tmp_path / "run"
+    argv = ["train", "--task", "barc_bench/Car-v0", "--curriculum", "none", "--seeds", "0", "--out", str(out)]
+    assert main([*argv, "--max-iters", "1", "--tensorboard", str(tmp_path / "afile")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("barc-bench train: error: ") and "Not a directory" in err and len(err.splitlines()) == 1
+    assert (tmp_path / "afile").read_text() == "mine" and not out.exists()

@@ -132,6 +132,23 @@ def test_page_is_idempotent_and_independent_of_line_order(tmp_path, page):
     assert write_leaderboard(d, tmp_path / "c.md").read_bytes() == a
 
 
+def test_a_killed_page_write_leaves_no_temp_file_after_the_next_write(tmp_path):
+    """A write killed between its temporary file and the rename leaves ``.<page>.barc-bench-*.tmp``; the next
+    write of the pages removes it (and nothing of anyone else's)."""
+    from barc_bench.benchmark.html import write_html
+
+    d = tmp_path / "res"
+    shutil.copytree(FIXTURES, d)
+    stale = [tmp_path / ".README.md.barc-bench-k1ll3d.tmp", tmp_path / ".index.html.barc-bench-x.tmp"]
+    mine = [tmp_path / ".README.md.mine.tmp", tmp_path / "notes.tmp"]
+    for p in stale + mine:
+        p.write_text("partial")
+    write_leaderboard(d, tmp_path / "README.md")
+    write_html(d, tmp_path / "index.html")
+    assert [p for p in stale if p.exists()] == [] and all(p.read_text() == "partial" for p in mine)
+    assert sorted(p.name for p in tmp_path.glob(".*barc-bench*")) == []
+
+
 def test_no_results_yet_and_cli(tmp_path, capsys):
     empty = tmp_path / "empty"
     empty.mkdir()

@@ -47,6 +47,7 @@ from barc_bench.benchmark.page import (
     n_test_starts,
     paper_lines,
     protocol_line,
+    remove_stale_temps,
     task_rows,
 )
 from barc_bench.benchmark.provenance import DASH, PAGE_DIR
@@ -388,5 +389,6 @@ def write_html(results_dir: str | Path, out: str | Path) -> Path:
     """Read ``results_dir`` (raises ResultsError on a malformed line) and write the HTML page to ``out``."""
     records, verified, bound = load_board(results_dir)
     out = Path(out)
+    remove_stale_temps(out)
     atomic_write_bytes(out, build_html(records, verified, bound=bound).encode())
     return out

@@ -57,7 +57,7 @@ from barc_bench.benchmark.provenance import (  # noqa: F401 (EXTERNAL re-exporte
 from barc_bench.benchmark.ranking import CONFIDENCE, _fmt, _interval, _table, method_key, ranked
 from barc_bench.benchmark.results import latest, read_all
 from barc_bench.curricula import CURRICULA
-from barc_bench.experiment.checkpoint import atomic_write_bytes
+from barc_bench.experiment.checkpoint import TEMP_MARK, atomic_write_bytes
 from barc_bench.spec import TaskSpec, load_spec, paper_claims
 
 UNRANKED = "unranked"  # the rank cell of a method short of the protocol's seeds
@@ -445,6 +445,16 @@ def write_leaderboard(results_dir: str | Path, out: str | Path) -> Path:
     if out.is_dir():
         raise ValueError(f"{out} is a folder; the page needs a file name, e.g. {out / 'README.md'}")
     records, verified, bound = load_board(results_dir)
+    remove_stale_temps(out.parent / DETAILS_NAME, out)
     atomic_write_bytes(out.parent / DETAILS_NAME, build_details(records, verified, bound=bound).encode())
     atomic_write_bytes(out, build_page(records, verified, bound=bound).encode())
     return out
+
+
+def remove_stale_temps(*pages: Path) -> list[Path]:
+    """Delete the temporary files a killed write of ``pages`` left beside them (``atomic_write_bytes``'s
+    ``.<name>.barc-bench-*.tmp``, never a file of anyone else); returns them."""
+    stale = [p for page in pages for p in Path(page).parent.glob(f".{Path(page).name}{TEMP_MARK}*.tmp")]
+    for p in stale:
+        p.unlink(missing_ok=True)
+    return stale
