@@ -17,6 +17,11 @@ Usage::
     python studies/reference/experiments.py list
     python studies/reference/experiments.py run --root /work/runs/reference --only car_reference [--seeds 0-7]
     python studies/reference/experiments.py status --root /work/runs/reference
+    python studies/reference/experiments.py publish --root /work/runs/reference --only car_reference
+
+``publish`` puts finished jobs on the board the benchmark's one way (:func:`barc_bench.benchmark.publish.publish`)
+into ``leaderboard/runs/reference/<Task>/<method>``, where the claims read them (``runs = "runs/reference"`` in
+``barc_bench/paper/barc.toml``); a job with a seed still training is refused whole.
 """
 
 from __future__ import annotations
@@ -73,9 +78,29 @@ def status(root: Path) -> list[str]:
     return lines
 
 
+REPO = Path(__file__).resolve().parents[2]
+
+
+def publish(names: list[str], root: Path, repo: Path = REPO) -> int:
+    """Publish the finished jobs ``names`` from ``root`` onto the board (config, log and the published policies
+    of every seed, one record per final policy; then verify and rebuild the page). Refuses a job with a seed
+    still training. Returns the number of records that do not verify."""
+    from barc_bench.benchmark.publish import is_finished
+    from barc_bench.benchmark.publish import publish as publish_jobs
+
+    jobs = []
+    for name in names:
+        job = JOBS[name]
+        open_seeds = [s for s in job.seed_list() if not is_finished(job.run_dir(root, s))]
+        if open_seeds:
+            raise SystemExit(f"{name}: seeds {open_seeds} have not finished (under {root}); nothing published")
+        jobs.append(job)
+    return publish_jobs(jobs, root, repo / "leaderboard", "runs/reference", repo)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("action", choices=["list", "run", "status"])
+    ap.add_argument("action", choices=["list", "run", "status", "publish"])
     ap.add_argument("--only", nargs="*", help="job names (default: all, in order)")
     ap.add_argument("--seeds", type=seeds_arg, help="a subset of the jobs' seeds, e.g. 0-7 (default: all of them)")
     ap.add_argument("--root", type=Path, default=Path("/work/runs/reference"))
@@ -87,6 +112,10 @@ def main() -> int:
     if args.action == "status":
         print("\n".join(status(args.root)))
         return 0
+    if args.action == "publish":
+        if not args.only:
+            ap.error("publish takes --only JOB [JOB ...]: the finished jobs to put on the board")
+        return 1 if publish(names, args.root) else 0
     from barc_bench.benchmark.publish import is_finished
 
     commands = {}
