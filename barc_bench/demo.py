@@ -6,7 +6,10 @@ from __future__ import annotations
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from barc_bench.experiment.logrow import LogRow
 
 DEMO_MARKER = ".barc-bench-demo"  # written into a demo folder; --fresh deletes only folders that hold it
 DEMO_LOCK = ".demo.lock"  # flock of the demo writing the folder; --fresh takes it before deleting anything
@@ -109,7 +112,7 @@ def _delete_unheld(out: Path) -> None:
             lock.release()
 
 
-def _train(d: Demo) -> tuple[list[Path], list[list[dict]]]:
+def _train(d: Demo) -> tuple[list[Path], list[list[LogRow]]]:
     from barc_bench.experiment.runner import Population, RunConfig, population_dirs
 
     runs = population_dirs(d.out / "run", d.seeds)
@@ -174,7 +177,7 @@ def _render_published(d: Demo) -> tuple[Any, str, list[str]] | None:
     return published, video, outcomes
 
 
-def _report(d: Demo, records: list[dict], logs: list[list[dict]], short: tuple, published: tuple | None) -> None:
+def _report(d: Demo, records: list[dict], logs: list[list[LogRow]], short: tuple, published: tuple | None) -> None:
     print("demo: done.")
     print(f"demo: learning curve {d.out / 'curve.png'}")
     for rec in records:

@@ -33,6 +33,9 @@ class TaskLogic(Protocol):
 
     States are curriculum states, rows ``(k, len(state_names))`` in the kind's layout."""
 
+    def __init__(self, spec: TaskSpec, goal: Any = None) -> None:
+        """How :meth:`TaskKind.task_class` builds one: for ``spec`` and ``goal`` (None: the spec's own)."""
+
     # Its data, read-only members (plain attributes in a task class):
 
     @property

@@ -132,6 +132,15 @@ def test_sb3_agent_scores_verifies_and_submits(sb3_policy, tmp_path, monkeypatch
     assert len(read_verified(board / "results")["PlanarQuad.jsonl"]) == 1
     assert submit([results], board, tmp_path, out=lambda s: None) == 0  # again: already there, nothing added
     assert len(read_results(board / "results" / "PlanarQuad.jsonl")) == 1
+
+    # on the board the agent is apart from our runs, and its video renders from its submitted policy file
+    from barc_bench.benchmark.published import published_agent, published_runs
+
+    assert published_runs("PlanarQuad", board=board) == []
+    assert published_agent("PlanarQuad", "my-ppo", 0, board=board)["policy_sha256"] == rec["policy_sha256"]
+    video = tmp_path / "agent.mp4"
+    argv = ["video", "--published", "PlanarQuad", "my-ppo", "0", "--board", str(board), "--out", str(video)]
+    assert main([*argv, "--max-steps", "3", "--width", "64", "--height", "64"]) == 0 and video.stat().st_size > 0
     if not hasattr(page, "is_external"):
         pytest.skip("this checkout's leaderboard page predates outside-agent rows")
     text = page.write_leaderboard(board / "results", tmp_path / "README.md").read_text()

@@ -14,23 +14,39 @@ success and return bit for bit on any x86-64 CPU.
 from __future__ import annotations
 
 import datetime as _dt
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, TypedDict, get_args
 
 import numpy as np
 
-from barc_bench.benchmark.results import (
-    EXTERNAL,
-    EXTERNAL_FIELDS,
-    ResultsError,
-    is_agent_method,
-    validate_record,
-)
+from barc_bench.benchmark.record import EXTERNAL, EXTERNAL_FIELDS, AgentRecord, ResultsError, is_agent_method
+from barc_bench.benchmark.results import validate_record
 
 Policy = Callable[[np.ndarray], np.ndarray]
 # the fields of a record that evaluate_agent derives (the rest are provenance or the submitter's declaration)
-EVALUATION_FIELDS = ("task", "seed", "goal", "success_rate", "mean_return", "n_test_starts", "solved")
+EvaluationField = Literal["task", "seed", "goal", "success_rate", "mean_return", "n_test_starts", "solved"]
+EVALUATION_FIELDS: tuple[EvaluationField, ...] = get_args(EvaluationField)
+# what rederive_agent compares: the name, the curriculum, the evaluation fields and the policy file's hash
+_REDERIVED: tuple[Literal["method", "curriculum", EvaluationField, "policy_sha256"], ...] = (
+    "method",
+    "curriculum",
+    *EVALUATION_FIELDS,
+    "policy_sha256",
+)
+
+
+class Evaluation(TypedDict):
+    """What :func:`evaluate_agent` returns: the record fields of :data:`EVALUATION_FIELDS` (their meaning:
+    :class:`~barc_bench.benchmark.record.Record`)."""
+
+    task: str
+    seed: int
+    goal: list[float] | None
+    success_rate: float
+    mean_return: float
+    n_test_starts: int
+    solved: bool
 
 
 def _agent_task(task_id: str) -> Any:
@@ -44,7 +60,7 @@ def _agent_task(task_id: str) -> Any:
     return spec
 
 
-def evaluate_agent(policy: Policy | str | Path, task_id: str, seed: int) -> dict[str, Any]:
+def evaluate_agent(policy: Policy | str | Path, task_id: str, seed: int) -> Evaluation:
     """Score ``policy`` on the protocol of ``task_id`` for protocol seed ``seed``.
 
     ``policy`` maps a batch of observations (N, obs_dim) to actions (N, act_dim), numpy, deterministically; or it
@@ -108,7 +124,7 @@ def build_agent_record(
     source: str,
     frames: int,
     cpu_hours: float | None = None,
-) -> dict[str, Any]:
+) -> AgentRecord:
     """Evaluate a ``barc-bench-mlp-v1`` file and return its validated outside-agent record (nothing written).
 
     ``frames`` (environment frames of training) and ``cpu_hours`` are the submitter's declaration, recorded as
@@ -126,7 +142,7 @@ def build_agent_record(
     if cpu_hours is not None and not (np.isfinite(cpu_hours) and cpu_hours >= 0):
         raise ValueError(f"declared CPU-hours must be a non-negative number, got {cpu_hours!r}")
     policy = load_mlp(policy_file)
-    record = {
+    record: AgentRecord = {
         "schema": "barc-bench-result-v1",
         "curriculum": EXTERNAL,
         "method": method,
@@ -143,7 +159,8 @@ def build_agent_record(
         "machine": machine(),
         "timestamp": _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
     }
-    return validate_record(record, f"record of {policy_file}")
+    validate_record(record, f"record of {policy_file}")
+    return record
 
 
 def evaluate_agent_file(
@@ -155,7 +172,7 @@ def evaluate_agent_file(
     frames: int,
     cpu_hours: float | None = None,
     results_dir: str | Path | None = None,
-) -> tuple[dict[str, Any], Path]:
+) -> tuple[AgentRecord, Path]:
     """:func:`build_agent_record` appended to ``results_dir`` (default ``./results``); (record, results file)."""
     from barc_bench.benchmark.results import append_record
     from barc_bench.benchmark.scoring import refuse_board, user_results_dir
@@ -165,13 +182,13 @@ def evaluate_agent_file(
     return record, append_record(folder, record)
 
 
-def policy_file_path(record: dict[str, Any], root: Path) -> Path:
+def policy_file_path(record: AgentRecord, root: Path) -> Path:
     """The record's policy file; a relative ``agent.policy_file`` starts from ``root``."""
     path = Path(record["agent"]["policy_file"])
     return path if path.is_absolute() else root / path
 
 
-def rederive_agent(record: dict[str, Any], root: Path) -> tuple[dict[str, Any] | None, list[str], list[str]]:
+def rederive_agent(record: AgentRecord, root: Path) -> tuple[AgentRecord | None, list[str], Sequence[str]]:
     """(fresh record or None, problems, keys that differ) of an outside agent's record, as
     :func:`barc_bench.benchmark.verify.rederive` for ours: the file's hash, then a fresh evaluation compared
     field by field (success and return exactly)."""
@@ -192,5 +209,5 @@ def rederive_agent(record: dict[str, Any], root: Path) -> tuple[dict[str, Any] |
     except (ResultsError, ValueError) as exc:
         return None, [f"re-evaluation failed: {exc}"], []
     fresh["agent"] = dict(agent)
-    keys = [k for k in ("method", "curriculum", *EVALUATION_FIELDS, "policy_sha256") if record[k] != fresh[k]]
+    keys = [k for k in _REDERIVED if record[k] != fresh[k]]
     return fresh, [f"{key}: recorded {record[key]!r}, re-derived {fresh[key]!r}" for key in keys], keys

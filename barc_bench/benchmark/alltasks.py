@@ -3,19 +3,23 @@ records, with a bootstrap stratified by task."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from barc_bench.benchmark import stats
 from barc_bench.benchmark.ranking import CONFIDENCE, _fmt, _table, method_key, ranked
 
+# task name -> method -> its latest records (read as mappings: the page shows records it has not validated too)
+ByTask = Mapping[str, Mapping[str, Sequence[Mapping[str, Any]]]]
 
-def compared_tasks(by_task: dict[str, dict[str, list[dict[str, Any]]]]) -> tuple[list[str], list[str]]:
+
+def compared_tasks(by_task: ByTask) -> tuple[list[str], list[str]]:
     """(methods, tasks) of the all-tasks comparison: the methods with records on two or more tasks and the tasks
     where each of them has records; while fewer than two such tasks remain, the method with the fewest tasks
     (the last in method order among equals) leaves."""
     tasks_of: dict[str, set[str]] = {}
-    for task, methods in by_task.items():
-        for m in methods:
+    for task, by_method in by_task.items():
+        for m in by_method:
             tasks_of.setdefault(m, set()).add(task)
     methods = sorted((m for m, ts in tasks_of.items() if len(ts) >= 2), key=method_key)
 
@@ -29,7 +33,7 @@ def compared_tasks(by_task: dict[str, dict[str, list[dict[str, Any]]]]) -> tuple
     return (methods, tasks) if len(tasks) >= 2 else ([], [])
 
 
-def aggregate(by_task: dict[str, dict[str, list[dict[str, Any]]]]) -> list[dict[str, str]]:
+def aggregate(by_task: ByTask) -> list[dict[str, str]]:
     """Across the tasks of :func:`compared_tasks`, per compared method: success mean and IQM over its runs, with
     intervals from the bootstrap stratified by task (runs are resampled within each task), ranked by the mean
     with the rule of the task tables."""
@@ -57,7 +61,7 @@ def aggregate(by_task: dict[str, dict[str, list[dict[str, Any]]]]) -> list[dict[
     return rows
 
 
-def aggregate_section(by_task: dict[str, dict[str, list[dict[str, Any]]]]) -> list[str]:
+def aggregate_section(by_task: ByTask) -> list[str]:
     rows = aggregate(by_task)
     if not rows:
         return []

@@ -25,6 +25,7 @@ ALPHA = 0.05  # the level of every test
 POWER = 0.8  # a test with less power than this at the stated alternative cannot tell: "inconclusive"
 POWER_DRAWS = 2000  # Monte Carlo draws of the ordering test's power
 POWER_SEED = 20190520
+Scores = Sequence[float] | np.ndarray  # one number per seed (an array is read as its values)
 
 
 def clopper_pearson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
@@ -97,7 +98,7 @@ def range_verdict(lo: float, hi: float, low: float, high: float, tolerance: floa
 
 
 # -- orderings ---------------------------------------------------------------------------------------------
-def probability_of_improvement(x: Sequence[float], y: Sequence[float]) -> float:
+def probability_of_improvement(x: Scores, y: Scores) -> float:
     """P(X > Y) + P(X = Y) / 2 over all pairs of a seed of X and a seed of Y (rliable's, for one task)."""
     a, b = np.asarray(x, float)[:, None], np.asarray(y, float)[None, :]
     return float(((a > b).sum() + 0.5 * (a == b).sum()) / (a.size * b.size))
@@ -120,7 +121,8 @@ def holm(pvalues: Sequence[float]) -> list[float]:
     for rank, i in enumerate(order):
         running = max(running, min(1.0, (len(p) - rank) * p[i]))
         adjusted[i] = running
-    return adjusted.tolist()
+    out: list[float] = adjusted.tolist()
+    return out
 
 
 def ordering_power(n: int, m: int, improvement: float = 0.9, tests: int = 1) -> float:
@@ -176,7 +178,8 @@ def log_rank(times: Sequence[Sequence[float]], solved: Sequence[Sequence[bool]])
     return float(chi2.sf(stat, k - 1))
 
 
-def performance_profile(scores: Sequence[float], thresholds: Sequence[float]) -> np.ndarray:
+def performance_profile(scores: Scores, thresholds: Scores) -> np.ndarray:
     """The fraction of seeds whose score exceeds each threshold (rliable's run-score distribution)."""
     s = np.asarray(scores, float)[:, None]
-    return (s > np.asarray(thresholds, float)[None, :]).mean(axis=0)
+    fractions: np.ndarray = (s > np.asarray(thresholds, float)[None, :]).mean(axis=0)
+    return fractions

@@ -26,7 +26,7 @@ def method_name(curriculum: str, train: TaskSpec, bench: TaskSpec) -> str:
 
 
 @functools.cache
-def _protocol_count(task_id: str, goal: tuple | None) -> int:
+def _protocol_count(task_id: str, goal: tuple[float, ...] | None) -> int:
     from barc_bench.envs.core import task_class
 
     spec = load_spec(task_id)

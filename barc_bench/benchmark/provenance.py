@@ -4,6 +4,7 @@ run folders or an outside agent's source), for the page (:mod:`barc_bench.benchm
 from __future__ import annotations
 
 import posixpath
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -13,7 +14,7 @@ EXTERNAL = "external"  # ``curriculum`` of a record from an outside agent
 DASH = "—"
 
 
-def is_external(record: dict[str, Any]) -> bool:
+def is_external(record: Mapping[str, Any]) -> bool:
     """Whether a record is an outside agent's (``curriculum`` "external" or an ``agent`` block)."""
     return record.get("curriculum") == EXTERNAL or isinstance(record.get("agent"), dict)
 
@@ -42,16 +43,16 @@ def _short_commit(commit: Any) -> str:
     )
 
 
-def declared(record: dict[str, Any]) -> dict[str, Any]:
+def declared(record: Mapping[str, Any]) -> dict[str, Any]:
     return (record.get("agent") or {}).get("declared") or {}
 
 
-def _frames(record: dict[str, Any]) -> float | None:
+def _frames(record: Mapping[str, Any]) -> float | None:
     """Training frames: the run log's, or an outside agent's declaration."""
     return declared(record).get("frames") if is_external(record) else record.get("total_frames")
 
 
-def _hours(record: dict[str, Any]) -> float | None:
+def _hours(record: Mapping[str, Any]) -> float | None:
     """Training hours: the run log's wall time / 3600, or an outside agent's declared CPU-hours."""
     if is_external(record):
         return declared(record).get("cpu_hours")
@@ -59,7 +60,7 @@ def _hours(record: dict[str, Any]) -> float | None:
     return None if wall is None else wall / 3600
 
 
-def _run_folders(records: list[dict[str, Any]], page_dir: str) -> str:
+def _run_folders(records: Sequence[Mapping[str, Any]], page_dir: str) -> str:
     """Links to the run folders (the parent folder when several seeds' folders share it; absolute paths only
     named) and to outside agents' sources (a link for a URL, else the first 12 characters, a commit)."""
     cells: list[str] = []
@@ -75,17 +76,18 @@ def _run_folders(records: list[dict[str, Any]], page_dir: str) -> str:
     return ", ".join(cells) or DASH
 
 
-def provenance(records: list[dict[str, Any]], page_dir: str = PAGE_DIR) -> dict[str, str]:
+def provenance(records: Sequence[Mapping[str, Any]], page_dir: str = PAGE_DIR) -> dict[str, str]:
     """The provenance cells of one row: Frames (median over seeds), CPU-hours (sum over seeds, with the CPU
     models), Commit, Date (first to last evaluation) and Runs (links). Outside agents' frames and hours are
     their declarations, marked "(declared)"; a value some record lacks is a dash."""
     mark = " (declared)" if any(is_external(r) for r in records) else ""
-    frames = [_frames(r) for r in records]
-    frames_cell = DASH if None in frames else f"{float(np.median(frames)):,.0f}"
-    hours = [_hours(r) for r in records]
-    hours_cell = DASH if None in hours else f"{sum(hours):.2f}"
+    frames = [f for r in records if (f := _frames(r)) is not None]
+    frames_cell = DASH if len(frames) < len(records) else f"{float(np.median(frames)):,.0f}"
+    hours = [h for r in records if (h := _hours(r)) is not None]
+    all_hours = len(hours) == len(records)
+    hours_cell = DASH if not all_hours else f"{sum(hours):.2f}"
     cpus = sorted({str(r["machine"]["cpu_model"]) for r in records if not is_external(r) and r.get("machine")})
-    if cpus and None not in hours:
+    if cpus and all_hours:
         hours_cell += f" ({', '.join(cpus)})"
     commits = sorted({_short_commit(r.get("git_commit")) for r in records})
     dates = sorted({str(r["timestamp"])[:10] for r in records if r.get("timestamp")})

@@ -16,17 +16,18 @@ from __future__ import annotations
 import hashlib
 import json
 import shutil
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
-from typing import Any
 
 from barc_bench.benchmark.protocol import benchmark_task
+from barc_bench.benchmark.record import Record, is_agent_record, run_record
 from barc_bench.experiment.job import Job
+from barc_bench.experiment.logrow import LogRow
 from barc_bench.experiment.rundir import policy_path, published_iterations, read_config, read_log
 from barc_bench.spec import load_spec
 
 
-def is_finished(run_dir: Path, rows: list[dict[str, Any]] | None = None) -> bool:
+def is_finished(run_dir: Path, rows: Sequence[LogRow] | None = None) -> bool:
     """Whether the run has spent its budget or stopped solved (the runner's own rule)."""
     from barc_bench.experiment.runconfig import stops  # imports torch: only when a run folder is read
 
@@ -44,13 +45,18 @@ def publish_runs(
     dest: str | Path,
     root: Path,
     say: Callable[[str], object] = print,
-) -> list[dict[str, Any]]:
+) -> list[Record]:
     """Steps 1 and 2 of the module docstring for the seeds of ``jobs`` trained under ``out``; records name their
     run folder relative to ``root`` (absolute outside it). Returns the new records."""
     from barc_bench.benchmark.results import read_all
     from barc_bench.benchmark.scoring import evaluate_run
 
-    known = {(r["run_dir"], r["policy_sha256"]) for recs in read_all(board / "results").values() for r in recs}
+    known = {
+        (run_record(r)["run_dir"], r["policy_sha256"])
+        for recs in read_all(board / "results").values()
+        for r in recs
+        if not is_agent_record(r)  # an outside agent's record has no run folder
+    }
     new = []
     for job in jobs:
         for seed in job.seed_list():
@@ -94,7 +100,7 @@ def publish(
     return failed
 
 
-def publish_run(src: Path, dst: Path, rows: list[dict[str, Any]] | None = None) -> list[Path]:
+def publish_run(src: Path, dst: Path, rows: Sequence[LogRow] | None = None) -> list[Path]:
     """Copy a finished run folder for publishing: ``config.json``, the log (``rows``, default the folder's own)
     and the policies of :func:`published_iterations` (no checkpoint); returns the copied policy files."""
     src, dst = Path(src), Path(dst)

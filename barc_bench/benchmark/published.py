@@ -6,8 +6,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
+from barc_bench.benchmark.record import AgentRecord, Record, is_agent_record, run_record
 from barc_bench.benchmark.results import latest, read_results, results_path
 from barc_bench.spec import load_spec
 from barc_bench.specbase import SOURCE_ROOT
@@ -17,7 +17,7 @@ from barc_bench.specbase import SOURCE_ROOT
 class Published:
     """One record and its run folder."""
 
-    record: dict[str, Any]
+    record: Record
     run_dir: Path
     verified: bool  # listed in the results folder's verified.json (``barc-bench verify --update``)
 
@@ -54,11 +54,24 @@ def published_runs(
     digests = set(read_verified(path.parent).get(path.name, []))
     out = []
     for rec in latest(read_results(path)):
+        if is_agent_record(rec):  # an outside agent's record names a policy file, no run folder
+            continue
         if (method is None or rec["method"] == method) and (seed is None or rec["seed"] == seed):
-            run_dir = Path(rec["run_dir"])
+            ours = run_record(rec)
+            run_dir = Path(ours["run_dir"])
             run_dir = run_dir if run_dir.is_absolute() else board.resolve().parent / run_dir
-            out.append(Published(rec, run_dir, record_digest(rec) in digests))
+            out.append(Published(ours, run_dir, record_digest(ours) in digests))
     return out
+
+
+def published_agent(task: str, method: str, seed: int, board: str | Path | None = None) -> AgentRecord | None:
+    """The current record of an outside agent's (task, method, seed) on the board, or None."""
+    board = Path(board) if board is not None else default_board()
+    path = results_path(board / "results", load_spec(task).id)
+    if not path.is_file():
+        return None
+    found = [r for r in latest(read_results(path)) if is_agent_record(r) and (r["method"], r["seed"]) == (method, seed)]
+    return found[-1] if found and is_agent_record(found[-1]) else None
 
 
 def published_run(task: str, method: str, seed: int, board: str | Path | None = None) -> Published:

@@ -14,7 +14,7 @@ CONFIDENCE = 0.95
 Interval = tuple[float, float, float]  # (point, low, high)
 
 
-def method_key(method: str) -> tuple:
+def method_key(method: str) -> tuple[int, str]:
     """Sort key of a method name: registered curricula in registry order, variants after their base, then the
     rest alphabetically."""
     base = method.split("@")[0]

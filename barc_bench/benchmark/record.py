@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable
-from typing import Any, TypedDict
+from typing import TYPE_CHECKING, Any, TypedDict
 
 from barc_bench.curricula import CURRICULA
 from barc_bench.experiment.logrow import is_count as _nonneg_int
 from barc_bench.experiment.logrow import is_finite as _num
+
+if TYPE_CHECKING:
+    from typing_extensions import TypeIs
 
 
 class Budget(TypedDict):
@@ -171,6 +174,19 @@ def is_agent_method(v: Any) -> bool:
     """Whether ``v`` may name an outside agent: a short plain name, not a built-in curriculum."""
     reserved = {n.lower() for n in (*CURRICULA, EXTERNAL)}
     return isinstance(v, str) and bool(_METHOD_NAME.fullmatch(v)) and v.lower() not in reserved  # BARC is barc
+
+
+def is_agent_record(record: AnyRecord) -> TypeIs[AgentRecord]:
+    """Whether a (validated) record is an outside agent's: its ``curriculum`` is :data:`EXTERNAL`."""
+    return record["curriculum"] == EXTERNAL
+
+
+def run_record(record: AnyRecord) -> Record:
+    """``record`` as the record of one of our runs, which names its run folder; an outside agent's record has
+    none: KeyError ``'run_dir'``, as reading the field raises."""
+    if is_agent_record(record):
+        raise KeyError("run_dir")
+    return record
 
 
 def _benchmark_task_id(v: Any) -> bool:

@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn, cast
 
-from barc_bench.benchmark.record import (  # noqa: F401 (re-exported: the schema)
+from barc_bench.benchmark.record import (
     EXTERNAL,
     EXTERNAL_FIELDS,
     FIELDS,
@@ -29,6 +29,31 @@ from barc_bench.benchmark.record import (  # noqa: F401 (re-exported: the schema
     ResultsError,
     is_agent_method,
 )
+
+__all__ = [
+    # the schema (barc_bench.benchmark.record), re-exported
+    "EXTERNAL",
+    "EXTERNAL_FIELDS",
+    "FIELDS",
+    "SCHEMA",
+    "VERSION_KEYS",
+    "AgentRecord",
+    "AnyRecord",
+    "Record",
+    "ResultsError",
+    "is_agent_method",
+    # validation and the results files
+    "validate_record",
+    "results_path",
+    "encode",
+    "read_results",
+    "read_all",
+    "latest",
+    "append_record",
+    "JOURNAL",
+    "commit_files",
+    "recover",
+]
 
 
 def _check_fields(record: dict[str, Any], fields: dict[str, tuple[Callable[[Any], bool], str]], where: str) -> None:
@@ -55,14 +80,14 @@ def validate_record(record: Any, where: str = "record") -> AnyRecord:
         _check_fields(record, EXTERNAL_FIELDS, where)
         task = load_spec(record["task"])
         _check_evaluation(record, task, task, where)
-        return record
+        return cast(AgentRecord, record)  # checked field by field above
     _check_fields(record, FIELDS, where)
     if record["curriculum"] != record["method"].split("@")[0]:
         raise ResultsError(
             f"{where}: field 'method' {record['method']!r} does not start with the curriculum {record['curriculum']!r}"
         )
     _check_consistent(record, where)
-    return record
+    return cast(Record, record)  # checked field by field above
 
 
 def _check_consistent(r: dict[str, Any], where: str) -> None:
@@ -162,7 +187,7 @@ def results_path(results_dir: str | Path, task: str) -> Path:
     return Path(results_dir) / f"{load_spec(task).name}.jsonl"
 
 
-def encode(record: dict[str, Any]) -> bytes:
+def encode(record: Mapping[str, Any]) -> bytes:
     """One JSON line, keys sorted, no NaN."""
     return (json.dumps(record, sort_keys=True, allow_nan=False, separators=(", ", ": ")) + "\n").encode()
 
@@ -173,7 +198,7 @@ def read_results(path: str | Path) -> list[AnyRecord]:
     from barc_bench.spec import load_spec
 
     path = Path(path)
-    records = []
+    records: list[AnyRecord] = []
     with open(path, "rb") as f:
         data = f.read()
     if data and not data.endswith(b"\n"):
@@ -187,14 +212,14 @@ def read_results(path: str | Path) -> list[AnyRecord]:
             record = json.loads(raw.decode("utf-8"), parse_constant=_reject_constant, object_pairs_hook=_no_duplicates)
         except (UnicodeDecodeError, json.JSONDecodeError, ValueError) as exc:
             raise ResultsError(f"{where}: not a JSON object line ({exc})") from None
-        validate_record(record, where)
-        if load_spec(record["task"]).name != path.stem:
-            raise ResultsError(f"{where}: field 'task' is {record['task']!r}, but this file holds {path.stem}")
-        records.append(record)
+        valid = validate_record(record, where)
+        if load_spec(valid["task"]).name != path.stem:
+            raise ResultsError(f"{where}: field 'task' is {valid['task']!r}, but this file holds {path.stem}")
+        records.append(valid)
     return records
 
 
-def _reject_constant(name: str):
+def _reject_constant(name: str) -> NoReturn:
     raise ValueError(f"{name} is not allowed")
 
 
@@ -216,13 +241,13 @@ def read_all(results_dir: str | Path) -> dict[str, list[AnyRecord]]:
 
 def latest(records: Iterable[AnyRecord]) -> list[AnyRecord]:
     """One record per (task, method, seed): the last one in file order (the most recently appended)."""
-    keep: dict[tuple, dict[str, Any]] = {}
+    keep: dict[tuple[str, str, int], AnyRecord] = {}
     for r in records:
         keep[(r["task"], r["method"], r["seed"])] = r
     return [keep[k] for k in sorted(keep)]
 
 
-def append_record(results_dir: str | Path, record: dict[str, Any]) -> Path:
+def append_record(results_dir: str | Path, record: AnyRecord) -> Path:
     """Validate ``record`` and the existing file, then append one line atomically; returns the file.
 
     Nothing is written when anything is invalid. The line goes out in one ``os.write`` on an ``O_APPEND``

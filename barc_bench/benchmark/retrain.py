@@ -227,7 +227,7 @@ def _equal(x: Any, y: Any) -> bool:
         import numpy as np
 
         return x.dtype == y.dtype and np.array_equal(x, y)
-    return x == y
+    return bool(x == y)
 
 
 def sample_iterations(n_rows: int, k: int, seed: int) -> list[int]:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import datetime as _dt
 import os
 import platform
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -25,8 +25,17 @@ import numpy as np
 
 from barc_bench import numerics
 from barc_bench.benchmark.protocol import benchmark_task, method_name, protocol_starts
+from barc_bench.benchmark.record import Budget, Record
 from barc_bench.benchmark.results import append_record, validate_record
-from barc_bench.experiment.rundir import EvaluationError, first_solving_row, git_commit, load_policy, read_log
+from barc_bench.experiment.logrow import LogRow
+from barc_bench.experiment.rundir import (
+    EvaluationError,
+    LoadedPolicy,
+    first_solving_row,
+    git_commit,
+    load_policy,
+    read_log,
+)
 from barc_bench.experiment.runner import stops
 
 
@@ -95,7 +104,7 @@ def machine() -> dict[str, Any]:
 
 
 # -- the record --------------------------------------------------------------------------------------------
-def build_record(run_dir: str | Path, iteration: int | None = None) -> dict[str, Any]:
+def build_record(run_dir: str | Path, iteration: int | None = None) -> Record:
     """Evaluate the policy and return the validated record (nothing is written)."""
     from barc_bench.rl.rollouts import evaluate
 
@@ -122,7 +131,7 @@ def build_record(run_dir: str | Path, iteration: int | None = None) -> dict[str,
         threshold,
     )
     run, proto = cfg["run"], bench["protocol"]
-    record = {
+    record: Record = {
         "schema": "barc-bench-result-v1",
         "task": bench.id,
         "train_task": train.id,
@@ -149,12 +158,13 @@ def build_record(run_dir: str | Path, iteration: int | None = None) -> dict[str,
         "timestamp": _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
     }
     try:
-        return validate_record(record, f"record of {run_dir}")
+        validate_record(record, f"record of {run_dir}")
     except ValueError as exc:
         raise EvaluationError(str(exc)) from None
+    return record
 
 
-def _budget(cfg: dict[str, Any], rows: list[dict[str, Any]], proto: dict[str, Any], solved: bool) -> dict[str, Any]:
+def _budget(cfg: dict[str, Any], rows: Sequence[LogRow], proto: dict[str, Any], solved: bool) -> Budget:
     """The record's ``budget``: the run's own, and whether it is the protocol's."""
     run = cfg["run"]
     return {
@@ -172,7 +182,7 @@ def _budget(cfg: dict[str, Any], rows: list[dict[str, Any]], proto: dict[str, An
     }
 
 
-def _check_log(run_dir: Path, rows: list[dict[str, Any]], policy) -> None:
+def _check_log(run_dir: Path, rows: Sequence[LogRow], policy: LoadedPolicy) -> None:
     """The log's rows are iterations 0, 1, 2, ..., the evaluated policy's among them, with matching frames."""
     if [r["iteration"] for r in rows] != list(range(len(rows))):
         raise EvaluationError(
@@ -185,8 +195,13 @@ def _check_log(run_dir: Path, rows: list[dict[str, Any]], policy) -> None:
 
 
 def _solving_row(
-    run_dir: Path, rows: list[dict[str, Any]], policy, success: float, score: Callable[[Any], float], threshold: float
-) -> dict[str, Any] | None:
+    run_dir: Path,
+    rows: Sequence[LogRow],
+    policy: LoadedPolicy,
+    success: float,
+    score: Callable[[Any], float],
+    threshold: float,
+) -> LogRow | None:
     """The first log row whose policy solves (``success``: the evaluated policy's; ``score(act)``: another
     policy's protocol success), checked by evaluating that row's policy; None: the run never solved."""
     # Solved and frames-to-solve: the first iteration whose *policy* meets the threshold. The log names the
@@ -217,7 +232,7 @@ def _solving_row(
     return solved_row
 
 
-def _check_frames(run_dir: Path, rows: list[dict[str, Any]], policy) -> None:
+def _check_frames(run_dir: Path, rows: Sequence[LogRow], policy: LoadedPolicy) -> None:
     """The log's frame count at the policy's iteration must be the one the policy file was saved with."""
     logged = rows[policy.iteration]["frames"]
     if policy.frames is not None and logged != policy.frames:
@@ -227,7 +242,7 @@ def _check_frames(run_dir: Path, rows: list[dict[str, Any]], policy) -> None:
         )
 
 
-def evaluate_run(run_dir: str | Path, iteration: int | None = None, results_dir: str | Path | None = None) -> dict:
+def evaluate_run(run_dir: str | Path, iteration: int | None = None, results_dir: str | Path | None = None) -> Record:
     """Evaluate ``run_dir`` on the protocol and append the record to ``results_dir/<task name>.jsonl``
     (default: ``./results``, never the leaderboard: see :func:`user_results_dir`); returns the record."""
     record = build_record(run_dir, iteration)

@@ -22,12 +22,14 @@ Statistic = Callable[[np.ndarray], np.ndarray]
 
 def mean(x: np.ndarray) -> np.ndarray:
     """Mean over the last axis."""
-    return np.mean(x, axis=-1)
+    out: np.ndarray = np.mean(x, axis=-1)
+    return out
 
 
 def iqm(x: np.ndarray) -> np.ndarray:
     """Interquartile mean over the last axis (25 % trimmed mean)."""
-    return sps.trim_mean(x, 0.25, axis=-1)
+    out: np.ndarray = sps.trim_mean(x, 0.25, axis=-1)
+    return out
 
 
 STATISTICS: dict[str, Statistic] = {"mean": mean, "iqm": iqm}
@@ -63,9 +65,16 @@ def stratified_bootstrap(
     return point, float(min(lo, point)), float(max(hi, point))
 
 
-def bootstrap_ci(scores: Sequence[float], statistic: Statistic, **kwargs) -> tuple[float, float, float]:
+def bootstrap_ci(
+    scores: Sequence[float],
+    statistic: Statistic,
+    *,
+    reps: int = DEFAULT_REPS,
+    confidence: float = 0.95,
+    seed: int = DEFAULT_SEED,
+) -> tuple[float, float, float]:
     """One stratum (one task): :func:`stratified_bootstrap` of a single list of per-seed scores."""
-    return stratified_bootstrap([scores], statistic, **kwargs)
+    return stratified_bootstrap([scores], statistic, reps=reps, confidence=confidence, seed=seed)
 
 
 def median_of_solved(values: Sequence[float | None]) -> tuple[float | None, int]:

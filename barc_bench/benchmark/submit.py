@@ -13,10 +13,10 @@ import json
 import shutil
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 from barc_bench.benchmark.agents import policy_file_path
-from barc_bench.benchmark.results import EXTERNAL, latest, read_results, validate_record
+from barc_bench.benchmark.record import AgentRecord, AnyRecord, is_agent_record
+from barc_bench.benchmark.results import latest, read_results, validate_record
 
 SUBMISSIONS = "submissions"  # board/submissions/<Task name>/<method>/seed<k>.npz: outside agents' policy files
 
@@ -25,7 +25,7 @@ def _inside(path: Path, folder: Path) -> bool:
     return path.resolve().is_relative_to(folder.resolve())
 
 
-def submission_problems(record: dict[str, Any], board: Path, root: Path) -> list[str]:
+def submission_problems(record: AnyRecord, board: Path, root: Path) -> list[str]:
     """Why ``record`` may not go onto ``board`` (empty: it may): the protocol's budget (our runs: trained under at
     least the protocol's budget; outside agents: declared frames within its ``max_frames``), a run folder
     published inside the board (``barc-bench publish``), and a record that verifies."""
@@ -37,7 +37,7 @@ def submission_problems(record: dict[str, Any], board: Path, root: Path) -> list
     if record["seed"] not in proto["seeds"]:
         problems.append(f"seed {record['seed']} is not one of {record['task']}'s protocol seeds {proto['seeds']}")
     problems += board_conflicts(record, board)
-    if record["curriculum"] == EXTERNAL:
+    if is_agent_record(record):
         from barc_bench.rl.mlp_file import file_sha256
 
         frames = record["agent"]["declared"]["frames"]
@@ -64,7 +64,7 @@ def submission_problems(record: dict[str, Any], board: Path, root: Path) -> list
     return problems
 
 
-def board_conflicts(record: dict[str, Any], board: Path) -> list[str]:
+def board_conflicts(record: AnyRecord, board: Path) -> list[str]:
     """Why the board's own records forbid ``record``: an outside method belongs to the source of its first
     record (only that source adds or supersedes its records), and a policy file counts once (the same bytes
     under another task, method or seed are refused)."""
@@ -79,7 +79,7 @@ def board_conflicts(record: dict[str, Any], board: Path) -> list[str]:
                     f"its policy file is already on the board as {r['task']} {r['method']} seed {r['seed']}: "
                     "a policy counts for one seed"
                 )
-            if record["curriculum"] == EXTERNAL and r["curriculum"] == EXTERNAL and r["method"] == record["method"]:
+            if is_agent_record(record) and is_agent_record(r) and r["method"] == record["method"]:
                 owner = r["agent"]["source"]
                 if owner != record["agent"]["source"]:
                     problems.append(
@@ -90,7 +90,10 @@ def board_conflicts(record: dict[str, Any], board: Path) -> list[str]:
 
 
 def submit(
-    results: list[str | Path], board: str | Path = "leaderboard", root: Path | None = None, out: Callable = print
+    results: list[str | Path],
+    board: str | Path = "leaderboard",
+    root: Path | None = None,
+    out: Callable[[str], object] = print,
 ) -> int:
     """Append the latest record per (task, method, seed) of ``results`` (files or folders) to
     ``board/results``, each checked by :func:`submission_problems` first; an outside agent's policy file is
@@ -110,7 +113,7 @@ def submit(
     if not records:
         raise ValueError(f"no records in {', '.join(map(str, results))}")
     refused, todo = 0, []
-    seen: dict[str, tuple] = {}
+    seen: dict[str, tuple[str, str, int]] = {}
     for r in records:
         key = (r["task"], r["method"], r["seed"])
         if seen.setdefault(r["policy_sha256"], key) != key:
@@ -131,7 +134,7 @@ def submit(
     plan: dict[Path, bytes] = {}  # the new content of every file the submission changes
     known = read_verified(board / "results")
     for name, r in todo:
-        if r["curriculum"] == EXTERNAL:
+        if is_agent_record(r):
             r = _copy_policy(r, board, root)  # content-addressed: a copy left by a kill is the same bytes
         elif Path(r["run_dir"]).is_absolute() and _inside(Path(r["run_dir"]), root):
             r = {**r, "run_dir": str(Path(r["run_dir"]).resolve().relative_to(root.resolve()))}  # others can verify
@@ -154,14 +157,14 @@ def submit(
     return 0
 
 
-def submission_path(record: dict[str, Any], board: Path) -> Path:
+def submission_path(record: AgentRecord, board: Path) -> Path:
     """Where an outside agent's policy file goes on the board: ``submissions/<Task>/<method>/seed<k>.npz``."""
     from barc_bench.spec import load_spec
 
     return board / SUBMISSIONS / load_spec(record["task"]).name / record["method"] / f"seed{record['seed']}.npz"
 
 
-def _copy_policy(record: dict[str, Any], board: Path, root: Path) -> dict[str, Any]:
+def _copy_policy(record: AgentRecord, board: Path, root: Path) -> AgentRecord:
     from barc_bench.rl.mlp_file import file_sha256
 
     src, dst = policy_file_path(record, root), submission_path(record, board)
@@ -171,4 +174,6 @@ def _copy_policy(record: dict[str, Any], board: Path, root: Path) -> dict[str, A
     if file_sha256(dst) != record["policy_sha256"]:
         raise ValueError(f"{dst}: the copy's SHA-256 differs from the record's")
     field = dst.resolve().relative_to(root.resolve()) if _inside(dst, root) else dst.resolve()
-    return validate_record({**record, "agent": {**record["agent"], "policy_file": str(field)}}, f"record of {dst}")
+    copied: AgentRecord = {**record, "agent": {**record["agent"], "policy_file": str(field)}}
+    validate_record(copied, f"record of {dst}")
+    return copied

@@ -21,13 +21,15 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
-from barc_bench.benchmark.results import EXTERNAL, ResultsError, encode, read_results
+from barc_bench.benchmark.record import AnyRecord, Record, ResultsError, is_agent_record
+from barc_bench.benchmark.results import encode, read_results
 
-DERIVED = (
+# the fields a fresh evaluation re-derives (a Literal, so that they index a Record)
+DerivedField = Literal[
     "task",
     "train_task",
     "method",
@@ -45,11 +47,12 @@ DERIVED = (
     "budget",
     "policy_sha256",
     "mean_return",
-)
+]
+DERIVED: tuple[DerivedField, ...] = get_args(DerivedField)
 VERIFIED_NAME = "verified.json"
 
 
-def record_digest(record: dict[str, Any]) -> str:
+def record_digest(record: Mapping[str, Any]) -> str:
     """SHA-256 of the record's canonical line (what ``verified.json`` lists)."""
     return hashlib.sha256(encode(record)).hexdigest()
 
@@ -71,19 +74,19 @@ def results_files(paths: list[str | Path]) -> list[Path]:
 EVALUATED = ("success_rate", "mean_return", "solved", "iterations_to_solve", "frames_to_solve")
 
 
-def _run_dir(record: dict[str, Any], root: Path) -> Path:
+def _run_dir(record: Record, root: Path) -> Path:
     """The record's run folder; a relative ``run_dir`` starts from ``root``."""
     run_dir = Path(record["run_dir"])
     return run_dir if run_dir.is_absolute() else root / run_dir
 
 
-def rederive(record: dict[str, Any], root: Path) -> tuple[dict[str, Any] | None, list[str], list[str]]:
+def rederive(record: AnyRecord, root: Path) -> tuple[AnyRecord | None, list[str], Sequence[str]]:
     """(fresh record or None, problems, keys that differ) of one record; ``root`` resolves a relative
     ``run_dir``. The fresh record keeps the recorded ``run_dir`` string."""
     from barc_bench.benchmark.scoring import build_record
     from barc_bench.experiment.rundir import EvaluationError
 
-    if record["curriculum"] == EXTERNAL:  # an outside agent: its policy file, no run folder
+    if is_agent_record(record):  # an outside agent: its policy file, no run folder
         from barc_bench.benchmark.agents import rederive_agent
 
         return rederive_agent(record, root)
@@ -104,7 +107,7 @@ def rederive(record: dict[str, Any], root: Path) -> tuple[dict[str, Any] | None,
     return fresh, [f"{key}: recorded {record[key]!r}, re-derived {fresh[key]!r}" for key in keys], keys
 
 
-def _sample_problems(run_dir: Path, k: int, seed: int | None, record: dict[str, Any]) -> tuple[list[str], bool]:
+def _sample_problems(run_dir: Path, k: int, seed: int | None, record: Record) -> tuple[list[str], bool]:
     """(problems, bound) of retraining ``k`` sampled outer iterations of a record's run alone; not bound when
     the run keeps no per-iteration states."""
     from barc_bench.benchmark.retrain import iteration_problems, sample_iterations, state_path
@@ -165,15 +168,13 @@ def verify(
                 out(f"skip {name}: superseded by a later record of the same task, method and seed")
                 continue
             fresh, problems, keys = rederive(record, root)
-            if not problems and retrain and record["curriculum"] != EXTERNAL:
+            if not problems and retrain and not is_agent_record(record):
                 from barc_bench.benchmark.retrain import retrain_problems
 
                 problems = [f"retrain: {p}" for p in retrain_problems(_run_dir(record, root), retrain)]
                 keys = ["retrain"] if problems else []
-            if not problems and retrain_sample and record["curriculum"] != EXTERNAL:
-                problems, bound = _sample_problems(
-                    _run_dir(dict(record), root), retrain_sample, sample_seed, dict(record)
-                )
+            if not problems and retrain_sample and not is_agent_record(record):
+                problems, bound = _sample_problems(_run_dir(record, root), retrain_sample, sample_seed, record)
                 keys = ["retrain"] if problems else []
                 if not bound:
                     out(f"eval {name}: checked by evaluation only (its run keeps no per-iteration states)")

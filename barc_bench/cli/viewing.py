@@ -67,17 +67,32 @@ def _video(p: argparse.ArgumentParser):
         elif args.task is not None or args.seed is not None:
             raise ValueError("--task and --seed go with a policy file, not a run folder")
         if args.published is not None:
-            from barc_bench.benchmark.published import published_run
+            from barc_bench.benchmark.published import default_board, published_agent, published_run
 
-            pub = published_run(*_published_arg(args.published), board=args.board)
-            rec = pub.record
-            run_dir = str(pub.run_dir)
-            iteration = pub.iteration if iteration is None else iteration
-            print(
-                f"video: published {rec['task']} {rec['method']} seed {rec['seed']}: success {rec['success_rate']:.3f}"
-                f" on {rec['n_test_starts']} test starts ({'verified' if pub.verified else 'not verified'}), "
-                f"policies/iter_{iteration:04d}.pt of {rec['run_dir']}"
-            )
+            task, method, seed = _published_arg(args.published)
+            agent = published_agent(task, method, seed, board=args.board)
+            if agent is not None:  # an outside agent: its submitted policy file, on its seed's protocol
+                from barc_bench.viz.video import FilePolicy
+
+                board = Path(args.board) if args.board is not None else default_board()
+                policy_file = board.resolve().parent / agent["agent"]["policy_file"]
+                run_dir = FilePolicy(str(policy_file), task, seed)
+                print(
+                    f"video: published {agent['task']} {method} seed {seed} (an outside agent): success "
+                    f"{agent['success_rate']:.3f} on {agent['n_test_starts']} test starts, "
+                    f"{agent['agent']['policy_file']}"
+                )
+            else:
+                pub = published_run(task, method, seed, board=args.board)
+                rec = pub.record
+                run_dir = str(pub.run_dir)
+                iteration = pub.iteration if iteration is None else iteration
+                print(
+                    f"video: published {rec['task']} {rec['method']} seed {rec['seed']}: success "
+                    f"{rec['success_rate']:.3f} on {rec['n_test_starts']} test starts "
+                    f"({'verified' if pub.verified else 'not verified'}), "
+                    f"policies/iter_{iteration:04d}.pt of {rec['run_dir']}"
+                )
         from barc_bench.viz.watch import write_video
 
         out, _ = write_video(

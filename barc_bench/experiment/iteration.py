@@ -4,13 +4,16 @@ that become the iteration's log row (one schema for the row, here)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from barc_bench.curricula.base import Round, RoundEnd
 from barc_bench.experiment.logrow import TIME_KEYS, LogRow
 from barc_bench.rl.success import SuccessMap
+
+if TYPE_CHECKING:
+    from barc_bench.rl.rollouts import EvalResult
 
 
 @dataclass
@@ -46,7 +49,7 @@ class OpenIteration:
             {k: float(sums[k]) for k in TIME_KEYS},
         )
 
-    def add_round(self, result: RoundEnd, smap: SuccessMap, ppo_stats: dict[str, float]) -> dict[str, Any]:
+    def add_round(self, result: RoundEnd, smap: SuccessMap, ppo_stats: dict[str, Any]) -> dict[str, Any]:
         """Account one finished round (its curriculum's RoundEnd, the training episodes' success map, the
         last PPO iteration's statistics); returns the round's log entry."""
         self.stage = result.stage
@@ -62,7 +65,7 @@ class OpenIteration:
         self.rounds.append(entry)
         return entry
 
-    def row(self, iteration: int, frames: int, test: Any, solved: bool, wall_time: float) -> LogRow:
+    def row(self, iteration: int, frames: int, test: EvalResult, solved: bool, wall_time: float) -> LogRow:
         """The iteration's log row; ``test``: the test-start evaluation (success_rate, mean_return)."""
         last = self.rounds[-1]
         return LogRow(

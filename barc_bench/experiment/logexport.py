@@ -11,15 +11,18 @@ from __future__ import annotations
 import csv
 import io
 import math
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
+
+from barc_bench.experiment.logrow import LogRow
 
 TENSORBOARD_MISSING = (
     "--tensorboard needs the tensorboard package: pip install 'barc-bench[tensorboard]' (or pip install tensorboard)"
 )
 
 
-def row_scalars(row: dict[str, Any], prefix: str = "") -> dict[str, float]:
+def row_scalars(row: Mapping[str, Any], prefix: str = "") -> dict[str, float]:
     """The row's numbers and booleans, nested dicts flattened with ``/``; lists and strings left out."""
     out: dict[str, float] = {}
     for key, value in row.items():
@@ -33,7 +36,7 @@ def row_scalars(row: dict[str, Any], prefix: str = "") -> dict[str, float]:
     return out
 
 
-def log_csv(rows: list[dict[str, Any]]) -> str:
+def log_csv(rows: Sequence[LogRow]) -> str:
     """CSV text of log rows: one line per row, columns in order of first appearance (``iteration`` first);
     a row without a column leaves it empty. Integers are written as integers."""
     flat = [row_scalars(r) for r in rows]
@@ -74,13 +77,13 @@ def require_tensorboard() -> None:
 class TensorBoardLog:
     """One TensorBoard event folder per run: :meth:`write` adds a log row's scalars at step ``iteration + 1``."""
 
-    def __init__(self, folders: list[Path]):
+    def __init__(self, folders: Sequence[Path]):
         require_tensorboard()
         from torch.utils.tensorboard import SummaryWriter
 
         self.writers = [SummaryWriter(log_dir=str(f)) for f in folders]
 
-    def write(self, j: int, row: dict[str, Any]) -> None:
+    def write(self, j: int, row: LogRow) -> None:
         """Row ``row`` of run ``j``."""
         writer = self.writers[j]
         step = int(row["iteration"]) + 1

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any, TypedDict
+from typing import Any, TypedDict, cast
 
 # the row's "time" split, seconds: "curriculum" is reachability + BRS sampling + selection for BaRC (random
 # rollouts for the random curriculum), "evaluation" the test starts + BaRC's Evaluate(rho), "evaluate_rho"
@@ -83,4 +83,4 @@ def check_row(row: Any) -> LogRow:
     for key, (ok, what) in LOG_TYPES.items():
         if not ok(row[key]):
             raise TypeError(f"field {key!r} is {row[key]!r}, not {what}")
-    return row  # type: ignore[return-value]
+    return cast(LogRow, row)  # checked field by field above

@@ -5,33 +5,37 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Mapping
 from dataclasses import asdict
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from barc_bench.experiment import checkpoint, rundir
 from barc_bench.experiment.iteration import OpenIteration
+from barc_bench.experiment.logrow import LogRow
 from barc_bench.experiment.runconfig import (
     CHANGEABLE,
     CURRICULUM_RNG_SALT,
     UNSPECIFIED_KEEPS,
+    ResolvedRunConfig,
     RunConfig,
     config_hash,
 )
 from barc_bench.spec import goal_for_seed, load_spec
 
 
-def _rng_state(g: np.random.Generator) -> dict:
+def _rng_state(g: np.random.Generator) -> Mapping[str, Any]:
     return g.bit_generator.state
 
 
-def _set_rng_state(g: np.random.Generator, state: dict) -> None:
+def _set_rng_state(g: np.random.Generator, state: Mapping[str, Any]) -> None:
     g.bit_generator.state = state
 
 
 if TYPE_CHECKING:
+    from barc_bench.curricula.base import Curriculum
     from barc_bench.rl.train import PopulationTrainer
 
 RUN_FILES = ("config.json", "log.jsonl", "checkpoint.pt", "policies", "states", "train.out", LOCK_NAME := ".lock")
@@ -51,6 +55,9 @@ class Member:
     (PPO or curriculum settings, threads, stop rule) is refused unless ``allow_changes`` is set, and then
     recorded in ``config.json`` under ``changes``."""
 
+    curriculum: Curriculum  # set by Population (needs the trainer's task)
+    test_starts: np.ndarray  # set by Population: the task's test starts
+
     def __init__(self, out: str | Path, config: RunConfig | None, resume: bool, allow_changes: bool = False):
         self.out = Path(out)
         mine = None if config is None else config.resolved()  # a bad config fails before anything is written
@@ -62,6 +69,8 @@ class Member:
         with self.lock.released_on_error():
             self.changes: list[dict[str, Any]] = []
             self.starts: list[dict[str, Any]] = []  # config.json's record of every start and resume
+            self.config: ResolvedRunConfig
+            self.stored_hash: str | None  # the config hash of the stored run (None: a new run)
             if resume and (self.out / "config.json").is_file():
                 self.config, self.stored_hash = self._resumed_config(config, mine, allow_changes)
             else:
@@ -72,18 +81,17 @@ class Member:
             self.iteration = 0
             self.wall_time = 0.0
             self.solved_at: dict[str, Any] | None = None
-            self.curriculum = None  # set by Population (needs the trainer's task)
             self.rng = np.random.default_rng([self.config.seed, CURRICULUM_RNG_SALT])
             self.open: OpenIteration | None = None  # the outer iteration in progress
-            self.last_row: dict[str, Any] | None = None  # the last finished iteration's row, kept in checkpoints
+            self.last_row: LogRow | None = None  # the last finished iteration's row, kept in checkpoints
             if not (self.out / "checkpoint.pt").is_file():
                 self.refuse_without_checkpoint()
         self._clean_temporaries()
 
     # -- the settings -----------------------------------------------------------------------------------------
     def _resumed_config(
-        self, config: RunConfig | None, mine: RunConfig | None, allow_changes: bool
-    ) -> tuple[RunConfig, str]:
+        self, config: RunConfig | None, mine: ResolvedRunConfig | None, allow_changes: bool
+    ) -> tuple[ResolvedRunConfig, str]:
         """The stored run's config, with the budgets (and, if allowed, the settings) of ``mine``, and the hash
         of the stored one."""
         cfg_path = self.out / "config.json"
@@ -96,7 +104,7 @@ class Member:
             raise ValueError(f"{cfg_path}: malformed run config ({type(exc).__name__}: {exc})") from None
         stored_hash = config_hash(stored_cfg)
         if mine is None:
-            return stored_cfg, stored_hash
+            return ResolvedRunConfig.stored(stored_cfg), stored_hash
         for key in UNSPECIFIED_KEEPS:  # not given: the run's own
             if getattr(config, key) is None:
                 setattr(mine, key, getattr(stored_cfg, key))
@@ -123,7 +131,7 @@ class Member:
             self.changes.append({"changed": {**changed, **budget}})
         return mine, stored_hash
 
-    def _new_config(self, mine: RunConfig | None) -> RunConfig:
+    def _new_config(self, mine: ResolvedRunConfig | None) -> ResolvedRunConfig:
         """``mine`` for a new run, in a folder that holds no run and nothing foreign."""
         if mine is None:
             raise ValueError(f"{self.out}: no run to resume (config.json missing)")
@@ -150,7 +158,7 @@ class Member:
         if getattr(self, "lock", None) is not None:
             self.lock.release()
 
-    def __del__(self):
+    def __del__(self) -> None:
         self.release()
 
     def _clean_temporaries(self) -> None:
@@ -208,13 +216,14 @@ class Member:
         self.wall_time = float(state["wall_time"])
         self.solved_at = state["solved_at"]
         last_row = state.get("last_row")
-        self.last_row = last_row if isinstance(last_row, dict) else None
+        self.last_row = cast(LogRow, last_row) if isinstance(last_row, dict) else None  # a row this runner wrote
         self.truncate_log(self.iteration, last_row)
-        if state["kind"] == "run" and isinstance(last_row, dict) and last_row.get("iteration") == self.iteration - 1:
+        row = self.last_row
+        if state["kind"] == "run" and row is not None and row.get("iteration") == self.iteration - 1:
             if not self.state_path(self.iteration - 1).is_file():  # killed after the checkpoint
                 self.save_state(self.iteration - 1)
             if not self.policy_path(self.iteration - 1).is_file():  # killed after the checkpoint
-                self.save_policy(trainer, j, last_row)  # the restored weights are that iteration's
+                self.save_policy(trainer, j, row)  # the restored weights are that iteration's
 
     def state_path(self, iteration: int) -> Path:
         return self.out / STATES / f"iter_{iteration:04d}.pt"
@@ -229,7 +238,7 @@ class Member:
     def policy_path(self, iteration: int) -> Path:
         return self.out / "policies" / f"iter_{iteration:04d}.pt"
 
-    def save_policy(self, trainer: PopulationTrainer, j: int, row: dict[str, Any]) -> None:
+    def save_policy(self, trainer: PopulationTrainer, j: int, row: LogRow) -> None:
         """The policy of the outer iteration ``row`` just ended (``trainer`` holds its weights as seed ``j``)."""
         agent = trainer.policy
         checkpoint.save(
@@ -250,7 +259,7 @@ class Member:
         )
 
     # -- the log ----------------------------------------------------------------------------------------------
-    def rows(self) -> list[dict[str, Any]]:
+    def rows(self) -> list[LogRow]:
         return rundir.read_log(self.out, missing_ok=True)
 
     def refuse_without_checkpoint(self) -> None:
@@ -269,7 +278,7 @@ class Member:
                 "it cannot be continued exactly, and resuming would overwrite it; train into a new folder"
             )
 
-    def truncate_log(self, keep: int, last_row: dict[str, Any] | None = None) -> None:
+    def truncate_log(self, keep: int, last_row: LogRow | None = None) -> None:
         """Keep the log rows of the ``keep`` checkpointed iterations: drop rows written after the last
         checkpoint (including a torn last line of a killed write), and put back the checkpoint's own last row
         (``last_row``) when a kill came between the checkpoint and the log append; any other damage is an
@@ -278,7 +287,7 @@ class Member:
         if not log.exists() and keep == 0:
             return
         lines = log.read_text().splitlines() if log.exists() else []  # a kill before the first row's append
-        rows = []
+        rows: list[tuple[int, str]] = []
         for lineno, line in enumerate(lines, start=1):
             if not line.strip():
                 continue
@@ -303,7 +312,7 @@ class Member:
         if len(kept) != len(lines):
             checkpoint.atomic_write_bytes(log, "".join(r + "\n" for r in kept).encode())
 
-    def append_row(self, row: dict[str, Any]) -> None:
+    def append_row(self, row: LogRow) -> None:
         with open(self.out / "log.jsonl", "a") as f:
             f.write(json.dumps(row, sort_keys=True) + "\n")
             f.flush()

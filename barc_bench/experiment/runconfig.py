@@ -1,12 +1,13 @@
-"""What a run is: its settings (:class:`RunConfig`, stored in ``config.json``), the hash of those that define its
-trajectory (carried by checkpoints), its stopping rule, and which log fields may differ between identical
-runs."""
+"""What a run is: its settings (:class:`RunConfig` as asked, :class:`ResolvedRunConfig` as it trains and as
+``config.json`` stores them), the hash of those that define its trajectory (carried by checkpoints), its stopping
+rule, and which log fields may differ between identical runs."""
 
 from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 from barc_bench.curricula import build_curriculum_config, entry, fixed_settings
@@ -20,6 +21,9 @@ SHARED_KEYS = ("task", "curriculum", "ppo", "curriculum_config", "threads", "por
 
 @dataclass
 class RunConfig:
+    """A run as asked for: None leaves a setting to the task's protocol, the defaults, or (on resume) the run's
+    own; :meth:`resolved` checks it and fills them in."""
+
     task: str
     curriculum: str
     seed: int
@@ -39,7 +43,7 @@ class RunConfig:
     """Train with CPU-independent kernels on one thread (:mod:`barc_bench.experiment.portable`), so that the
     run retrains bit for bit on any x86-64 CPU (None: False; on resume: the run's own)."""
 
-    def resolved(self) -> RunConfig:
+    def resolved(self) -> ResolvedRunConfig:
         spec = load_spec(self.task)
         named = entry(self.curriculum)  # an unknown name fails here
         for key in ("seed", "max_iters", "max_frames", "threads"):
@@ -59,7 +63,7 @@ class RunConfig:
             raise ValueError(f"seed must be below 2**31, got {self.seed}")
         PPOConfig.from_dict(dict(ppo))  # bad settings fail here, before any folder is touched
         build_curriculum_config(self.curriculum, curriculum_config)
-        return RunConfig(
+        return ResolvedRunConfig(
             task=spec.id,
             curriculum=self.curriculum,
             seed=int(self.seed),
@@ -73,20 +77,58 @@ class RunConfig:
         )
 
 
-def stops(run: RunConfig | dict[str, Any], iterations: int, frames: int, solved: bool) -> bool:
+@dataclass
+class ResolvedRunConfig:
+    """A run's settings as it trains them and as ``config.json``'s ``run`` table stores them: the fields of
+    :class:`RunConfig` (in its order, so both give the same ``config.json`` and :func:`config_hash`) with its
+    Nones resolved by :meth:`RunConfig.resolved`, or those of the stored run on resume (:meth:`stored`)."""
+
+    task: str
+    curriculum: str
+    seed: int
+    max_iters: int
+    """Outer iterations at most."""
+    max_frames: int
+    """Environment frames at most."""
+    ppo: dict[str, Any]
+    """PPOConfig overrides (:meth:`ppo_config`: the config)."""
+    curriculum_config: dict[str, Any]
+    """Curriculum config overrides."""
+    threads: int | None
+    """Torch and MuJoCo threads (None: all cores)."""
+    stop_when_solved: bool | None
+    """End the run once solved (None only in a run stored before the option, and read as False)."""
+    portable: bool | None
+    """Train with CPU-independent kernels on one thread (None only in a run stored before the option: False)."""
+
+    @classmethod
+    def stored(cls, run: RunConfig) -> ResolvedRunConfig:
+        """A stored run's settings (``config.json``'s ``run`` table, read as a :class:`RunConfig`) as they are: the
+        runner wrote them resolved."""
+        return cls(**{f.name: getattr(run, f.name) for f in fields(RunConfig)})
+
+    def ppo_config(self) -> PPOConfig:
+        """The run's PPO config (:attr:`ppo`'s overrides over the defaults)."""
+        return PPOConfig.from_dict(self.ppo)
+
+
+def stops(run: ResolvedRunConfig | dict[str, Any], iterations: int, frames: int, solved: bool) -> bool:
     """The stopping rule of a run (``run``: its config, or config.json's ``run`` table): the outer-iteration or
     frame budget is spent, or the run is solved and stops when solved."""
-    get = run.get if isinstance(run, dict) else lambda key, default=None: getattr(run, key)
-    return bool(
-        iterations >= get("max_iters") or frames >= get("max_frames") or (get("stop_when_solved", True) and solved)
-    )
+    rule: tuple[Any, Any, Any]  # a table's values as they are (a missing budget: None, which fails to compare)
+    if isinstance(run, dict):
+        rule = run.get("max_iters"), run.get("max_frames"), run.get("stop_when_solved", True)
+    else:
+        rule = run.max_iters, run.max_frames, run.stop_when_solved
+    max_iters, max_frames, when_solved = rule
+    return bool(iterations >= max_iters or frames >= max_frames or (when_solved and solved))
 
 
 CHANGEABLE = ("max_iters", "max_frames")  # settings a resume may change without --allow-config-change
 UNSPECIFIED_KEEPS = ("max_iters", "max_frames", "ppo", "curriculum_config", "threads", "stop_when_solved", "portable")
 
 
-def config_hash(cfg: RunConfig) -> str:
+def config_hash(cfg: RunConfig | ResolvedRunConfig) -> str:
     """Hash of what defines a run's trajectory (not its budget): checkpoints carry it."""
     ident = {k: v for k, v in asdict(cfg).items() if k not in (*CHANGEABLE, "threads", "stop_when_solved")}
     if not ident["portable"]:
@@ -94,6 +136,6 @@ def config_hash(cfg: RunConfig) -> str:
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def strip_timing(row: dict[str, Any]) -> dict[str, Any]:
+def strip_timing(row: Mapping[str, Any]) -> dict[str, Any]:
     """A log row without the fields that depend on the machine's speed."""
     return {k: v for k, v in row.items() if k not in TIMING_KEYS}

@@ -12,11 +12,11 @@ import json
 import os
 import re
 import subprocess
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
@@ -25,8 +25,13 @@ from barc_bench.experiment.logrow import LogRow, check_row
 from barc_bench.spec import TaskSpec, load_spec
 from barc_bench.specbase import SOURCE_ROOT
 
+if TYPE_CHECKING:
+    from barc_bench.rl.agent import Agent
+    from barc_bench.rl.mlp_file import MlpPolicy
+
 POLICY_FIELDS = ("task", "iteration", "goal", "obs_dim", "act_dim", "ppo", "agent")
 _POLICY_NAME = re.compile(r"iter_(\d{4,})\.pt")
+_Row = TypeVar("_Row", bound=Mapping[str, Any])  # a log row: a LogRow, or a row read as a plain dict
 
 
 class EvaluationError(ValueError):
@@ -56,7 +61,7 @@ def read_config(run_dir: Path) -> dict[str, Any]:
     if not path.is_file():
         raise EvaluationError(f"{run_dir}: not a run folder (no config.json)")
     try:
-        cfg = json.loads(path.read_text())
+        cfg: dict[str, Any] = json.loads(path.read_text())
         run = cfg["run"]
         for key, typ in (("task", str), ("curriculum", str), ("seed", int)):
             if not isinstance(run[key], typ):
@@ -112,12 +117,12 @@ def policy_path(run_dir: Path, iteration: int | None = None) -> Path:
     return found[-1][1]
 
 
-def first_solving_row(rows: list[dict[str, Any]], threshold: float) -> dict[str, Any] | None:
+def first_solving_row(rows: Sequence[_Row], threshold: float) -> _Row | None:
     """The first log row whose test success meets the solved threshold (None: the log never says solved)."""
     return next((r for r in rows if r["test_success"] >= threshold), None)
 
 
-def published_iterations(rows: list[dict[str, Any]], threshold: float) -> list[int]:
+def published_iterations(rows: Sequence[Mapping[str, Any]], threshold: float) -> list[int]:
     """The iterations whose policies a published run folder keeps: the first (what ``verify --retrain``
     re-trains to), the first logged as solving (so the solve is re-checked), and the last (the record's)."""
     if not rows:
@@ -175,7 +180,7 @@ class FolderLock:
 
 @dataclass
 class LoadedPolicy:
-    agent: Any  # barc_bench.rl.agent.Agent
+    agent: Agent
     iteration: int
     path: Path
     sha256: str
@@ -184,7 +189,7 @@ class LoadedPolicy:
     goal: tuple[float, float] | None
 
     frames: int | None = None  # frames trained when it was saved (policy files since the population runner)
-    exact: Any = field(init=False)  # the float64 MlpPolicy of the agent's weights (barc_bench.rl.exact)
+    exact: MlpPolicy = field(init=False)  # the float64 policy of the agent's weights (barc_bench.rl.exact)
 
     def __post_init__(self) -> None:
         from barc_bench.rl.exact import of_agent
@@ -196,7 +201,7 @@ class LoadedPolicy:
         return self.exact(obs)
 
 
-def _same_goal(a, b) -> bool:
+def _same_goal(a: Sequence[float] | None, b: Sequence[float] | None) -> bool:
     if a is None or b is None:
         return a is None and b is None
     return len(a) == len(b) and np.allclose(np.asarray(a, float), np.asarray(b, float), rtol=0, atol=1e-12)
@@ -221,7 +226,8 @@ def load_policy(run_dir: str | Path, iteration: int | None = None) -> LoadedPoli
         raise EvaluationError(f"rejected policy file: {exc}") from None
     if payload["task"] != spec.id:
         raise EvaluationError(f"{path}: policy for task {payload['task']!r}, but the run is on {spec.id!r}")
-    want_iter = int(_POLICY_NAME.fullmatch(path.name).group(1)) if _POLICY_NAME.fullmatch(path.name) else None
+    named = _POLICY_NAME.fullmatch(path.name)
+    want_iter = int(named.group(1)) if named else None
     if not isinstance(payload["iteration"], int) or payload["iteration"] != want_iter:
         raise EvaluationError(f"{path}: file holds iteration {payload['iteration']!r}, its name says {want_iter}")
     for key in ("curriculum", "seed"):  # policy files since the population runner carry the run's identity

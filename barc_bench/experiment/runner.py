@@ -29,17 +29,19 @@ from __future__ import annotations
 import datetime as _dt
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
+import numpy as np
 import torch
 
 from barc_bench.curricula import make_curriculum
-from barc_bench.curricula.base import Train, Trained
+from barc_bench.curricula.base import RoundEnd, Train, Trained
 from barc_bench.experiment import checkpoint, rundir
 from barc_bench.experiment.iteration import OpenIteration
+from barc_bench.experiment.logrow import LogRow
 from barc_bench.experiment.member import LOCK_NAME, RUN_FILES, Member, RunLockedError
 from barc_bench.experiment.runconfig import (
     CHANGEABLE,
@@ -47,13 +49,13 @@ from barc_bench.experiment.runconfig import (
     SHARED_KEYS,
     TIMING_KEYS,
     UNSPECIFIED_KEEPS,
+    ResolvedRunConfig,
     RunConfig,
     config_hash,
     stops,
     strip_timing,
 )
-from barc_bench.rl.config import PPOConfig
-from barc_bench.rl.rollouts import evaluate_population
+from barc_bench.rl.rollouts import EvalResult, evaluate_population
 from barc_bench.rl.success import SuccessMap
 from barc_bench.rl.train import PopulationTrainer
 from barc_bench.sim.core import set_thread_cap
@@ -69,6 +71,7 @@ __all__ = [  # the runner's public names (the settings and the run folder live i
     "UNSPECIFIED_KEEPS",
     "Member",
     "Population",
+    "ResolvedRunConfig",
     "Run",
     "RunConfig",
     "RunLockedError",
@@ -77,6 +80,16 @@ __all__ = [  # the runner's public names (the settings and the run folder live i
     "stops",
     "strip_timing",
 ]
+
+_Yield = TypeVar("_Yield", Train, RoundEnd)
+
+
+def _yielded(value: Train | RoundEnd, kind: type[_Yield]) -> _Yield:
+    """``value``, checked to be what a curriculum's outer iteration yields there: a :class:`Train` when stepped to
+    its next request, a :class:`RoundEnd` when sent the :class:`Trained` answer."""
+    if not isinstance(value, kind):
+        raise TypeError(f"a curriculum's outer iteration yielded {type(value).__name__}, not {kind.__name__}")
+    return value
 
 
 class Population:
@@ -87,8 +100,8 @@ class Population:
 
     def __init__(
         self,
-        outs: list[str | Path],
-        configs: list[RunConfig] | None = None,
+        outs: Sequence[str | Path],
+        configs: Sequence[RunConfig] | None = None,
         resume: bool = False,
         allow_changes: bool = False,
     ):
@@ -131,7 +144,7 @@ class Population:
         if first.threads:
             torch.set_num_threads(first.threads)
             set_thread_cap(first.threads)
-        self.ppo_cfg = PPOConfig.from_dict(first.ppo)
+        self.ppo_cfg = first.ppo_config()
         nthread = None if not first.threads else (0 if first.threads == 1 else first.threads)
         self.trainer = PopulationTrainer(self.spec, self.ppo_cfg, seeds, [m.goal for m in self.members], nthread)
         for j, m in enumerate(self.members):
@@ -180,8 +193,8 @@ class Population:
         self,
         progress: bool | None = None,
         verbose: bool = True,
-        on_row: Callable[[int, dict[str, Any]], object] | None = None,
-    ) -> list[list[dict[str, Any]]]:
+        on_row: Callable[[int, LogRow], object] | None = None,
+    ) -> list[list[LogRow]]:
         """Rounds until every seed has spent its budget or solved the task; returns each seed's log rows.
 
         ``progress``: a tqdm bar on stderr (default: when stderr is a terminal), else one line per outer
@@ -219,7 +232,7 @@ class Population:
             bar.close()
         return [m.rows() for m in self.members]
 
-    def round(self) -> list[tuple[int, dict[str, Any]]]:
+    def round(self) -> list[tuple[int, LogRow]]:
         """One lock-step round: every active seed trains once; returns the log rows of the outer iterations
         that ended in it."""
         t_round = time.perf_counter()
@@ -233,16 +246,23 @@ class Population:
         # the round's wall time not spent in a seed's own curriculum work is split evenly
         shared = (time.perf_counter() - t_round - sum(own.values())) / len(active)
         for j in active:
-            self.members[j].open.time["curriculum"] += own[j]
-            self.members[j].open.time["total"] += own[j] + shared
+            self._open(j).time["curriculum"] += own[j]
+            self._open(j).time["total"] += own[j] + shared
         rows = []
         for j, ev in zip(ended, tests, strict=True):
-            self.members[j].open.time["evaluation"] += t_test / len(ended)
+            self._open(j).time["evaluation"] += t_test / len(ended)
             rows.append((j, self._end_iteration(j, ev)))
         for j in active:
             if j not in ended:
                 self._save_open(j)
         return rows
+
+    def _open(self, j: int) -> OpenIteration:
+        """Seed ``j``'s outer iteration in progress (from :meth:`_request` to :meth:`_end_iteration`)."""
+        it = self.members[j].open
+        if it is None:
+            raise RuntimeError(f"{self.members[j].out}: no outer iteration in progress")
+        return it
 
     def _spent_open(self) -> list[int]:
         """Seeds resumed in the middle of an outer iteration whose frame budget is already spent (a resume that
@@ -250,7 +270,7 @@ class Population:
         held = [j for j, m in enumerate(self.members) if m.open is not None and m.iteration < m.config.max_iters]
         return [j for j in held if self.trainer.frames[j] >= self.members[j].config.max_frames]
 
-    def _test(self, seeds: list[int]) -> tuple[list[Any], float]:
+    def _test(self, seeds: list[int]) -> tuple[list[EvalResult], float]:
         """The test-start evaluation of the seeds ``seeds`` (indices of the population), batched, and its time."""
         t0 = time.perf_counter()
         tests = evaluate_population(
@@ -260,19 +280,19 @@ class Population:
         )
         return tests, time.perf_counter() - t0
 
-    def _close_spent(self) -> list[tuple[int, dict[str, Any]]]:
+    def _close_spent(self) -> list[tuple[int, LogRow]]:
         """End the outer iterations of :meth:`_spent_open` where they stopped, without training, as when a run
         spends its budget mid-stage: the last round's policy meets the test starts. Returns their log rows."""
         spent = self._spent_open()
         if not spent:
             return []
         for j in spent:
-            self.members[j].open.outer.close()
+            self._open(j).outer.close()
         tests, t_test = self._test(spent)
         rows = []
         for j, ev in zip(spent, tests, strict=True):
-            self.members[j].open.time["evaluation"] += t_test / len(spent)
-            self.members[j].open.time["total"] += t_test / len(spent)
+            self._open(j).time["evaluation"] += t_test / len(spent)
+            self._open(j).time["total"] += t_test / len(spent)
             rows.append((j, self._end_iteration(j, ev)))
         return rows
 
@@ -282,7 +302,7 @@ class Population:
         t0 = time.perf_counter()
         if m.open is None:
             m.open = OpenIteration(m.curriculum.outer_iteration())
-        request = next(m.open.outer)
+        request = _yielded(next(m.open.outer), Train)
         own[j] = time.perf_counter() - t0
         return request
 
@@ -293,11 +313,11 @@ class Population:
         smaps = self.trainer.train_policy(active, [r.rho for r in requests], iters)
         for j, b in zip(active, before, strict=True):
             t = {key: self.trainer.timings[j][key] - b[key] for key in b}
-            self.members[j].open.time["simulation"] += t["simulation"]
-            self.members[j].open.time["learning"] += t["inference"] + t["update"]
+            self._open(j).time["simulation"] += t["simulation"]
+            self._open(j).time["learning"] += t["inference"] + t["update"]
         return smaps
 
-    def _evaluate_rho(self, active: list[int], requests: list[Train], smaps: list[SuccessMap]) -> dict[int, Any]:
+    def _evaluate_rho(self, active: list[int], requests: list[Train], smaps: list[SuccessMap]) -> dict[int, np.ndarray]:
         """Evaluate(rho, pi) of the seeds whose curriculum asks for it, batched: success per start, by the
         seed's index in ``active``."""
         need = [i for i, r in enumerate(requests) if r.evaluate]
@@ -312,21 +332,21 @@ class Population:
         )
         t_eval = time.perf_counter() - t0
         for i in need:
-            self.members[active[i]].open.time["evaluation"] += t_eval / len(need)
-            self.members[active[i]].open.time["evaluate_rho"] += t_eval / len(need)
+            self._open(active[i]).time["evaluation"] += t_eval / len(need)
+            self._open(active[i]).time["evaluate_rho"] += t_eval / len(need)
         return {i: r.success for i, r in zip(need, evals, strict=True)}
 
-    def _answer(self, j: int, smap: SuccessMap, evaluated: Any, own: dict[int, float]) -> bool:
+    def _answer(self, j: int, smap: SuccessMap, evaluated: np.ndarray | None, own: dict[int, float]) -> bool:
         """Seed ``j``'s curriculum, from TrainPolicy to the end of its round; True when its outer iteration
         ends (its stage is done, or its frame budget is spent: a stage may not outlive the budget)."""
-        m = self.members[j]
+        m, it = self.members[j], self._open(j)
         t0 = time.perf_counter()
-        result = m.open.outer.send(Trained(smap, evaluated))
+        result = _yielded(it.outer.send(Trained(smap, evaluated)), RoundEnd)
         own[j] += time.perf_counter() - t0
-        entry = m.open.add_round(result, smap, dict(self.trainer.last_stats[j]))
+        entry = it.add_round(result, smap, dict(self.trainer.last_stats[j]))
         if self.verbose:
             print(
-                f"  seed {m.config.seed} iteration {m.iteration + 1} round {len(m.open.rounds)}: "
+                f"  seed {m.config.seed} iteration {m.iteration + 1} round {len(it.rounds)}: "
                 f"{entry['train_episodes']} episodes, success {entry['train_success']:.2f}, frames "
                 f"{self.trainer.frames[j]}"
                 + (f", selected {entry['frac_selected']:.2f}" if "frac_selected" in entry else "")
@@ -334,7 +354,7 @@ class Population:
                 flush=True,
             )
         if result.done or self.trainer.frames[j] >= m.config.max_frames:
-            m.open.outer.close()
+            it.outer.close()
             return True
         return False
 
@@ -348,13 +368,13 @@ class Population:
         payload = {
             **m.state(self.trainer, j),
             "last_row": m.last_row,
-            "open": {"sums": m.open.sums(), "curriculum": held},
+            "open": {"sums": self._open(j).sums(), "curriculum": held},
         }
         checkpoint.save(m.out / "checkpoint.pt", payload, kind="run-open")
 
-    def _end_iteration(self, j: int, ev) -> dict[str, Any]:
+    def _end_iteration(self, j: int, ev: EvalResult) -> LogRow:
         m = self.members[j]
-        it, m.open = m.open, None
+        it, m.open = self._open(j), None
         frames = self.trainer.frames[j]
         m.wall_time += it.time["total"]
         if m.solved_at is None and is_solved(self.spec, ev.success_rate):
@@ -396,11 +416,11 @@ class Run:
     def iteration(self) -> int:
         return self.member.iteration
 
-    def run(self, progress: bool | None = None, verbose: bool = True) -> list[dict[str, Any]]:
+    def run(self, progress: bool | None = None, verbose: bool = True) -> list[LogRow]:
         """Outer iterations until the budget is spent or the task is solved; returns the log rows."""
         return self.population.run(progress, verbose)[0]
 
-    def rows(self) -> list[dict[str, Any]]:
+    def rows(self) -> list[LogRow]:
         return self.member.rows()
 
     def close(self) -> None:

@@ -22,6 +22,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +31,7 @@ from typing import Any
 from barc_bench.spec import load_spec
 
 LAUNCHERS = ("local", "ray")
+Jobs = Sequence[tuple[str, str]]  # the populations of a sweep: (task, curriculum) pairs
 
 
 @dataclass
@@ -98,8 +100,8 @@ def train_command(
     out: str | Path,
     *,
     threads: int = 1,
-    ppo: dict | None = None,
-    curriculum_config: dict | None = None,
+    ppo: dict[str, Any] | None = None,
+    curriculum_config: dict[str, Any] | None = None,
     max_iters: int | None = None,
     max_frames: int | None = None,
     stop_when_solved: bool = True,
@@ -175,12 +177,12 @@ def run_job(cmd: list[str], out: str) -> int:
     return rc
 
 
-def _event(folder: Path, state: str, **extra) -> None:
+def _event(folder: Path, state: str, **extra: Any) -> None:
     with open(folder / "sweep.jsonl", "a") as f:
         f.write(json.dumps({"time": time.time(), "state": state, **extra}) + "\n")
 
 
-def _frames(args: SweepSettings, jobs) -> tuple[int, int]:
+def _frames(args: SweepSettings, jobs: Jobs) -> tuple[int, int]:
     """Frames done (from the run folders' logs) and the frame budget of the whole sweep."""
     done = budget = 0
     for task, curriculum in jobs:
@@ -225,13 +227,13 @@ def launch(args: SweepSettings, jobs: list[tuple[str, str]]) -> int:
     return 1 if failed else 0
 
 
-def _run_local(args, jobs) -> list[int]:
+def _run_local(args: SweepSettings, jobs: Jobs) -> list[int]:
     import threading
 
     bar = _frames_bar(args, jobs)
     say = (lambda line: bar.write(line)) if bar is not None else (lambda line: print(line, flush=True))
 
-    def one(job):
+    def one(job: tuple[str, str]) -> int:
         task, curriculum = job
         out = population_root(args.out, task, curriculum)
         say(f"running: {out} (seeds {args.seeds})")
@@ -261,8 +263,8 @@ def _run_local(args, jobs) -> list[int]:
             bar.close()
 
 
-def _frames_bar(args, jobs):
-    """A tqdm bar of frames done against the sweep's frame budget, on stderr when it is a terminal."""
+def _frames_bar(args: SweepSettings, jobs: Jobs) -> Any:
+    """A tqdm bar of frames done against the sweep's frame budget, on stderr when it is a terminal (else None)."""
     if not sys.stderr.isatty():
         return None
     from tqdm import tqdm
@@ -271,7 +273,7 @@ def _frames_bar(args, jobs):
     return tqdm(total=budget, initial=done, unit="frames", unit_scale=True, desc="sweep", file=sys.stderr)
 
 
-def _run_ray(args, jobs) -> list[int]:
+def _run_ray(args: SweepSettings, jobs: Jobs) -> list[int]:
     try:
         import ray
     except ImportError:
@@ -283,7 +285,7 @@ def _run_ray(args, jobs) -> list[int]:
         ray.init(num_cpus=max(1, args.workers), include_dashboard=False, log_to_driver=False)
     try:
         task_fn = ray.remote(num_cpus=args.threads or 1, max_retries=args.retries, retry_exceptions=True)(_ray_job)
-        futures = {}
+        futures: dict[Any, tuple[str, str, Path]] = {}  # the Ray task of each population
         for task, curriculum in jobs:
             out = population_root(args.out, task, curriculum)
             out.mkdir(parents=True, exist_ok=True)
@@ -301,12 +303,12 @@ def _ray_job(cmd: list[str], out: str) -> int:
     return rc
 
 
-def _watch(args, jobs, futures) -> list[int]:
+def _watch(args: SweepSettings, jobs: Jobs, futures: dict[Any, tuple[str, str, Path]]) -> list[int]:
     """Wait for the Ray tasks; print each job state change (from ``sweep.jsonl``) and a progress bar."""
     import ray
 
     seen = {out: 0 for _, _, out in futures.values()}
-    codes = {}
+    codes: dict[Path, int] = {}
     bar = _frames_bar(args, jobs)
     pending = list(futures)
     while pending:

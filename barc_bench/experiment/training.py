@@ -3,19 +3,21 @@ TensorBoard copy of the log."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from barc_bench.experiment.logrow import LogRow
 from barc_bench.experiment.runner import Population, RunConfig
 
 
 def train(
-    outs: list[Path | str],
-    configs: list[RunConfig],
+    outs: Sequence[Path | str],
+    configs: Sequence[RunConfig],
     resume: bool = False,
     allow_changes: bool = False,
-    tensorboard: list[Path] | None = None,
-) -> list[tuple[list[dict[str, Any]], dict[str, Any] | None]]:
+    tensorboard: Sequence[Path] | None = None,
+) -> list[tuple[list[LogRow], dict[str, Any] | None]]:
     """Train (or continue) the population of run folders ``outs``; ``tensorboard``: one event folder per
     seed, which also gets a resumed run's earlier rows. Returns each seed's log rows and ``solved_at``."""
     tb = None

@@ -53,9 +53,11 @@ def reaches_target(
         k4 = model.f(x + h * k3, u)
         x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
         hit |= _inside(tree, model, x, radius)
-    return hit.reshape(n, m).any(axis=1)
+    reached: np.ndarray = np.any(hit.reshape(n, m), axis=1)
+    return reached
 
 
-def _inside(tree: cKDTree, model, x: np.ndarray, radius: np.ndarray) -> np.ndarray:
+def _inside(tree: cKDTree, model: Any, x: np.ndarray, radius: np.ndarray) -> np.ndarray:
     dist, _ = tree.query(model.wrap(x) / radius, k=1, distance_upper_bound=1.0 + 1e-12)
-    return np.isfinite(dist)
+    inside: np.ndarray = np.isfinite(dist)
+    return inside

@@ -8,9 +8,13 @@ edge slope's magnitude and the sign of the edge value, so ghost values move away
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 Array = np.ndarray
+# a scheme: (values, dx, axis, periodic) -> (left, right) derivatives along the axis
+Scheme = Callable[[Array, float, int, bool], tuple[Array, Array]]
 
 
 def _take(a: Array, start: int, stop: int | None, axis: int) -> Array:
@@ -103,7 +107,7 @@ def weno5(values: Array, dx: float, axis: int, periodic: bool) -> tuple[Array, A
         total += a0
         a2 = 3 * a2
         total += a2
-        out = a0 * f_outer
+        out: Array = a0 * f_outer
         out *= 2
         mid = a2 - 0.5 * total
         mid *= f_mid
@@ -122,4 +126,4 @@ def weno5(values: Array, dx: float, axis: int, periodic: bool) -> tuple[Array, A
     return left, right
 
 
-SCHEMES = {"first": first, "eno2": eno2, "weno5": weno5}
+SCHEMES: dict[str, Scheme] = {"first": first, "eno2": eno2, "weno5": weno5}

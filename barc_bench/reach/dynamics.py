@@ -14,7 +14,8 @@ import numpy as np
 
 Array = np.ndarray
 Coords = list[Array]
-InputMatrix = Callable[[Coords], list[list]]
+Entry = Array | float  # a component of f or g on the coordinates: an array, or a constant
+InputMatrix = Callable[[Coords], Sequence[Sequence[Entry]]]
 
 
 @dataclass(frozen=True)
@@ -24,7 +25,7 @@ class ControlAffine:
     ``x`` is a list of ``n`` coordinate arrays that broadcast against each other (e.g. :meth:`Grid.axes`).
     """
 
-    f: Callable[[Coords], list]
+    f: Callable[[Coords], Sequence[Entry]]
     g: InputMatrix
     u_lo: Sequence[float]
     u_hi: Sequence[float]
@@ -51,11 +52,11 @@ class Frozen:
     ``sign = -1`` for the player that minimizes ``p . xdot``, ``+1`` for the one that maximizes.
     """
 
-    f: list
-    blocks: list[tuple[list[list], list[float], list[float], float]]
+    f: list[Entry]
+    blocks: list[tuple[list[list[Entry]], list[float], list[float], float]]
 
 
-def _cast(a: object, dtype: type) -> object:
+def _cast(a: Entry, dtype: type) -> Entry:
     return a.astype(dtype, copy=False) if isinstance(a, np.ndarray) else float(a)
 
 
@@ -64,6 +65,7 @@ def freeze(dyn: ControlAffine, x: Coords, dtype: type = np.float64) -> Frozen:
     ctrl_sign = -1.0 if dyn.mode == "reach" else 1.0
     boxes = [(dyn.g, dyn.u_lo, dyn.u_hi, ctrl_sign)]
     if len(dyn.d_lo):
+        assert dyn.g_d is not None  # __post_init__ refuses a disturbance box without g_d
         boxes.append((dyn.g_d, dyn.d_lo, dyn.d_hi, -ctrl_sign))
     blocks = []
     for g, lo, hi, sign in boxes:
@@ -78,12 +80,13 @@ def _is_zero(a: object) -> bool:
     return np.isscalar(a) and a == 0
 
 
-def hamiltonian(fz: Frozen, p: Sequence[Array]) -> Array:
-    """``H(x, p) = p . f + opt_u p . g u + opt_d p . g_d d`` on the frozen coordinates.
+def hamiltonian(fz: Frozen, p: Sequence[Array]) -> Array | float:
+    """``H(x, p) = p . f + opt_u p . g u + opt_d p . g_d d`` on the frozen coordinates (the constant 0.0 when
+    no term depends on ``p``).
 
     Over a box, ``min_u c u = c mid - |c| half`` and ``max_u c u = c mid + |c| half``.
     """
-    ham = 0.0
+    ham: Array | float = 0.0
     for pi, fi in zip(p, fz.f, strict=True):
         if not _is_zero(fi):
             ham = ham + pi * fi

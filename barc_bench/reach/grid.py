@@ -23,8 +23,8 @@ class Grid:
 
     def __init__(
         self,
-        lo: Sequence[float],
-        hi: Sequence[float],
+        lo: Sequence[float] | np.ndarray,
+        hi: Sequence[float] | np.ndarray,
         shape: Sequence[int],
         periodic: Sequence[bool] | None = None,
     ) -> None:
@@ -48,7 +48,8 @@ class Grid:
         """Node spacing per axis."""
         span = np.subtract(self.hi, self.lo)
         cells = np.array([n if p else n - 1 for n, p in zip(self.shape, self.periodic, strict=True)])
-        return span / cells
+        spacing: np.ndarray = span / cells
+        return spacing
 
     @property
     def coords(self) -> list[np.ndarray]:
@@ -57,7 +58,7 @@ class Grid:
 
     def axes(self, dtype: type = np.float64) -> list[np.ndarray]:
         """Node coordinates shaped to broadcast against the grid (axis ``i`` along dimension ``i``)."""
-        out = []
+        out: list[np.ndarray] = []
         for i, c in enumerate(self.coords):
             shape = [1] * self.ndim
             shape[i] = c.size

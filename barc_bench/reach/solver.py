@@ -20,7 +20,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from barc_bench.reach.derivatives import SCHEMES
+from barc_bench.reach.derivatives import SCHEMES, Scheme
 from barc_bench.reach.dynamics import ControlAffine, Frozen, freeze, hamiltonian, max_speeds
 from barc_bench.reach.grid import Grid
 
@@ -29,7 +29,7 @@ Array = np.ndarray
 _ORDER = {"first": 1, "eno2": 2, "weno5": 3}
 
 
-def _rhs(grid: Grid, fz: Frozen, alphas: list[Array], deriv: Callable, tube: bool) -> Callable[[Array], Array]:
+def _rhs(grid: Grid, fz: Frozen, alphas: list[Array], deriv: Scheme, tube: bool) -> Callable[[Array], Array]:
     dx = grid.spacing
     half_alphas = [0.5 * a for a in alphas]
 
@@ -40,7 +40,7 @@ def _rhs(grid: Grid, fz: Frozen, alphas: list[Array], deriv: Callable, tube: boo
             jump = right - left  # (schemes may return overlapping views: no in-place updates here)
             p.append(left + 0.5 * jump)
             dissipation = dissipation + half_alphas[i] * jump
-        out = hamiltonian(fz, p) + dissipation
+        out = np.asarray(hamiltonian(fz, p) + dissipation)  # already an array (the dissipation is one)
         return np.minimum(out, 0.0) if tube else out
 
     return rhs
@@ -85,20 +85,20 @@ def solve(
         raise ValueError(f"unknown scheme {scheme!r}; known: {sorted(SCHEMES)}")
     if mode not in ("set", "tube"):
         raise ValueError(f"mode must be 'set' or 'tube', got {mode!r}")
-    horizons = np.atleast_1d(np.asarray(horizons, dtype=np.float64))
-    if np.any(horizons <= 0) or np.any(np.diff(horizons) <= 0):
-        raise ValueError(f"horizons must be positive and increasing, got {horizons}")
-    w = np.asarray(target_values, dtype=dtype)
+    times = np.atleast_1d(np.asarray(horizons, dtype=np.float64))
+    if np.any(times <= 0) or np.any(np.diff(times) <= 0):
+        raise ValueError(f"horizons must be positive and increasing, got {times}")
+    w: Array = np.asarray(target_values, dtype=dtype)
     if w.shape != grid.shape:
         raise ValueError(f"target_values has shape {w.shape}, grid has {grid.shape}")
     fz = freeze(dynamics, grid.axes(dtype), dtype)
     alphas = max_speeds(fz)
     rhs = _rhs(grid, fz, alphas, SCHEMES[scheme], mode == "tube")
     dt_max = cfl_step(grid, alphas, cfl)
-    out = np.empty((len(horizons) + 1, *grid.shape), dtype=dtype)
+    out: Array = np.empty((len(times) + 1, *grid.shape), dtype=dtype)
     out[0] = w
     t = 0.0
-    for k, horizon in enumerate(horizons):
+    for k, horizon in enumerate(times):
         segment = float(horizon) - t
         steps = 1 if math.isinf(dt_max) else max(1, math.ceil(segment / dt_max - 1e-9))
         for _ in range(steps):

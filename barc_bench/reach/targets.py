@@ -37,6 +37,8 @@ def ellipsoid_union(
     if squared:
         r2 = float(np.max(radii)) ** 2
         dist, _ = tree.query(nodes, distance_upper_bound=np.sqrt(cap / r2 + 1.0))
-        return np.minimum(r2 * (dist * dist - 1.0), cap).reshape(grid.shape)
+        values: np.ndarray = np.minimum(r2 * (dist * dist - 1.0), cap).reshape(grid.shape)
+        return values
     dist, _ = tree.query(nodes, distance_upper_bound=cap + 1.0)
-    return np.minimum(dist - 1.0, cap).reshape(grid.shape)
+    values = np.minimum(dist - 1.0, cap).reshape(grid.shape)
+    return values

@@ -15,6 +15,10 @@ from barc_bench.rl.config import PPOConfig
 class RunningNorm(nn.Module):
     """Running mean / variance of observations (parallel-batch update); output clipped to +-clip."""
 
+    count: torch.Tensor  # buffers (registered in __init__)
+    mean: torch.Tensor
+    var: torch.Tensor
+
     def __init__(self, dim: int, clip: float):
         super().__init__()
         self.clip = clip
@@ -69,6 +73,9 @@ class GaussianHead(nn.Module):
     scale = half * exp(log_std) (``act_centre``, ``act_half`` buffers from the action space), so std 1 means one
     half-width for every action component whatever its physical bound."""
 
+    act_centre: torch.Tensor  # buffers (registered in __init__)
+    act_half: torch.Tensor
+
     def __init__(self, norm: RunningNorm, obs_dim: int, act_dim: int, cfg: PPOConfig):
         super().__init__()
         self.norm = norm
@@ -78,7 +85,7 @@ class GaussianHead(nn.Module):
         self.register_buffer("act_half", torch.ones(act_dim))
 
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        loc = self.act_centre + self.act_half * self.net(self.norm(obs))
+        loc: torch.Tensor = self.act_centre + self.act_half * self.net(self.norm(obs))
         return loc, (self.act_half * self.log_std.exp()).expand_as(loc)
 
 
@@ -90,7 +97,8 @@ class ValueNet(nn.Module):
         self.net = mlp([obs_dim, *cfg.hidden, 1], out_scale=1.0, init=init, normc_out=1.0)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.net(self.norm(obs))
+        value: torch.Tensor = self.net(self.norm(obs))
+        return value
 
 
 class Agent(nn.Module):
@@ -128,7 +136,8 @@ class Agent(nn.Module):
     def act_deterministic(self, obs: np.ndarray) -> np.ndarray:
         """Mean action for a batch of observations (numpy in and out)."""
         loc, _ = self.head(torch.as_tensor(obs, dtype=torch.float32))
-        return loc.numpy().astype(np.float64)
+        mean: np.ndarray = loc.numpy().astype(np.float64)
+        return mean
 
 
 def initial_agent(obs_dim: int, act_dim: int, cfg: PPOConfig, seed: int) -> Agent:

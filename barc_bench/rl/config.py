@@ -4,7 +4,9 @@ and an orthogonal init (``docs/deviations.md``)."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
+from typing import Any
 
 INITS = ("orthogonal", "normc")
 LATER_OPTIONS = ("target_kl", "critic_init")  # left out of to_dict while None
@@ -105,7 +107,7 @@ class PPOConfig:
     def steps_per_iter(self) -> int:
         return self.frames_per_iter // self.num_envs
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """All settings, except options added later while they are off (policy files and config.json of
         earlier runs keep their exact content)."""
         d = asdict(self)
@@ -115,7 +117,8 @@ class PPOConfig:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> PPOConfig:
-        from barc_bench.spec import build_config
+    def from_dict(cls, d: Mapping[str, Any]) -> PPOConfig:
+        from barc_bench.specbase import build_config
 
-        return build_config(cls, dict(d), "PPO config")
+        config: PPOConfig = build_config(cls, dict(d), "PPO config")
+        return config

@@ -37,7 +37,7 @@ from __future__ import annotations
 import hashlib
 import io
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -115,10 +115,15 @@ def check_sizes(path: Path, data: bytes) -> None:
 
 
 def _relu(x: np.ndarray) -> np.ndarray:
-    return np.maximum(x, 0.0)
+    out: np.ndarray = np.maximum(x, 0.0)
+    return out
 
 
-_APPLY = {"tanh": numerics.tanh, "relu": _relu, "identity": lambda x: x}
+def _identity(x: np.ndarray) -> np.ndarray:
+    return x
+
+
+_APPLY: dict[str, Callable[[np.ndarray], np.ndarray]] = {"tanh": numerics.tanh, "relu": _relu, "identity": _identity}
 
 
 class _Reader:
@@ -215,8 +220,8 @@ class MlpPolicy:
         self._load_scaling(r)
 
     def _load_layers(self, r: _Reader, n: int) -> None:
-        self.layers = []
-        width = None
+        self.layers: list[tuple[np.ndarray, np.ndarray]] = []
+        width: int | None = None
         for i in range(n):
             weight, bias = r.floats(f"weight_{i}", 2), r.floats(f"bias_{i}", 1)
             if width is not None and weight.shape[1] != width:
@@ -225,7 +230,8 @@ class MlpPolicy:
                 raise r.bad(f"bias_{i} has shape {bias.shape}, weight_{i} {weight.shape} needs ({weight.shape[0]},)")
             self.layers.append((weight.T.copy(), bias))  # (in, out) for numerics.linear
             width = weight.shape[0]
-        self.obs_dim, self.act_dim = self.layers[0][0].shape[0], width
+        self.obs_dim: int = self.layers[0][0].shape[0]
+        self.act_dim: int = self.layers[-1][0].shape[1]  # the last layer's width
 
     def _load_scaling(self, r: _Reader) -> None:
         """The optional observation normalization and action mapping."""
@@ -268,7 +274,8 @@ class MlpPolicy:
         """Actions (B, act_dim) of observations (B, obs_dim); one observation (obs_dim,) gives (act_dim,)."""
         h = np.asarray(obs, dtype=np.float64)
         if h.ndim == 1 and h.shape == (self.obs_dim,):
-            return self(h[None])[0]
+            one: np.ndarray = self(h[None])[0]
+            return one
         if h.ndim != 2 or h.shape[1] != self.obs_dim:
             raise ValueError(f"policy takes observations of shape (B, {self.obs_dim}), got {h.shape}")
         if self.obs_mean is not None:
@@ -293,8 +300,9 @@ def save_mlp(policy: MlpPolicy, path: str | Path) -> Path:
     arrays); returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    arrays: dict[str, Any] = policy.arrays()  # Any: mypy checks ** arrays against savez's allow_pickle too
     with open(path, "wb") as f:
-        np.savez(f, **policy.arrays())
+        np.savez(f, **arrays)
     return path
 
 
@@ -326,7 +334,8 @@ def file_sha256(path: str | Path) -> str:
 
 # -- exporters ---------------------------------------------------------------------------------------------
 def _f64(t: Any) -> np.ndarray:
-    return t.detach().cpu().double().numpy()  # float32 -> float64 is exact
+    out: np.ndarray = t.detach().cpu().double().numpy()  # float32 -> float64 is exact
+    return out
 
 
 def _sequential_layers(net: Any, where: str) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[str]]:

@@ -136,12 +136,14 @@ class StackedAdam:
         for i in range(len(steps)):
             steps[i] += 1
         # per-seed scalars in float32, the same numbers whether broadcast (equal step counts) or gathered
-        step_size = np.array([self.lr / (1.0 - b1**t) for t in steps], dtype=np.float32)
-        sqrt_bc2 = np.array([math.sqrt(1.0 - b2**t) for t in steps], dtype=np.float32)
+        sizes = np.array([self.lr / (1.0 - b1**t) for t in steps], dtype=np.float32)
+        roots = np.array([math.sqrt(1.0 - b2**t) for t in steps], dtype=np.float32)
+        step_size: float | torch.Tensor
+        sqrt_bc2: float | torch.Tensor
         if len(set(steps)) == 1:
-            step_size, sqrt_bc2 = float(step_size[0]), float(sqrt_bc2[0])
+            step_size, sqrt_bc2 = float(sizes[0]), float(roots[0])
         else:
-            step_size, sqrt_bc2 = torch.from_numpy(step_size)[seed_of], torch.from_numpy(sqrt_bc2)[seed_of]
+            step_size, sqrt_bc2 = torch.from_numpy(sizes)[seed_of], torch.from_numpy(roots)[seed_of]
         m.mul_(b1)
         m.add_(grad * (1.0 - b1))
         v.mul_(b2)

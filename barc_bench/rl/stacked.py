@@ -200,7 +200,8 @@ class StackedPolicy:
         self.obs_dim, self.act_dim, self.k = obs_dim, act_dim, k
         self.flat = torch.zeros(k, self.layout.size)
         self.norms = RunningNorms(k, obs_dim, cfg.obs_clip)
-        centre, half = np.zeros(act_dim, np.float32), np.ones(act_dim, np.float32)
+        centre: np.ndarray = np.zeros(act_dim, np.float32)
+        half: np.ndarray = np.ones(act_dim, np.float32)
         if cfg.normalized_actions and action_low is not None:
             low, high = (np.asarray(b, dtype=np.float32) for b in (action_low, action_high))
             centre, half = (high + low) / 2, (high - low) / 2

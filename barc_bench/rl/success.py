@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+
+_ZEROS: Any = None  # the default of the counts: zeros, one per start (made by __post_init__)
 
 
 @dataclass
@@ -12,9 +15,9 @@ class SuccessMap:
     """Episodes, successes and summed returns of every start of rho (index = row of ``starts``)."""
 
     starts: np.ndarray
-    episodes: np.ndarray = field(default=None)  # type: ignore[assignment]
-    successes: np.ndarray = field(default=None)  # type: ignore[assignment]
-    returns: np.ndarray = field(default=None)  # type: ignore[assignment]
+    episodes: np.ndarray = _ZEROS
+    successes: np.ndarray = _ZEROS
+    returns: np.ndarray = _ZEROS
 
     def __post_init__(self) -> None:
         k = len(self.starts)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import numpy as np
 import torch
@@ -30,7 +30,23 @@ from barc_bench.rl.stacked import StackedPolicy, Working
 from barc_bench.rl.success import SuccessMap
 from barc_bench.spec import TaskSpec
 
+if TYPE_CHECKING:
+    from barc_bench.kindbase import TaskLogic
+
 STAT_KEYS = ("loss_objective", "loss_critic", "kl_approx", "clip_fraction")
+Stats = dict[str, float | list[float]]
+"""A seed's statistics of its last PPO iteration (``last_stats``): the means of STAT_KEYS, ``mean_step_reward``
+and, with ``log_extremes``, the per-component lists ``max_abs_action`` and ``max_abs_obs``."""
+# a batch's rollout buffers in _update's order (obs, next_obs, action, eps, reward, terminated, done)
+Buffers = tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]
+_SET_BY_RESET: Any = None  # _Episodes.obs until train_policy's first reset
+
+
+class _PlacesStarts(Protocol):
+    """What TrainPolicy's resets need of the simulator's physics: every task kind's physics places env rows at
+    curriculum states (``BatchedPhysics``, their common base, does not declare it)."""
+
+    def set_curriculum_state(self, rows: np.ndarray, cs: np.ndarray) -> None: ...
 
 
 @dataclass
@@ -43,7 +59,7 @@ class _Episodes:
     dists: list[StartDistribution]
     smaps: list[SuccessMap]
     size: int
-    obs: np.ndarray = None  # type: ignore[assignment]
+    obs: np.ndarray = _SET_BY_RESET
 
     def __post_init__(self) -> None:
         self.start_index = np.zeros(self.size, dtype=np.int64)
@@ -76,7 +92,7 @@ class _Batch:
             f(a, n, t, dtype=b),
         )
 
-    def fields(self) -> tuple[torch.Tensor, ...]:
+    def fields(self) -> Buffers:
         """In :meth:`PopulationTrainer._update`'s order."""
         return self.obs, self.next_obs, self.action, self.eps, self.reward, self.terminated, self.done
 
@@ -90,7 +106,12 @@ class PopulationTrainer:
     """
 
     def __init__(
-        self, spec: TaskSpec, cfg: PPOConfig, seeds: list[int], goals: list | None = None, nthread: int | None = None
+        self,
+        spec: TaskSpec,
+        cfg: PPOConfig,
+        seeds: list[int],
+        goals: list[Any] | None = None,
+        nthread: int | None = None,
     ):
         self.spec, self.cfg = spec, cfg
         self.seeds = [int(s) for s in seeds]
@@ -112,10 +133,10 @@ class PopulationTrainer:
         self.frames = [0] * k
         # seconds per seed: physics and env logic, policy forward passes while collecting, PPO epochs
         self.timings = [{"simulation": 0.0, "inference": 0.0, "update": 0.0} for _ in range(k)]
-        self.last_stats: list[dict[str, float]] = [{} for _ in range(k)]
+        self.last_stats: list[Stats] = [{} for _ in range(k)]
 
     @property
-    def tasks(self) -> list:
+    def tasks(self) -> list[TaskLogic]:
         return self.sim.tasks
 
     # -- TrainPolicy ------------------------------------------------------------------------------------------
@@ -176,7 +197,13 @@ class PopulationTrainer:
         return smaps
 
     def _collect(
-        self, work: Working, members: list[int], gens: list, ep: _Episodes, log_scale: torch.Tensor, rewards: list
+        self,
+        work: Working,
+        members: list[int],
+        gens: list[torch.Generator],
+        ep: _Episodes,
+        log_scale: torch.Tensor,
+        rewards: list[list[float]],
     ) -> tuple[_Batch, float]:
         """One PPO iteration's batch: ``steps_per_iter`` steps of every env of ``members``, episodes that end
         recorded in their seeds' success maps and restarted; returns the batch and the seconds in the
@@ -235,11 +262,24 @@ class PopulationTrainer:
             idx, s = dists[j].sample(r, [self.sim.rngs[i] for i in r])
             start_index[pos[sel]] = idx
             states[sel] = s
-        self.sim.physics.set_curriculum_state(rows[pos], states)
+        cast(_PlacesStarts, self.sim.physics).set_curriculum_state(rows[pos], states)
         return self.sim.observe(rows[pos])
 
     def _update(
-        self, work, m, v, steps, members, obs, next_obs, action, eps, reward, terminated, done, log_scale
+        self,
+        work: Working,
+        m: torch.Tensor,
+        v: torch.Tensor,
+        steps: list[int],
+        members: list[int],
+        obs: torch.Tensor,
+        next_obs: torch.Tensor,
+        action: torch.Tensor,
+        eps: torch.Tensor,
+        reward: torch.Tensor,
+        terminated: torch.Tensor,
+        done: torch.Tensor,
+        log_scale: torch.Tensor,
     ) -> list[dict[str, float]]:
         """GAE, per-seed advantage standardization, PPO epochs over the batch; then the observation norms
         absorb it (runs under ``train_policy``'s ``no_grad``). Buffers are (a, N, T, ...); returns per-seed
@@ -272,7 +312,16 @@ class PopulationTrainer:
         self.policy.norms.refresh()
         return stats
 
-    def _epochs(self, work, m, v, steps, members, norm, fields) -> list[dict[str, float]]:
+    def _epochs(
+        self,
+        work: Working,
+        m: torch.Tensor,
+        v: torch.Tensor,
+        steps: list[int],
+        members: list[int],
+        norm: tuple[torch.Tensor, torch.Tensor],
+        fields: tuple[torch.Tensor, ...],
+    ) -> list[dict[str, float]]:
         """PPO's epochs over one batch (``fields``: (a, b, ...) per seed), each seed's minibatches in its own
         shuffled order; returns per-seed means of the loss diagnostics over its updates.
 
@@ -321,7 +370,15 @@ class PopulationTrainer:
             for row, n in zip(means, updates.tolist(), strict=True)
         ]
 
-    def _masked_step(self, work, grad, m, v, steps: list[int], stopped: torch.Tensor) -> None:
+    def _masked_step(
+        self,
+        work: Working,
+        grad: torch.Tensor,
+        m: torch.Tensor,
+        v: torch.Tensor,
+        steps: list[int],
+        stopped: torch.Tensor,
+    ) -> None:
         """An Adam step of the seeds not ``stopped`` only: the stopped seeds' parameters, moments and step
         counts are put back (every op is elementwise, so the others' numbers are those of a plain step)."""
         keep = stopped[work.seed_of]
@@ -342,7 +399,7 @@ class PopulationTrainer:
             "agent": p.export_agent(k),
             "adam": {"m": p.unflatten(self.adam.m[k]), "v": p.unflatten(self.adam.v[k]), "step": self.adam.steps[k]},
             "generator": self.generators[k].get_state(),
-            "envs": self.sim.rng_states(self.sim.group_rows(k)),
+            "envs": self.sim.rng_states(self.sim.group_rows(k).tolist()),
             "frames": self.frames[k],
             "timings": dict(self.timings[k]),
         }
@@ -359,7 +416,7 @@ class PopulationTrainer:
         rows = self.sim.group_rows(k)
         if len(state["envs"]) != len(rows):
             raise ValueError(f"learner state has {len(state['envs'])} env RNGs, this trainer {len(rows)}")
-        self.sim.set_rng_states(rows, state["envs"])
+        self.sim.set_rng_states(rows.tolist(), state["envs"])
         self.frames[k] = int(state["frames"])
         self.timings[k] = {key: float(val) for key, val in state["timings"].items()}
 

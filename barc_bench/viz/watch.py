@@ -57,6 +57,8 @@ VIDEO_SUFFIXES = (".mp4", ".gif", ".webm", ".mkv", ".avi", ".mov")  # what ffmpe
 
 def video_suffix(out: str, flag: str = "--out") -> str:
     """The suffix of video file ``out``; ValueError unless ffmpeg can tell the format from it."""
+    if Path(out).is_dir():
+        raise ValueError(f"{out} is a folder; {flag} takes the video's file name, e.g. {Path(out) / 'rollouts.mp4'}")
     suffix = Path(out).suffix.lower()
     if suffix not in VIDEO_SUFFIXES:
         raise ValueError(f"{flag} {out!r} is not a video file name: end it in one of {list(VIDEO_SUFFIXES)}")
