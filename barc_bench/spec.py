@@ -315,6 +315,12 @@ ENTRY_POINT = "barc_bench.envs.env:BarcEnv"
 VECTOR_ENTRY_POINT = "barc_bench.envs.vector:BarcVectorEnv"
 
 
+def is_goal_conditioned(spec: TaskSpec) -> bool:
+    """Whether the task observes its goal and draws one per episode (``goal.conditioned``, CarGoal): one agent
+    then serves every protocol seed, each seed's record scoring it on that seed's goal."""
+    return bool(spec.data.get("goal", {}).get("conditioned", False))
+
+
 def register_all() -> list[str]:
     """Register every spec with gymnasium (idempotent); returns the ids."""
     import gymnasium as gym
@@ -324,7 +330,7 @@ def register_all() -> list[str]:
         if spec.id not in gym.registry:
             # a goal-conditioned task draws a goal per episode, which the native vector env does not:
             # gymnasium.make_vec vectorizes it with its own SyncVectorEnv instead
-            conditioned = spec.kind == "car" and spec.data["goal"].get("conditioned", False)
+            conditioned = is_goal_conditioned(spec)
             gym.register(
                 id=spec.id,
                 entry_point=ENTRY_POINT,

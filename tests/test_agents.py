@@ -147,6 +147,25 @@ def test_sb3_agent_scores_verifies_and_submits(sb3_policy, tmp_path, monkeypatch
     assert "`my-ppo`" in text and SOURCE in text
 
 
+@pytest.mark.parametrize("link", ["submissions", "submissions/PlanarQuad", "submissions/PlanarQuad/linked"])
+def test_submit_refuses_a_symbolic_link_under_submissions(sb3_policy, tmp_path, link):
+    """A link anywhere under ``submissions/`` would send the policy's copy outside the board: refused, and
+    nothing written (neither the record nor a copy where the link points)."""
+    _, path, _ = sb3_policy
+    rec = build_agent_record(path, QUAD, 0, "linked", SOURCE, frames=256)
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "PlanarQuad.jsonl").write_bytes(encode(rec))
+    board, outside = tmp_path / "board", tmp_path / "outside"
+    (board / "results").mkdir(parents=True)
+    outside.mkdir()
+    (board / link).parent.mkdir(parents=True, exist_ok=True)
+    (board / link).symlink_to(outside, target_is_directory=True)
+    lines = []
+    assert submit([tmp_path / "mine"], board, tmp_path, out=lines.append) == 1
+    assert f"{board / link} is a symbolic link" in lines[0], lines
+    assert list(outside.rglob("*")) == [] and not (board / "results" / "PlanarQuad.jsonl").exists()
+
+
 def test_submit_refuses_declared_frames_over_the_budget(sb3_policy, tmp_path):
     _, path, _ = sb3_policy
     max_frames = barc_bench.get_spec(QUAD)["protocol"]["max_frames"]

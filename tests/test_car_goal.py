@@ -1,6 +1,7 @@
 """CarGoal-v0: the car with its goal observed and drawn anew for every episode, scored on every protocol goal."""
 
 import pickle
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -108,3 +109,41 @@ def test_the_conditioned_key_must_be_a_boolean(tmp_path):
     (tmp_path / "car.toml").write_text(load_spec("Car").path.read_text())
     with pytest.raises(SpecError, match="key 'goal.conditioned' must be true or false"):
         load_spec_file(tmp_path / "car_goal.toml")
+
+
+def _goal_policy(path: Path, obs_dim: int) -> Path:
+    rng = np.random.default_rng(0)
+    arrays = {
+        "format": np.array("barc-bench-mlp-v1"),
+        "activations": np.array(["tanh", "identity"]),
+        "weight_0": rng.normal(size=(8, obs_dim)),
+        "bias_0": np.zeros(8),
+        "weight_1": rng.normal(size=(2, 8)),
+        "bias_1": np.zeros(2),
+    }
+    with open(path, "wb") as f:
+        np.savez(f, **arrays)
+    return path
+
+
+def test_one_goal_conditioned_policy_goes_on_the_board_for_every_seed(tmp_path):
+    """On CarGoal one policy file stands for every seed of its method; on Car-v0 it counts for one seed."""
+    from barc_bench.benchmark.agents import build_agent_record
+    from barc_bench.benchmark.results import append_record, read_results
+    from barc_bench.benchmark.submit import submit
+
+    source = "https://example.org/goal-agent"
+    for task, obs_dim, want in (("barc_bench/CarGoal-v0", 9, 0), ("barc_bench/Car-v0", 6, 1)):
+        name = task.split("/")[1].split("-")[0]
+        policy = _goal_policy(tmp_path / f"{name}.npz", obs_dim)
+        mine = tmp_path / f"mine-{name}"
+        for seed in (0, 1):
+            append_record(mine, build_agent_record(policy, task, seed, "goal-agent", source, frames=1000))
+        board = tmp_path / f"board-{name}"
+        (board / "results").mkdir(parents=True)
+        lines: list[str] = []
+        assert submit([mine], board, tmp_path, out=lines.append) == want, lines
+        on_board = read_results(board / "results" / f"{name}.jsonl") if not want else []
+        assert [r["seed"] for r in on_board] == ([] if want else [0, 1])
+        if want:
+            assert any("the same policy file as" in line for line in lines), lines

@@ -247,3 +247,11 @@ def test_tensorboard_on_a_file_is_one_line_and_leaves_no_run_folder(tmp_path, ca
     err = capsys.readouterr().err.strip()
     assert err.startswith("barc-bench train: error: ") and "Not a directory" in err and len(err.splitlines()) == 1
     assert (tmp_path / "afile").read_text() == "mine" and not out.exists()
+
+
+def test_a_failed_sweep_population_says_why(tmp_path):
+    from barc_bench.experiment.sweep import failure_reason
+
+    (tmp_path / "train.out").write_text("training...\n" * 2000 + "barc-bench train: error: PPO epochs must be ...\n\n")
+    assert failure_reason(tmp_path) == "barc-bench train: error: PPO epochs must be ..."
+    assert failure_reason(tmp_path / "none") == "no train.out"

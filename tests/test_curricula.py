@@ -240,3 +240,12 @@ def test_alp_gmm_draws_uniform_starts_then_follows_the_learning_progress(name):
     two, aic2 = fit_mixture(x, 2, np.random.default_rng(0), 30)
     _, aic1 = fit_mixture(x, 1, np.random.default_rng(0), 30)
     assert aic2 < aic1 and sorted(np.round(two.means[:, 0]).tolist()) == [0.0, 6.0]
+
+
+@pytest.mark.parametrize(("name", "key"), [("barc", "n_new"), ("random", "visited"), ("alp-gmm", "max_components")])
+def test_a_huge_count_is_refused_before_training(name, key):
+    from barc_bench.curricula import COUNT_LIMITS, build_curriculum_config
+
+    build_curriculum_config(name, {key: COUNT_LIMITS[key]})  # the limit itself is fine
+    with pytest.raises(ValueError, match=f"{name} curriculum config key '{key}' is 1000000000000: at most"):
+        build_curriculum_config(name, {key: 10**12})

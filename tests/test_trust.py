@@ -275,6 +275,31 @@ def test_a_torn_log_line_is_repaired_and_temporaries_cleaned(tmp_path):
     (out / "log.jsonl").write_text(lines[0][:20] + "\n" + lines[1] + "\n")  # damage that is not a torn append
     with pytest.raises(ValueError, match=r"log.jsonl:1: damaged log row"):
         Run(out, RunConfig(seed=0, **CFG), resume=True)
+    # a whole row that parses but breaks the schema (a NaN score) stops the resume before it trains anything
+    bad = json.loads(lines[0])
+    bad["test_success"] = float("nan")
+    (out / "log.jsonl").write_text(json.dumps(bad) + "\n" + lines[1] + "\n")
+    before = sorted(p.name for p in out.rglob("*"))
+    with pytest.raises(ValueError, match=r"log.jsonl:1: damaged log row \(TypeError: field 'test_success' is nan"):
+        Run(out, RunConfig(seed=0, **{**CFG, "max_iters": 3}), resume=True)
+    assert sorted(p.name for p in out.rglob("*")) == before
+    (out / "log.jsonl").write_text(lines[0] + "\n" + json.dumps({**json.loads(lines[1]), "frames": "x"}) + "\n")
+    with pytest.raises(EvaluationError, match=r"log.jsonl:2: malformed log row"):
+        read_log(out, live=True)  # the last line parses: damage, not a torn append
+
+
+def test_a_refused_resume_leaves_no_lock_file_it_made(tmp_path):
+    out = tmp_path / "r"
+    _train(out, max_iters=1)
+    (out / ".lock").unlink()
+    before = sorted(p.name for p in out.rglob("*"))
+    with pytest.raises(ValueError, match="run has curriculum='none', not 'random'"):
+        Run(out, RunConfig(seed=0, **{**CFG, "curriculum": "random"}), resume=True)
+    assert sorted(p.name for p in out.rglob("*")) == before  # no .lock left behind
+    (out / ".lock").write_text("")  # a lock file that was there stays
+    with pytest.raises(ValueError, match="run has curriculum='none', not 'random'"):
+        Run(out, RunConfig(seed=0, **{**CFG, "curriculum": "random"}), resume=True)
+    assert (out / ".lock").is_file()
 
 
 def test_the_log_reader_names_damage_and_leaves_out_only_a_live_torn_line(tmp_path):
@@ -291,6 +316,9 @@ def test_the_log_reader_names_damage_and_leaves_out_only_a_live_torn_line(tmp_pa
         read_log(tmp_path)
     (tmp_path / "log.jsonl").write_text('{"iteration": 0}\n' + json.dumps(row) + "\n")  # damage, not a torn append
     with pytest.raises(EvaluationError, match=r"log.jsonl:1: malformed log row \(KeyError"):
+        read_log(tmp_path, live=True)
+    (tmp_path / "log.jsonl").write_bytes(b"\x80\x04\x95binary")  # e.g. a checkpoint copied over the log
+    with pytest.raises(EvaluationError, match=r"log.jsonl: not a text log \(byte 0 is not UTF-8\)"):
         read_log(tmp_path, live=True)
 
 

@@ -44,7 +44,12 @@ def submission_problems(record: AnyRecord, board: Path, root: Path) -> list[str]
         if frames > proto["max_frames"]:
             problems.append(f"declares {frames:,} frames, more than the protocol's {proto['max_frames']:,}")
         dst = submission_path(record, board)
-        if dst.exists() and file_sha256(dst) != record["policy_sha256"]:
+        steps = dst.relative_to(board / SUBMISSIONS).parts
+        chain = [board / SUBMISSIONS / Path(*steps[:i]) for i in range(len(steps) + 1)]
+        linked = [q for q in chain if q.is_symlink()]
+        if linked:  # the copy would land wherever the link points
+            problems.append(f"{linked[0]} is a symbolic link: a submission's copy stays inside {board / SUBMISSIONS}")
+        elif dst.exists() and file_sha256(dst) != record["policy_sha256"]:
             problems.append(f"{dst} already holds another policy; submissions never overwrite (rename the method)")
     else:
         if not record["budget"]["protocol"]:
@@ -64,6 +69,15 @@ def submission_problems(record: AnyRecord, board: Path, root: Path) -> list[str]
     return problems
 
 
+def _policy_owner(record: AnyRecord) -> tuple[str, str, int | None]:
+    """What one policy file may stand for: one (task, method, seed); on a goal-conditioned task (CarGoal) one
+    agent serves every seed of its (task, method), so the seed is None there."""
+    from barc_bench.spec import is_goal_conditioned, load_spec
+
+    seed = None if is_goal_conditioned(load_spec(record["task"])) else record["seed"]
+    return record["task"], record["method"], seed
+
+
 def board_conflicts(record: AnyRecord, board: Path) -> list[str]:
     """Why the board's own records forbid ``record``: an outside method belongs to the source of its first
     record (only that source adds or supersedes its records), and a policy file counts once (the same bytes
@@ -71,10 +85,10 @@ def board_conflicts(record: AnyRecord, board: Path) -> list[str]:
     from barc_bench.benchmark.results import read_all
 
     problems = []
-    mine = (record["task"], record["method"], record["seed"])
+    mine = _policy_owner(record)
     for records in read_all(board / "results").values():
         for r in records:
-            if r["policy_sha256"] == record["policy_sha256"] and (r["task"], r["method"], r["seed"]) != mine:
+            if r["policy_sha256"] == record["policy_sha256"] and _policy_owner(r) != mine:
                 problems.append(
                     f"its policy file is already on the board as {r['task']} {r['method']} seed {r['seed']}: "
                     "a policy counts for one seed"
@@ -113,13 +127,15 @@ def submit(
     if not records:
         raise ValueError(f"no records in {', '.join(map(str, results))}")
     refused, todo = 0, []
-    seen: dict[str, tuple[str, str, int]] = {}
+    seen: dict[str, AnyRecord] = {}
     for r in records:
-        key = (r["task"], r["method"], r["seed"])
-        if seen.setdefault(r["policy_sha256"], key) != key:
+        first = seen.setdefault(r["policy_sha256"], r)
+        if _policy_owner(first) != _policy_owner(r):
             refused += 1
-            first = " ".join(map(str, seen[r["policy_sha256"]]))
-            out(f"refused {' '.join(map(str, key))}: the same policy file as {first}")
+            out(
+                f"refused {r['task']} {r['method']} {r['seed']}: the same policy file as "
+                f"{first['task']} {first['method']} {first['seed']}"
+            )
     for r in records:
         name = f"{load_spec(r['task']).name} {r['method']} seed {r['seed']}"
         problems = submission_problems(r, board, root)

@@ -195,7 +195,24 @@ def build_curriculum_config(name: str, config: dict | None = None) -> Any:
     for key in ("n_new", "n_old", "ppo_iters", "brownian_steps", "visited"):
         if hasattr(cfg, key) and getattr(cfg, key) < (1 if key in ("ppo_iters", "n_new", "visited") else 0):
             raise ValueError(f"{name} curriculum config key {key!r} is {getattr(cfg, key)}: too small")
+    for key, most in COUNT_LIMITS.items():
+        if hasattr(cfg, key) and getattr(cfg, key) > most:
+            raise ValueError(f"{name} curriculum config key {key!r} is {getattr(cfg, key)}: at most {most:,}")
     return cfg
+
+
+# the largest counts a curriculum config takes (a typo like n_new = 1e12 fails before any folder is made)
+COUNT_LIMITS = {
+    "n_new": 100_000,
+    "n_old": 100_000,
+    "ppo_iters": 10_000,
+    "max_rounds": 10_000,
+    "brownian_steps": 10_000,
+    "visited": 1_000_000,
+    "fit_rate": 100_000,
+    "max_components": 1_000,
+    "em_iters": 10_000,
+}
 
 
 def make_curriculum(

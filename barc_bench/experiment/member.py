@@ -14,7 +14,7 @@ import numpy as np
 
 from barc_bench.experiment import checkpoint, rundir
 from barc_bench.experiment.iteration import OpenIteration
-from barc_bench.experiment.logrow import LogRow
+from barc_bench.experiment.logrow import LogRow, check_row
 from barc_bench.experiment.runconfig import (
     CHANGEABLE,
     CURRICULUM_RNG_SALT,
@@ -286,7 +286,10 @@ class Member:
         log = self.out / "log.jsonl"
         if not log.exists() and keep == 0:
             return
-        lines = log.read_text().splitlines() if log.exists() else []  # a kill before the first row's append
+        try:
+            lines = log.read_bytes().decode("utf-8").splitlines() if log.exists() else []  # none: killed before
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"{log}: not a text log (byte {exc.start} is not UTF-8): damaged or foreign") from None
         rows: list[tuple[int, str]] = []
         for lineno, line in enumerate(lines, start=1):
             if not line.strip():
@@ -294,6 +297,8 @@ class Member:
             try:
                 row = json.loads(line)
                 iteration = row["iteration"]
+                if isinstance(iteration, int) and iteration < keep:
+                    check_row(row)  # a kept row must follow the schema: damage stops the resume before training
             except (json.JSONDecodeError, KeyError, TypeError) as exc:
                 if lineno == len(lines) and len(rows) >= keep:  # an append cut short: never checkpointed
                     break

@@ -79,22 +79,26 @@ def read_log(run_dir: Path, *, missing_ok: bool = False, live: bool = False) -> 
     """The rows of ``run_dir/log.jsonl``, one per outer iteration; the one reader of run logs.
 
     A missing or empty log is an :class:`EvaluationError` unless ``missing_ok`` (then ``[]``). ``live``: the
-    run may be writing now (or was killed mid-write), so a torn last line is left out. Any other damage is an
-    error naming the file and line.
+    run may be writing now (or was killed mid-write), so a torn last line (one that does not parse) is left out.
+    Any other damage is an error naming the file and line.
     """
     path = Path(run_dir) / "log.jsonl"
     if not path.is_file():
         if missing_ok:
             return []
         raise EvaluationError(f"{run_dir}: no log.jsonl (the run has not finished an outer iteration)")
-    lines = [(n, line) for n, line in enumerate(path.read_text().splitlines(), start=1) if line.strip()]
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise EvaluationError(f"{path}: not a text log (byte {exc.start} is not UTF-8): damaged or foreign") from None
+    lines = [(n, line) for n, line in enumerate(text.splitlines(), start=1) if line.strip()]
     rows = []
     for i, (lineno, line) in enumerate(lines):
         try:
             row = check_row(json.loads(line))
         except (json.JSONDecodeError, KeyError, TypeError) as exc:
-            if live and i == len(lines) - 1:
-                break
+            if live and i == len(lines) - 1 and isinstance(exc, json.JSONDecodeError):
+                break  # torn by a kill mid-write (a whole line that parses but breaks the schema is damage)
             raise EvaluationError(f"{path}:{lineno}: malformed log row ({type(exc).__name__}: {exc})") from None
         rows.append(row)
     if not rows and not missing_ok:
@@ -139,6 +143,7 @@ class FolderLock:
     def __init__(self, path: Path, busy: str, error: type[ValueError] = ValueError):
         self.path, self.busy, self.error = Path(path), busy, error
         self._fd: int | None = None
+        self._created = False  # this lock made the file: a refused call takes it away again
 
     @property
     def held(self) -> bool:
@@ -147,14 +152,22 @@ class FolderLock:
     def acquire(self) -> FolderLock:
         import fcntl
 
-        if self._fd is None:
+        while self._fd is None:
+            created = not self.path.exists()
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 os.close(fd)
                 raise self.error(self.busy) from None
-            self._fd = fd
+            try:
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if not same:  # a refused holder removed the file meanwhile: lock the file that is there now
+                os.close(fd)
+                continue
+            self._fd, self._created = fd, created
         return self
 
     def release(self) -> None:
@@ -174,6 +187,8 @@ class FolderLock:
         try:
             yield
         except BaseException:
+            if self._created and self._fd is not None:  # refused: leave the folder as it was found
+                self.path.unlink(missing_ok=True)
             self.release()
             raise
 

@@ -177,6 +177,17 @@ def run_job(cmd: list[str], out: str) -> int:
     return rc
 
 
+def failure_reason(out: str | Path) -> str:
+    """The last line a failed population's training printed (``OUT/train.out``): its one-line error."""
+    path = Path(out) / "train.out"
+    if not path.is_file():
+        return "no train.out"
+    with open(path, "rb") as f:
+        f.seek(max(0, path.stat().st_size - 4096))
+        lines = [line.strip() for line in f.read().decode(errors="replace").splitlines() if line.strip()]
+    return lines[-1] if lines else f"nothing in {path}"
+
+
 def _event(folder: Path, state: str, **extra: Any) -> None:
     with open(folder / "sweep.jsonl", "a") as f:
         f.write(json.dumps({"time": time.time(), "state": state, **extra}) + "\n")
@@ -238,7 +249,7 @@ def _run_local(args: SweepSettings, jobs: Jobs) -> list[int]:
         out = population_root(args.out, task, curriculum)
         say(f"running: {out} (seeds {args.seeds})")
         rc = run_job(_command(args, task, curriculum), str(out))
-        say(f"{'done' if rc == 0 else f'FAILED (exit {rc})'}: {out}")
+        say(f"done: {out}" if rc == 0 else f"FAILED (exit {rc}): {out}: {failure_reason(out)}")
         return rc
 
     stop = threading.Event()
