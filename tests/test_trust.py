@@ -363,10 +363,8 @@ def test_out_must_be_a_folder_of_our_own(tmp_path, capsys):
     assert main(["train", "--task", "PlanarQuad", "--curriculum", "none", "--out", str(other)]) == 2
     err = capsys.readouterr().err
     assert "not a folder" in err and "not a barc-bench run" in err
-    assert (other / "notes.txt").read_text() == "mine" and sorted(p.name for p in other.iterdir()) == [
-        ".lock",
-        "notes.txt",
-    ]
+    # the refused call leaves the folder as it found it: not even its lock file
+    assert (other / "notes.txt").read_text() == "mine" and sorted(p.name for p in other.iterdir()) == ["notes.txt"]
 
 
 def test_corrupt_config_is_named(tmp_path, capsys):
