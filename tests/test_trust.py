@@ -3,6 +3,7 @@ written twice, bad inputs fail with one clear line naming the problem."""
 
 import contextlib
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -172,6 +173,28 @@ def test_a_raised_budget_in_config_does_not_earn_the_protocol_mark(tmp_path, qua
     (run / "config.json").write_text(json.dumps(cfg))
     rec = build_record(run)
     assert rec["budget"]["max_iters"] == proto["max_outer_iters"] and rec["budget"]["protocol"] is False
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda c: c["curriculum"].update(ppo_iters=99), "curriculum.ppo_iters is 99, but the run asked for 1"),
+        (lambda c: c["ppo"].update(epochs=7), "ppo.epochs is 7, but the run asked for"),
+        (lambda c: c.update(spec_file="car.toml"), "spec_file is 'car.toml', but barc_bench/PlanarQuad-v0 is"),
+        (lambda c: c.update(goal=[0.0, 0.5]), "policy goal None differs from the run's goal [0.0, 0.5]"),
+        (lambda c: c.update(gamma=0.5), "gamma is 0.5, but the run's discount is"),
+    ],
+)
+def test_resolved_blocks_that_contradict_the_run_are_refused(tmp_path, quad_run, edit, message):
+    """config.json's resolved blocks say what ran (budget.ppo_iters is read from them): edited to disagree with
+    the run's own settings, the folder is not evaluated, and verify names the key."""
+    run = tmp_path / "run"
+    shutil.copytree(quad_run, run)
+    cfg = json.loads((run / "config.json").read_text())
+    edit(cfg)
+    (run / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(EvaluationError, match=re.escape(message)):
+        build_record(run)
 
 
 # -- defaults never write outside the project -----------------------------------------------------------------

@@ -35,6 +35,7 @@ from barc_bench.experiment.rundir import (
     git_commit,
     load_policy,
     read_log,
+    resolved_block_problems,
 )
 from barc_bench.experiment.runner import stops
 
@@ -112,6 +113,9 @@ def build_record(run_dir: str | Path, iteration: int | None = None) -> Record:
     policy = load_policy(run_dir, iteration)
     rows = read_log(run_dir)
     cfg, train = policy.config, policy.spec
+    contradictions = resolved_block_problems(cfg)
+    if contradictions:
+        raise EvaluationError(f"{run_dir / 'config.json'}: " + "; ".join(contradictions))
     bench = benchmark_task(train)
     starts, obs_dim = protocol_starts(bench, policy.goal)
     if policy.agent.obs_dim != obs_dim:

@@ -75,6 +75,37 @@ def read_config(run_dir: Path) -> dict[str, Any]:
     return cfg
 
 
+def resolved_block_problems(cfg: dict[str, Any]) -> list[str]:
+    """Where ``config.json``'s resolved blocks (``ppo``, ``curriculum``, ``gamma``, ``goal``, ``spec_file``)
+    contradict its ``run`` table: an override the run asked for that its block does not hold, another task's
+    spec file, a goal or discount that is not the run's. (A block may hold values the run did not ask for:
+    the defaults of the code that trained it.)"""
+    from barc_bench.spec import goal_for_seed, load_spec
+
+    run, problems = cfg["run"], []
+    for block, asked in (("ppo", run.get("ppo")), ("curriculum", run.get("curriculum_config"))):
+        held = cfg.get(block)
+        if not isinstance(held, dict):
+            problems.append(f"block '{block}' is {held!r}, not a table")
+            continue
+        problems += [
+            f"{block}.{k} is {held.get(k)!r}, but the run asked for {v!r}"
+            for k, v in (asked or {}).items()
+            if json.loads(json.dumps(held.get(k))) != json.loads(json.dumps(v))
+        ]
+    spec = load_spec(run["task"])
+    if cfg.get("spec_file") != spec.path.name:
+        problems.append(f"spec_file is {cfg.get('spec_file')!r}, but {spec.id} is {spec.path.name!r}")
+    goal = goal_for_seed(spec, run["seed"])
+    if cfg.get("goal") != (None if goal is None else list(goal)):
+        problems.append(f"goal is {cfg.get('goal')!r}, but seed {run['seed']}'s protocol goal is {goal}")
+    ppo = cfg.get("ppo") if isinstance(cfg.get("ppo"), dict) else {}
+    gamma = ppo.get("gamma") if ppo.get("gamma") is not None else spec.data.get("ppo", {}).get("gamma")
+    if cfg.get("gamma") != gamma:
+        problems.append(f"gamma is {cfg.get('gamma')!r}, but the run's discount is {gamma!r}")
+    return problems
+
+
 def read_log(run_dir: Path, *, missing_ok: bool = False, live: bool = False) -> list[LogRow]:
     """The rows of ``run_dir/log.jsonl``, one per outer iteration; the one reader of run logs.
 
