@@ -99,7 +99,8 @@ def resolved_block_problems(cfg: dict[str, Any]) -> list[str]:
     goal = goal_for_seed(spec, run["seed"])
     if cfg.get("goal") != (None if goal is None else list(goal)):
         problems.append(f"goal is {cfg.get('goal')!r}, but seed {run['seed']}'s protocol goal is {goal}")
-    ppo = cfg.get("ppo") if isinstance(cfg.get("ppo"), dict) else {}
+    held_ppo = cfg.get("ppo")
+    ppo: dict[str, Any] = held_ppo if isinstance(held_ppo, dict) else {}
     gamma = ppo.get("gamma") if ppo.get("gamma") is not None else spec.data.get("ppo", {}).get("gamma")
     if cfg.get("gamma") != gamma:
         problems.append(f"gamma is {cfg.get('gamma')!r}, but the run's discount is {gamma!r}")
