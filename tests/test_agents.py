@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from policy_files import save_npz as _save
+from policy_files import valid_arrays as _valid_arrays
 from torch import nn
 
 import barc_bench
@@ -34,24 +36,6 @@ from barc_bench.rl.mlp_file import (
 REPO = Path(__file__).resolve().parent.parent
 QUAD = "barc_bench/PlanarQuad-v0"
 SOURCE = "https://example.org/my-ppo"
-
-
-def _valid_arrays(obs_dim: int = 11) -> dict:
-    rng = np.random.default_rng(0)
-    return {
-        "format": np.array("barc-bench-mlp-v1"),
-        "activations": np.array(["tanh", "identity"]),
-        "weight_0": rng.normal(size=(8, obs_dim)),
-        "bias_0": np.zeros(8),
-        "weight_1": rng.normal(size=(2, 8)),
-        "bias_1": np.zeros(2),
-    }
-
-
-def _save(path: Path, arrays: dict) -> Path:
-    with open(path, "wb") as f:
-        np.savez(f, **arrays)  # object arrays go in as pickles: the loader must refuse them
-    return path
 
 
 # -- the SB3 round trip, end to end ------------------------------------------------------------------------------

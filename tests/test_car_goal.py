@@ -1,11 +1,11 @@
 """CarGoal-v0: the car with its goal observed and drawn anew for every episode, scored on every protocol goal."""
 
 import pickle
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from policy_files import save_npz, valid_arrays
 
 import barc_bench  # noqa: F401 (registers the ids)
 from barc_bench.benchmark.agents import evaluate_agent
@@ -111,21 +111,6 @@ def test_the_conditioned_key_must_be_a_boolean(tmp_path):
         load_spec_file(tmp_path / "car_goal.toml")
 
 
-def _goal_policy(path: Path, obs_dim: int) -> Path:
-    rng = np.random.default_rng(0)
-    arrays = {
-        "format": np.array("barc-bench-mlp-v1"),
-        "activations": np.array(["tanh", "identity"]),
-        "weight_0": rng.normal(size=(8, obs_dim)),
-        "bias_0": np.zeros(8),
-        "weight_1": rng.normal(size=(2, 8)),
-        "bias_1": np.zeros(2),
-    }
-    with open(path, "wb") as f:
-        np.savez(f, **arrays)
-    return path
-
-
 def test_one_goal_conditioned_policy_goes_on_the_board_for_every_seed(tmp_path):
     """On CarGoal one policy file stands for every seed of its method; on Car-v0 it counts for one seed."""
     from barc_bench.benchmark.agents import build_agent_record
@@ -135,7 +120,7 @@ def test_one_goal_conditioned_policy_goes_on_the_board_for_every_seed(tmp_path):
     source = "https://example.org/goal-agent"
     for task, obs_dim, want in (("barc_bench/CarGoal-v0", 9, 0), ("barc_bench/Car-v0", 6, 1)):
         name = task.split("/")[1].split("-")[0]
-        policy = _goal_policy(tmp_path / f"{name}.npz", obs_dim)
+        policy = save_npz(tmp_path / f"{name}.npz", valid_arrays(obs_dim))
         mine = tmp_path / f"mine-{name}"
         for seed in (0, 1):
             append_record(mine, build_agent_record(policy, task, seed, "goal-agent", source, frames=1000))

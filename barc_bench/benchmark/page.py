@@ -57,7 +57,7 @@ from barc_bench.benchmark.provenance import (  # noqa: F401 (EXTERNAL re-exporte
 from barc_bench.benchmark.ranking import CONFIDENCE, _fmt, _interval, _table, method_key, ranked
 from barc_bench.benchmark.results import latest, read_all
 from barc_bench.curricula import CURRICULA
-from barc_bench.experiment.checkpoint import TEMP_MARK, atomic_write_bytes
+from barc_bench.experiment.checkpoint import atomic_write_bytes, temporaries_of
 from barc_bench.spec import TaskSpec, load_spec, paper_claims
 
 UNRANKED = "unranked"  # the rank cell of a method short of the protocol's seeds
@@ -454,7 +454,7 @@ def write_leaderboard(results_dir: str | Path, out: str | Path) -> Path:
 def remove_stale_temps(*pages: Path) -> list[Path]:
     """Delete the temporary files a killed write of ``pages`` left beside them (``atomic_write_bytes``'s
     ``.<name>.barc-bench-*.tmp``, never a file of anyone else); returns them."""
-    stale = [p for page in pages for p in Path(page).parent.glob(f".{Path(page).name}{TEMP_MARK}*.tmp")]
+    stale = [p for page in pages for p in temporaries_of(page)]
     for p in stale:
         p.unlink(missing_ok=True)
     return stale

@@ -19,11 +19,21 @@ TEMP_MARK = ".barc-bench-"  # in every temporary file name barc-bench makes, and
 TEMP_GLOB = f".*{TEMP_MARK}*.tmp"  # what a resume may delete: never a file of the user's own
 
 
+def _temp_prefix(path: Path) -> str:
+    return f".{path.name}{TEMP_MARK}"
+
+
+def temporaries_of(path: Path) -> list[Path]:
+    """The temporary files that killed :func:`atomic_write_bytes` calls for ``path`` left beside it."""
+    path = Path(path)
+    return sorted(path.parent.glob(f"{_temp_prefix(path)}*.tmp"))
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write to a temporary file in the same folder, fsync, then rename over ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}{TEMP_MARK}", suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=_temp_prefix(path), suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
