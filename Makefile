@@ -11,7 +11,7 @@ GL_DEBS := libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0
 BROWSER_DEBS := chromium-headless-shell
 DEMO_OUT ?= runs/demo
 
-.PHONY: all setup demo test lint bench clean gl
+.PHONY: all setup demo test recheck lint bench clean gl
 
 all: test
 
@@ -37,6 +37,9 @@ demo: $(STAMP)
 
 test: $(STAMP) gl  ## gl again: a .venv made before a package joined the lists gets it too
 	MUJOCO_GL=egl $(BIN)/python -m pytest -q -n 2 --dist loadfile
+
+recheck: $(STAMP)  ## CI's rotating re-check: one bound board record, one kept iteration retrained, drawn by date
+	$(BIN)/barc-bench verify --records 1 --retrain-sample 1 --sample-seed $$(date -u +%Y%m%d)
 
 lint: $(STAMP)
 	$(BIN)/ruff check barc_bench tests bench studies examples

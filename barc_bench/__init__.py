@@ -27,7 +27,7 @@ from barc_bench.spec import (  # noqa: E402
     task_ids,
 )
 
-__version__ = "0.3.0"
+__version__ = "0.4.0"
 
 # Lazily exported names: name -> "module:attribute", imported on first access.
 _LAZY = {

@@ -6,8 +6,10 @@ needs: ``config.json``, ``log.jsonl``, ``checkpoint.pt`` (the latest full state)
 (config, log, first, solving and final policies: ``barc_bench.benchmark.publish.publish_run``).
 ``restore`` copies them back under ``--root`` where the root has no newer run; then the study's own ``run``
 command resumes every unfinished seed bit for bit (and skips the finished ones). The per-iteration
-``states/`` and the other policies stay behind: a run moved this way is checked from its first iteration
-(``verify --retrain``), not from any one of them.
+``states/`` and the other policies stay behind (a 100-iteration car run keeps 51 MB of states). So a finished
+seed restored this way cannot be bound to its training when it is published
+(``barc_bench.benchmark.binding``): publish finished seeds from the disk that trained them, where their
+states still are; a restored one is published "checked by evaluation only".
 
 Usage::
 
@@ -41,7 +43,7 @@ def save(root: Path, into: Path) -> list[str]:
         if is_finished(src):
             if dst.exists():
                 shutil.rmtree(dst)
-            publish_run(src, dst)
+            publish_run(src, dst, states=False)
             lines.append(f"{rel}: finished, kept as publishing keeps it")
             continue
         if not (src / "checkpoint.pt").is_file():

@@ -285,18 +285,20 @@ def test_evaluate_writes_results_here_and_submit_checks_budget_and_folder(tmp_pa
     assert (board / "results" / "PlanarQuad.jsonl").read_bytes() == before[board / "results" / "PlanarQuad.jsonl"]
 
 
-def test_a_published_protocol_run_goes_on_the_board_through_submit(tmp_path, monkeypatch):
+def test_a_protocol_run_that_cannot_be_bound_stays_off_the_board(tmp_path, monkeypatch):
+    """A run trained under the protocol's budget, solved and published, but before runs were portable and kept
+    their end states: its record verifies, yet ``submit`` cannot bind it to its training and refuses it
+    (the whole door for a bindable run: tests/test_binding.py)."""
     run = Path("leaderboard/runs/PlanarQuad/barc/seed0")  # trained under the protocol's budget, solved
     shutil.copytree(REPO / run, tmp_path / run)
     (tmp_path / "leaderboard" / "results").mkdir()
     monkeypatch.chdir(tmp_path)
     assert main(["evaluate", str(tmp_path / run)]) == 0
+    assert main(["verify", "results"]) == 0
+    lines = []
+    assert submit([tmp_path / "results"], tmp_path / "leaderboard", tmp_path, out=lines.append) == 1
+    assert "not bound to its training" in lines[0] and "not a portable run" in lines[0], lines
     assert not (tmp_path / "leaderboard" / "results" / "PlanarQuad.jsonl").exists()
-    assert main(["submit", "results/PlanarQuad.jsonl"]) == 0
-    (rec,) = read_results(tmp_path / "leaderboard" / "results" / "PlanarQuad.jsonl")
-    assert rec["run_dir"] == str(run)  # relative on the board: any checkout verifies it
-    assert rec == {**read_results(tmp_path / "results" / "PlanarQuad.jsonl")[0], "run_dir": str(run)}
-    assert main(["verify"]) == 0
 
 
 # -- the policy file: strict, no code, clear errors -----------------------------------------------------------------

@@ -74,8 +74,9 @@ def test_reproduce_end_to_end_resumes_and_publishes_once(tmp_path):
     for r in records:
         run = tmp_path / r["run_dir"]
         assert run.is_relative_to(board / "runs" / "reproduce")
-        assert sorted(p.name for p in run.iterdir()) == ["config.json", "log.jsonl", "policies"]  # no checkpoint
-        assert len(list((run / "policies").iterdir())) == 1
+        assert sorted(p.name for p in run.iterdir()) == ["config.json", "log.jsonl", "policies", "states"]
+        assert len(list((run / "policies").iterdir())) == 1  # no checkpoint; the states: the binding's
+        assert sorted(p.name for p in (run / "states").iterdir()) == ["binding.json"]  # iteration 1 needs none
         assert not r["budget"]["protocol"]  # the tiny budget is marked as below the protocol's
     verified = json.loads((board / "results" / "verified.json").read_text())["records"]["Car.jsonl"]
     assert len(verified) == 2

@@ -804,3 +804,19 @@ def test_a_kind_refuses_a_disturbance_it_does_not_have(tmp_path):
         with pytest.raises(SpecError, match="which the planar_quad kind does not support") as err:
             load_spec_file(tmp_path / "q.toml")
         assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("backend", ["bogus", "osmesa"])
+def test_an_unusable_rendering_backend_is_one_line(tmp_path, backend):
+    """``MUJOCO_GL`` naming no backend (mujoco refuses it on import) or one whose library is missing (OSMesa
+    here): one line naming the variable and the headless default, no traceback, no video file."""
+    import os
+    import subprocess
+    import sys
+
+    out = tmp_path / "v.mp4"
+    cmd = [sys.executable, "-m", "barc_bench.cli", "video", "--published", "Car", "barc", "1", "--out", str(out)]
+    res = subprocess.run(cmd, env={**os.environ, "MUJOCO_GL": backend}, capture_output=True, text=True, cwd=REPO)
+    err = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(err) == 1 and "Traceback" not in res.stderr, res.stderr
+    assert "MUJOCO_GL" in err[0] and "MUJOCO_GL=egl" in err[0] and not out.exists(), err

@@ -124,7 +124,7 @@ def summarize(
     unbound = 0 if bound is None else sum(record_digest(r) not in bound for r in records if not is_external(r))
     if unbound:
         notes.append(
-            f"training checked by evaluation only ({unbound} of {len(records)} runs keep no per-iteration states)"
+            f"training checked by evaluation only ({unbound} of {len(records)} runs not bound to their training)"
         )
     if len(seeds) < len(proto["seeds"]):
         notes.append(f"(n={len(seeds)} < {len(proto['seeds'])} seeds)")
@@ -317,8 +317,9 @@ def _header() -> list[str]:
         f"  iterations to solve, medians over those seeds only, are in [{DETAILS_NAME}]({DETAILS_NAME}).",
         "- A row is **unverified** unless `barc-bench verify --update` re-derived each of its records from the run",
         "  folder and policy file (listed in `results/verified.json`).",
-        "- *Training checked by evaluation only*: the row's runs keep no per-iteration states, so `barc-bench verify",
-        "  --retrain-sample` cannot retrain their iterations one by one; their scores still re-derive bit for bit.",
+        "- *Training checked by evaluation only*: the row's runs were not bound to their training (their first,",
+        "  solving, final and drawn iterations retrained from kept states when they went on the board) and keep no",
+        "  states for `barc-bench verify --retrain-sample`; their scores still re-derive bit for bit.",
         "",
     ]
 
@@ -414,16 +415,18 @@ def build_details(
 
 
 def bound_digests(records_by_file: Mapping[str, Sequence[Any]], root: Path) -> set[str]:
-    """Digests of our records whose run folder (``run_dir`` from ``root``) keeps its per-iteration states:
-    ``verify --retrain-sample`` can retrain any of their iterations."""
+    """Digests of our records whose run folder (``run_dir`` from ``root``) was bound to its training
+    (``states/binding.json``, :mod:`barc_bench.benchmark.binding`); it keeps the end states its re-checks
+    retrain from (``verify --retrain-sample``)."""
+    from barc_bench.benchmark.binding import is_bound
     from barc_bench.benchmark.verify import record_digest
 
-    out = set()
-    for records in records_by_file.values():
-        for r in plain(records):
-            if not is_external(r) and (Path(root) / r["run_dir"] / "states" / "iter_0000.pt").is_file():
-                out.add(record_digest(r))
-    return out
+    return {
+        record_digest(r)
+        for records in records_by_file.values()
+        for r in plain(records)
+        if not is_external(r) and is_bound(Path(root) / r["run_dir"])
+    }
 
 
 def load_board(results_dir: str | Path) -> tuple[dict[str, list[dict[str, Any]]], set[str], set[str]]:

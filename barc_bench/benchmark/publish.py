@@ -3,10 +3,13 @@
 
 1. **Copy.** Every seed's run folder ``OUT/<job folder>/seed<k>`` is copied to ``BOARD/<dest>/<job
    folder>/seed<k>``: ``config.json`` and the log of a run in progress (for figures and tables); for a
-   finished run also its first, solving and final policies (:func:`publish_run`;
+   finished run also its first, solving and final policies and its chain of end states (:func:`publish_run`;
    never a checkpoint).
-2. **Evaluate once.** A finished run whose final policy has no record yet (same ``run_dir`` and policy hash)
-   is evaluated on the protocol into ``BOARD/results/<Task>.jsonl``; publishing again adds nothing.
+2. **Bind and evaluate once.** A finished run whose final policy has no record yet (same ``run_dir`` and
+   policy hash) is bound to its training (:func:`barc_bench.benchmark.binding.bind`: its first, solving, final
+   and some drawn iterations retrained from the states), thinned to what re-checks need, and evaluated on the
+   protocol into ``BOARD/results/<Task>.jsonl``. A run that fails the binding gets no record; one that keeps
+   no states is evaluated, and the page marks it "checked by evaluation only". Publishing again adds nothing.
 3. **Verify and page.** Every record of ``BOARD/results`` is verified (``barc-bench verify --update``) and the
    leaderboard page ``BOARD/README.md`` is rebuilt.
 """
@@ -19,11 +22,13 @@ import shutil
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
+from barc_bench.benchmark.binding import bind, keep_for_rechecks
 from barc_bench.benchmark.protocol import benchmark_task
 from barc_bench.benchmark.record import Record, is_agent_record, run_record
 from barc_bench.experiment.job import Job
 from barc_bench.experiment.logrow import LogRow
 from barc_bench.experiment.rundir import policy_path, published_iterations, read_config, read_log
+from barc_bench.experiment.states import STATES, has_chain, state_path
 from barc_bench.spec import load_spec
 
 
@@ -70,10 +75,20 @@ def publish_runs(
                 shutil.copy2(src / "config.json", dst / "config.json")  # in progress: config and log only
                 (dst / "log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
                 continue
-            last = publish_run(src, dst, rows)[-1]
             run_dir = dst.relative_to(root) if dst.is_relative_to(root) else dst
-            if (str(run_dir), hashlib.sha256(last.read_bytes()).hexdigest()) in known:
-                continue
+            final = policy_path(src, rows[-1]["iteration"])
+            if (str(run_dir), hashlib.sha256(final.read_bytes()).hexdigest()) in known:
+                continue  # on the board already (and its folder thinned)
+            publish_run(src, dst, rows)
+            threshold = benchmark_task(load_spec(read_config(src)["run"]["task"]))["protocol"]["solved_threshold"]
+            if has_chain(dst, len(rows)):
+                problems, summary = bind(dst, threshold, require_portable=False, say=say)
+                if problems:
+                    say(f"FAIL {run_dir}: not bound to its training, not evaluated: " + "; ".join(problems))
+                    continue
+                keep_for_rechecks(dst, summary)
+            else:  # trained before runs kept their states, or carried without them: the page says so
+                say(f"note {run_dir}: keeps no chain of end states to bind; its training is checked by evaluation only")
             rec = evaluate_run(run_dir, results_dir=board / "results")
             say(f"evaluated {run_dir}: success {rec['success_rate']:.3f}, return {rec['mean_return']:.1f}")
             new.append(rec)
@@ -100,9 +115,11 @@ def publish(
     return failed
 
 
-def publish_run(src: Path, dst: Path, rows: Sequence[LogRow] | None = None) -> list[Path]:
-    """Copy a finished run folder for publishing: ``config.json``, the log (``rows``, default the folder's own)
-    and the policies of :func:`published_iterations` (no checkpoint); returns the copied policy files."""
+def publish_run(src: Path, dst: Path, rows: Sequence[LogRow] | None = None, states: bool = True) -> list[Path]:
+    """Copy a finished run folder for publishing: ``config.json``, the log (``rows``, default the folder's own),
+    the policies of :func:`published_iterations` and the chain of end states (``states/``, what binding the
+    record to its training retrains from; :mod:`barc_bench.benchmark.binding` thins it once the record is on
+    the board; ``states=False`` leaves them out); never the checkpoint. Returns the copied policy files."""
     src, dst = Path(src), Path(dst)
     rows = read_log(src) if rows is None else rows
     spec = load_spec(read_config(src)["run"]["task"])
@@ -115,4 +132,9 @@ def publish_run(src: Path, dst: Path, rows: Sequence[LogRow] | None = None) -> l
         path = policy_path(src, it)
         shutil.copy2(path, dst / "policies" / path.name)
         copied.append(dst / "policies" / path.name)
+    shutil.rmtree(dst / STATES, ignore_errors=True)  # a folder published before keeps no stale states
+    if states and has_chain(src, len(rows)):
+        (dst / STATES).mkdir()
+        for it in range(len(rows)):
+            shutil.copy2(state_path(src, it), state_path(dst, it))
     return copied

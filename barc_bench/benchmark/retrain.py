@@ -19,7 +19,6 @@ The limit depends on how the run was trained:
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -30,6 +29,7 @@ import torch
 
 from barc_bench.experiment import checkpoint
 from barc_bench.experiment.rundir import EvaluationError, policy_path, read_config, read_log
+from barc_bench.experiment.states import kept_iterations, load_state, same, state_bytes, state_path
 
 _POLICY_IDENTITY = ("task", "iteration", "goal", "curriculum", "seed", "frames", "obs_dim", "act_dim", "ppo")
 
@@ -130,16 +130,23 @@ _PINNED_RETRAIN = (
 
 
 # -- one outer iteration from the state before it ---------------------------------------------------------------
-def state_path(run_dir: Path, iteration: int) -> Path:
-    """The kept end state of outer iteration ``iteration`` (``states/iter_NNNN.pt``)."""
-    return Path(run_dir) / "states" / f"iter_{iteration:04d}.pt"
+def checkable_iterations(run_dir: str | Path, n_rows: int) -> list[int]:
+    """The outer iterations of ``run_dir`` that :func:`iteration_problems` can retrain alone: the first (from
+    the config), and every one whose previous end state is kept and whose own policy or end state is kept to
+    compare with."""
+    kept = set(kept_iterations(run_dir))
+    return [
+        i
+        for i in range(n_rows)
+        if (i == 0 or i - 1 in kept) and (i in kept or (Path(run_dir) / "policies" / f"iter_{i:04d}.pt").is_file())
+    ]
 
 
 def iteration_problems(run_dir: str | Path, iteration: int) -> list[str]:
     """Problems of re-running outer iteration ``iteration`` of ``run_dir`` alone: from the kept end state of
     the iteration before (from the config for the first), in a fresh folder, then its log row (timing aside),
-    its policy and its own kept end state compared bit for bit with the published ones. A splice (a policy,
-    row or state put in from elsewhere) fails at the iteration where it went in."""
+    its policy and its own end state (each where the folder keeps it) compared bit for bit with the published
+    ones. A splice (a policy, row or state put in from elsewhere) fails at the iteration where it went in."""
     from barc_bench.experiment.runner import strip_timing
 
     run_dir = Path(run_dir)
@@ -149,10 +156,16 @@ def iteration_problems(run_dir: str | Path, iteration: int) -> list[str]:
     changed = _changed_settings(cfg)
     if changed:
         return [f"{run_dir}: {changed}"]
-    need = [state_path(run_dir, iteration)] + ([state_path(run_dir, iteration - 1)] if iteration else [])
-    missing = [p.name for p in need if not p.is_file()]
-    if missing:
-        return [f"{run_dir}: no kept state {', '.join(missing)}: iteration {iteration + 1} cannot be checked alone"]
+    if iteration and not state_path(run_dir, iteration - 1).is_file():
+        name = state_path(run_dir, iteration - 1).name
+        return [f"{run_dir}: no kept state {name}: iteration {iteration + 1} cannot be checked alone"]
+    own_state = state_path(run_dir, iteration).is_file()
+    try:
+        own_policy: Path | None = policy_path(run_dir, iteration)
+    except EvaluationError:
+        own_policy = None
+    if not own_state and own_policy is None:
+        return [f"{run_dir}: keeps neither the policy nor the end state of iteration {iteration + 1} to compare"]
     with tempfile.TemporaryDirectory(prefix="barc-bench-iteration-") as tmp:
         out = Path(tmp) / "run"
         out.mkdir()
@@ -160,7 +173,10 @@ def iteration_problems(run_dir: str | Path, iteration: int) -> list[str]:
         (out / "config.json").write_text(json.dumps({**cfg, "run": run}))
         if iteration:
             (out / "log.jsonl").write_text("".join(json.dumps(r, sort_keys=True) + "\n" for r in rows[:iteration]))
-            shutil.copyfile(state_path(run_dir, iteration - 1), out / "checkpoint.pt")
+            try:
+                (out / "checkpoint.pt").write_bytes(state_bytes(run_dir, iteration - 1))
+            except checkpoint.CheckpointError as exc:
+                return [f"{run_dir}: {exc}"]
         problems = _replay(out, bool(run.get("portable")))
         if problems:
             return [f"{run_dir}: {p}" for p in problems]
@@ -168,11 +184,9 @@ def iteration_problems(run_dir: str | Path, iteration: int) -> list[str]:
         want, got = strip_timing(dict(rows[iteration])), strip_timing(dict(fresh))
         keys = sorted(k for k in set(want) | set(got) if want.get(k) != got.get(k))
         problems = [f"log row {iteration}: {', '.join(keys)} differ from the retrained row"] if keys else []
-        try:
-            problems += _policy_problems(policy_path(run_dir, iteration), policy_path(out, iteration))
-        except EvaluationError:
-            pass  # a published folder keeps only some policies: the kept state holds the weights anyway
-        if not _same_state(state_path(run_dir, iteration), state_path(out, iteration)):
+        if own_policy is not None:
+            problems += _policy_problems(own_policy, policy_path(out, iteration))
+        if own_state and not _same_state(run_dir, out, iteration):
             problems.append(f"{state_path(run_dir, iteration).name}: differs from the retrained end state")
     return problems
 
@@ -206,28 +220,15 @@ def resume_into(out: str | Path) -> None:
         trainer.close()
 
 
-def _same_state(a: Path, b: Path) -> bool:
-    """Whether two kept states hold the same values (tensors bit for bit, everything else equal)."""
-    x = checkpoint.load(a, ("run", "run-open"))
-    y = checkpoint.load(b, ("run", "run-open"))
-    return _equal(x, y)
+def _same_state(published: Path, fresh: Path, iteration: int) -> bool:
+    """Whether the end states of ``iteration`` in two run folders hold the same values (clock readings aside)."""
+    try:
+        return same(load_state(published, iteration), load_state(fresh, iteration), ignore=_TIMING)
+    except checkpoint.CheckpointError:
+        return False
 
 
 _TIMING = ("wall_time", "timings", "last_row")  # a state's clock readings (last_row: the log row, checked apart)
-
-
-def _equal(x: Any, y: Any) -> bool:
-    if isinstance(x, torch.Tensor) or isinstance(y, torch.Tensor):
-        return isinstance(x, torch.Tensor) and isinstance(y, torch.Tensor) and x.dtype == y.dtype and torch.equal(x, y)
-    if isinstance(x, dict) and isinstance(y, dict):
-        return x.keys() == y.keys() and all(_equal(x[k], y[k]) for k in x if k not in _TIMING)
-    if isinstance(x, list | tuple) and isinstance(y, list | tuple):
-        return len(x) == len(y) and all(_equal(a, b) for a, b in zip(x, y, strict=True))
-    if hasattr(x, "dtype") and hasattr(y, "dtype"):  # numpy arrays
-        import numpy as np
-
-        return x.dtype == y.dtype and np.array_equal(x, y)
-    return bool(x == y)
 
 
 def sample_iterations(n_rows: int, k: int, seed: int) -> list[int]:

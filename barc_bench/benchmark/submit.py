@@ -13,9 +13,11 @@ import json
 import shutil
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from barc_bench.benchmark.agents import policy_file_path
-from barc_bench.benchmark.record import AgentRecord, AnyRecord, is_agent_record
+from barc_bench.benchmark.binding import SUBMIT_SAMPLE, bind, keep_for_rechecks
+from barc_bench.benchmark.record import AgentRecord, AnyRecord, is_agent_record, run_record
 from barc_bench.benchmark.results import latest, read_results, validate_record
 
 SUBMISSIONS = "submissions"  # board/submissions/<Task name>/<method>/seed<k>.npz: outside agents' policy files
@@ -108,16 +110,21 @@ def submit(
     board: str | Path = "leaderboard",
     root: Path | None = None,
     out: Callable[[str], object] = print,
+    retrain_sample: int = SUBMIT_SAMPLE,
+    sample_seed: int | None = None,
 ) -> int:
     """Append the latest record per (task, method, seed) of ``results`` (files or folders) to
     ``board/results``, each checked by :func:`submission_problems` first; an outside agent's policy file is
     copied to ``board/submissions/<Task>/<method>/seed<k>.npz`` and its record points there. All or nothing:
     one refused record appends none. A run folder or policy file inside ``root`` is recorded relative to it,
-    so that any checkout verifies the record. The appended records are listed in ``verified.json``. Returns the
-    number refused."""
+    so that any checkout verifies the record. The appended records are listed in ``verified.json``.
+
+    A record of our curricula is bound to its training first (:func:`barc_bench.benchmark.binding.bind`: its
+    first, solving and final iterations and ``retrain_sample`` drawn ones retrained from its kept states, drawn
+    with ``sample_seed``, None: a fresh one); once it is on the board its folder keeps only what re-checks need
+    (:func:`~barc_bench.benchmark.binding.keep_for_rechecks`). Returns the number refused."""
     from barc_bench.benchmark.results import commit_files, encode, recover, results_path
     from barc_bench.benchmark.verify import VERIFIED_NAME, read_verified, record_digest, results_files
-    from barc_bench.spec import load_spec
 
     board, root = Path(board), Path.cwd() if root is None else Path(root)
     if not (board / "results").is_dir():
@@ -126,6 +133,49 @@ def submit(
     records = [r for path in results_files(list(results)) for r in latest(read_results(path))]
     if not records:
         raise ValueError(f"no records in {', '.join(map(str, results))}")
+    refused, todo = _refusals(records, board, root, out)
+    bound: list[tuple[Path, dict[str, Any]]] = []
+    if not refused:
+        refused, bound = _bind_all(todo, board, root, retrain_sample, sample_seed, out)
+    if refused:
+        out(f"submit: nothing appended ({refused} record(s) refused)")
+        return refused
+    plan: dict[Path, bytes] = {}  # the new content of every file the submission changes
+    known = read_verified(board / "results")
+    for name, r in todo:
+        if is_agent_record(r):
+            r = _copy_policy(r, board, root)  # content-addressed: a copy left by a kill is the same bytes
+        else:
+            r = _relative(r, root)
+        path = results_path(board / "results", r["task"])
+        if path not in plan and path.is_file():
+            read_results(path)  # never add to a file that is already broken
+        current = plan.get(path, path.read_bytes() if path.is_file() else b"")
+        if encode(r) in current.splitlines(keepends=True):
+            out(f"same    {name}: already on the board")
+            continue
+        validate_record(r, f"record of {name}")
+        plan[path] = current + (b"" if not current or current.endswith(b"\n") else b"\n") + encode(r)
+        known[path.name] = sorted({*known.get(path.name, []), record_digest(r)})
+        out(f"added   {name}: success {r['success_rate']:.3f} -> {path}")
+    if plan:
+        plan[board / "results" / VERIFIED_NAME] = (
+            json.dumps({"records": known}, indent=2, sort_keys=True) + "\n"
+        ).encode()
+        commit_files(board / "results", plan)
+    for run_dir, summary in bound:  # on the board now: keep what re-checks retrain (a kill here leaves more)
+        kept = keep_for_rechecks(run_dir, summary)
+        out(f"kept    {run_dir}: the end states of iterations {', '.join(str(i + 1) for i in kept)} for re-checks")
+    return 0
+
+
+def _refusals(
+    records: list[AnyRecord], board: Path, root: Path, out: Callable[[str], object]
+) -> tuple[int, list[tuple[str, AnyRecord]]]:
+    """(refused, [(name, record) that may go on]) of :func:`submission_problems` and one policy file per seed
+    within the submission."""
+    from barc_bench.spec import load_spec
+
     refused, todo = 0, []
     seen: dict[str, AnyRecord] = {}
     for r in records:
@@ -144,33 +194,50 @@ def submit(
             out(f"refused {name}: " + "; ".join(problems))
         else:
             todo.append((name, r))
-    if refused:
-        out(f"submit: nothing appended ({refused} record(s) refused)")
-        return refused
-    plan: dict[Path, bytes] = {}  # the new content of every file the submission changes
-    known = read_verified(board / "results")
+    return refused, todo
+
+
+def _relative(record: AnyRecord, root: Path) -> AnyRecord:
+    """A record of ours whose run folder lies inside ``root``, with ``run_dir`` relative to it (as the board
+    keeps it, so that any checkout verifies it)."""
+    if is_agent_record(record):
+        return record
+    ours = run_record(record)
+    run_dir = Path(ours["run_dir"])
+    if not (run_dir.is_absolute() and _inside(run_dir, root)):
+        return ours
+    return {**ours, "run_dir": str(run_dir.resolve().relative_to(root.resolve()))}
+
+
+def _bind_all(
+    todo: list[tuple[str, AnyRecord]],
+    board: Path,
+    root: Path,
+    k: int,
+    seed: int | None,
+    out: Callable[[str], object],
+) -> tuple[int, list[tuple[Path, dict[str, Any]]]]:
+    """(refused, [(run folder, binding summary)]) of binding every record of ours in ``todo`` that is not on the
+    board yet (:func:`~barc_bench.benchmark.binding.bind`)."""
+    from barc_bench.benchmark.protocol import benchmark_task
+    from barc_bench.benchmark.results import encode, results_path
+    from barc_bench.spec import load_spec
+
+    refused, bound = 0, []
     for name, r in todo:
-        if is_agent_record(r):
-            r = _copy_policy(r, board, root)  # content-addressed: a copy left by a kill is the same bytes
-        elif Path(r["run_dir"]).is_absolute() and _inside(Path(r["run_dir"]), root):
-            r = {**r, "run_dir": str(Path(r["run_dir"]).resolve().relative_to(root.resolve()))}  # others can verify
         path = results_path(board / "results", r["task"])
-        if path not in plan and path.is_file():
-            read_results(path)  # never add to a file that is already broken
-        current = plan.get(path, path.read_bytes() if path.is_file() else b"")
-        if encode(r) in current.splitlines(keepends=True):
-            out(f"same    {name}: already on the board")
-            continue
-        validate_record(r, f"record of {name}")
-        plan[path] = current + (b"" if not current or current.endswith(b"\n") else b"\n") + encode(r)
-        known[path.name] = sorted({*known.get(path.name, []), record_digest(r)})
-        out(f"added   {name}: success {r['success_rate']:.3f} -> {path}")
-    if plan:
-        plan[board / "results" / VERIFIED_NAME] = (
-            json.dumps({"records": known}, indent=2, sort_keys=True) + "\n"
-        ).encode()
-        commit_files(board / "results", plan)
-    return 0
+        if is_agent_record(r) or (path.is_file() and encode(_relative(r, root)) in path.read_bytes().splitlines(True)):
+            continue  # an outside agent (nothing to retrain), or already on the board
+        given = Path(run_record(r)["run_dir"])
+        run_dir = given if given.is_absolute() else root / given
+        threshold = benchmark_task(load_spec(r["task"]))["protocol"]["solved_threshold"]
+        problems, summary = bind(run_dir, threshold, k, seed, say=out)
+        if problems:
+            refused += 1
+            out(f"refused {name}: not bound to its training: " + "; ".join(problems))
+        else:
+            bound.append((run_dir, summary))
+    return refused, bound
 
 
 def submission_path(record: AgentRecord, board: Path) -> Path:

@@ -108,14 +108,65 @@ def rederive(record: AnyRecord, root: Path) -> tuple[AnyRecord | None, list[str]
 
 
 def _sample_problems(run_dir: Path, k: int, seed: int | None, record: Record) -> tuple[list[str], bool]:
-    """(problems, bound) of retraining ``k`` sampled outer iterations of a record's run alone; not bound when
-    the run keeps no per-iteration states."""
-    from barc_bench.benchmark.retrain import iteration_problems, sample_iterations, state_path
+    """(problems, bound) of retraining ``k`` of the outer iterations a record's run folder can retrain alone
+    (:func:`~barc_bench.benchmark.retrain.checkable_iterations`: all of them in a folder fresh from training,
+    those its binding kept for re-checks in a board's folder), drawn with ``seed``; not bound when the folder
+    keeps no end states and was never bound."""
+    from barc_bench.benchmark.binding import is_bound
+    from barc_bench.benchmark.retrain import checkable_iterations, iteration_problems, sample_iterations
+    from barc_bench.experiment.states import kept_iterations
 
-    if not state_path(run_dir, 0).is_file():
+    if not kept_iterations(run_dir) and not is_bound(run_dir):
         return [], False
-    draw = sample_iterations(record["total_iterations"], k, (seed or 0) + record["seed"])
+    able = checkable_iterations(run_dir, record["total_iterations"])
+    draw = [able[i] for i in sample_iterations(len(able), k, (seed or 0) + record["seed"])]
     return [f"iteration {i + 1}: {p}" for i in draw for p in iteration_problems(run_dir, i)], True
+
+
+def _training_problems(
+    record: Record,
+    root: Path,
+    retrain: int,
+    retrain_sample: int,
+    sample_seed: int | None,
+    name: str,
+    out: Callable[[str], object],
+) -> list[str]:
+    """Problems of retraining a record's first ``retrain`` iterations, then ``retrain_sample`` drawn ones."""
+    problems = []
+    if retrain:
+        from barc_bench.benchmark.retrain import retrain_problems
+
+        problems = [f"retrain: {p}" for p in retrain_problems(_run_dir(record, root), retrain)]
+    if not problems and retrain_sample:
+        problems, bound = _sample_problems(_run_dir(record, root), retrain_sample, sample_seed, record)
+        if not bound:
+            out(f"eval {name}: checked by evaluation only (its run keeps no per-iteration states)")
+    return problems
+
+
+def _drawn_records(
+    paths: list[str | Path], root: Path, n: int, seed: int, out: Callable[[str], object]
+) -> set[tuple[Path, int]]:
+    """(results file, line number) of ``n`` latest records of ours drawn with ``seed`` among those whose run
+    folders were bound to their training."""
+    import numpy as np
+
+    from barc_bench.benchmark.binding import is_bound
+
+    if n < 1:
+        raise ValueError(f"--records takes a number of records >= 1, got {n}")
+    pool = []
+    for path in results_files(paths):
+        records = read_results(path)
+        last = {(r["task"], r["method"], r["seed"]): i for i, r in enumerate(records)}
+        for i, r in enumerate(records):
+            key = (r["task"], r["method"], r["seed"])
+            if last[key] == i and not is_agent_record(r) and is_bound(_run_dir(r, root)):
+                pool.append((path, i + 1))
+    take = sorted(np.random.default_rng(seed).permutation(len(pool))[:n].tolist())
+    out(f"re-checking {len(take)} of the {len(pool)} records bound to their training")
+    return {pool[i] for i in take}
 
 
 def verify(
@@ -127,6 +178,7 @@ def verify(
     retrain: int = 0,
     retrain_sample: int = 0,
     sample_seed: int | None = None,
+    records_sample: int | None = None,
 ) -> int:
     """Verify every record of ``paths``; prints one line per record; returns the number that failed (a file
     that does not parse counts as one failure).
@@ -142,7 +194,11 @@ def verify(
     drawn with ``sample_seed`` (None: a fresh one, printed), each retrained alone from the kept state before it
     (:func:`~barc_bench.benchmark.retrain.iteration_problems`). One spliced iteration among n escapes k draws
     with probability 1 - k / n. A run without kept states cannot be bound this way: it is reported as
-    checked by evaluation only, not as a failure."""
+    checked by evaluation only, not as a failure.
+
+    With ``records_sample`` N, only N records are verified at all, drawn with ``sample_seed`` among the latest
+    records of ours bound to their training (a rotating re-check of the board within a fixed time:
+    CI's, with a seed from the date)."""
     from barc_bench.benchmark.results import append_record, recover
 
     root = Path.cwd() if root is None else root
@@ -153,6 +209,7 @@ def verify(
     for folder in {Path(p).parent for p in results_files(paths)}:
         for done in recover(folder):  # a submission a kill interrupted: finished first
             out(f"recovered {done} (an interrupted submission)")
+    chosen = None if records_sample is None else _drawn_records(paths, root, records_sample, sample_seed or 0, out)
     for path in results_files(paths):
         try:
             records = read_results(path)
@@ -164,20 +221,15 @@ def verify(
         last = {(r["task"], r["method"], r["seed"]): i for i, r in enumerate(records)}
         for lineno, record in enumerate(records, start=1):
             name = f"{path.name} record {lineno} ({record['method']}, seed {record['seed']})"
+            if chosen is not None and (path, lineno) not in chosen:
+                continue
             if last[(record["task"], record["method"], record["seed"])] != lineno - 1:
                 out(f"skip {name}: superseded by a later record of the same task, method and seed")
                 continue
             fresh, problems, keys = rederive(record, root)
-            if not problems and retrain and not is_agent_record(record):
-                from barc_bench.benchmark.retrain import retrain_problems
-
-                problems = [f"retrain: {p}" for p in retrain_problems(_run_dir(record, root), retrain)]
+            if not problems and (retrain or retrain_sample) and not is_agent_record(record):
+                problems = _training_problems(record, root, retrain, retrain_sample, sample_seed, name, out)
                 keys = ["retrain"] if problems else []
-            if not problems and retrain_sample and not is_agent_record(record):
-                problems, bound = _sample_problems(_run_dir(record, root), retrain_sample, sample_seed, record)
-                keys = ["retrain"] if problems else []
-                if not bound:
-                    out(f"eval {name}: checked by evaluation only (its run keeps no per-iteration states)")
             if problems and rederive_records and fresh is not None and set(keys) <= set(EVALUATED):
                 append_record(path.parent, fresh)
                 good.append(record_digest(fresh))

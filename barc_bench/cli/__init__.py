@@ -203,6 +203,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         where = f"{exc.filename}: " if exc.filename is not None else "cannot write its output: "
         print(f"barc-bench {args.command}: error: {where}{exc.strerror}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:  # mujoco refuses an unknown MUJOCO_GL when it is first imported
+        if "MUJOCO_GL" not in str(exc):
+            raise
+        print(f"barc-bench {args.command}: error: {exc} (headless machines render with MUJOCO_GL=egl)", file=sys.stderr)
+        return 2
 
 
 # the commands register themselves on import (cli/training.py, board.py, viewing.py); --help lists them so:

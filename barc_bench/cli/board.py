@@ -90,13 +90,32 @@ def _submit(p: argparse.ArgumentParser):
     p.add_argument("results", nargs="+", metavar="RESULTS", help="results files or folders, e.g. results/Car.jsonl")
     p.add_argument("--board", default="leaderboard", help="leaderboard folder (results/, runs/, submissions/)")
     p.add_argument("--root", help="folder that relative run_dir / policy_file fields start from (default: here)")
+    from barc_bench.benchmark.binding import SUBMIT_SAMPLE
+
+    p.add_argument(
+        "--retrain-sample",
+        type=int,
+        default=SUBMIT_SAMPLE,
+        metavar="K",
+        help="outer iterations drawn for retraining, besides the first, solving and final ones, which every run "
+        f"of our curricula retrains (default {SUBMIT_SAMPLE}; a splice elsewhere escapes with probability "
+        "1 - K/m, m the other iterations)",
+    )
+    p.add_argument("--sample-seed", type=int, help="the seed of --retrain-sample's draw (default: a fresh one)")
 
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
 
         from barc_bench.benchmark.submit import submit
 
-        return 1 if submit(args.results, args.board, Path(args.root) if args.root else None) else 0
+        if args.retrain_sample < 0:
+            raise ValueError(f"--retrain-sample takes a number of iterations >= 0, got {args.retrain_sample}")
+        root = Path(args.root) if args.root else None
+        return (
+            1
+            if submit(args.results, args.board, root, retrain_sample=args.retrain_sample, sample_seed=args.sample_seed)
+            else 0
+        )
 
     return run
 
@@ -175,6 +194,13 @@ def _verify(p: argparse.ArgumentParser):
         "reported as checked by evaluation only",
     )
     p.add_argument("--sample-seed", type=int, help="the seed of --retrain-sample's draw (default: a fresh one)")
+    p.add_argument(
+        "--records",
+        type=int,
+        metavar="N",
+        help="verify only N records, drawn with --sample-seed among those bound to their training "
+        "(a rotating re-check; CI draws one a day with --retrain-sample 1)",
+    )
 
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
@@ -189,6 +215,8 @@ def _verify(p: argparse.ArgumentParser):
             raise ValueError(f"--retrain takes a number of iterations >= 1, got {args.retrain}")
         if args.retrain_sample < 0:
             raise ValueError(f"--retrain-sample takes a number of iterations >= 1, got {args.retrain_sample}")
+        if args.records is not None and (args.records < 1 or args.update):
+            raise ValueError("--records takes a number of records >= 1 and does not go with --update")
         results = args.results or [default_results_dir()]
         total = 0
         for path in results_files(results):
@@ -212,6 +240,7 @@ def _verify(p: argparse.ArgumentParser):
                 retrain=args.retrain or 0,
                 retrain_sample=args.retrain_sample,
                 sample_seed=args.sample_seed,
+                records_sample=args.records,
             )
         print(f"verify: {'all records verified' if not failed else f'{failed} record(s) failed'}")
         return 1 if failed else 0

@@ -2,12 +2,34 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 
 import mujoco
 import numpy as np
 
 from barc_bench.sim.core import STATE_SPEC
+
+
+class RenderingError(ValueError):
+    """Offscreen rendering cannot start in this process (the OpenGL backend ``MUJOCO_GL`` names is missing)."""
+
+
+def open_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
+    """A MuJoCo renderer; :class:`RenderingError` in one line when the OpenGL backend cannot start."""
+    import warnings
+
+    try:
+        with warnings.catch_warnings():  # GLFW warns before it fails: the error below says it in one line
+            warnings.simplefilter("ignore")
+            return mujoco.Renderer(model, height, width)
+    except Exception as exc:  # mujoco.FatalError, PyOpenGL's NullFunctionError, a GLFW error ...
+        backend = os.environ.get("MUJOCO_GL", "")
+        why = (str(exc).strip().splitlines() or [type(exc).__name__])[-1]
+        raise RenderingError(
+            f"offscreen rendering cannot start with MUJOCO_GL={backend!r} ({why}); headless machines render with "
+            "MUJOCO_GL=egl (Mesa EGL; `make gl` installs it)"
+        ) from None
 
 
 class StateRenderer:
@@ -51,7 +73,7 @@ class StateRenderer:
         """RGB frame of ``state``; ``extra``: per-frame decorations like :attr:`extra` (arrows: ("arrow", from,
         to, width, rgba); spheres: ("sphere", pos, radius, rgba))."""
         if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+            self._renderer = open_renderer(self.model, self.height, self.width)
         mujoco.mj_setState(self.model, self.data, np.asarray(state, dtype=np.float64), STATE_SPEC)
         if mocap_pos is not None:
             self.data.mocap_pos[:] = mocap_pos

@@ -23,6 +23,7 @@ from barc_bench.experiment.runconfig import (
     RunConfig,
     config_hash,
 )
+from barc_bench.experiment.states import STATES, state_path  # states/iter_NNNN.pt: each outer iteration's end state
 from barc_bench.spec import goal_for_seed, load_spec
 
 
@@ -39,7 +40,6 @@ if TYPE_CHECKING:
     from barc_bench.rl.train import PopulationTrainer
 
 RUN_FILES = ("config.json", "log.jsonl", "checkpoint.pt", "policies", "states", "train.out", LOCK_NAME := ".lock")
-STATES = "states"  # states/iter_NNNN.pt: the full state at the end of each outer iteration (its checkpoint)
 
 
 class RunLockedError(ValueError):
@@ -226,7 +226,7 @@ class Member:
                 self.save_policy(trainer, j, row)  # the restored weights are that iteration's
 
     def state_path(self, iteration: int) -> Path:
-        return self.out / STATES / f"iter_{iteration:04d}.pt"
+        return state_path(self.out, iteration)
 
     def save_state(self, iteration: int) -> None:
         """Keep the checkpoint just written, the state at the end of outer iteration ``iteration``: any one

@@ -1,0 +1,131 @@
+"""Binding a record of our curricula to its training before it goes on the board.
+
+Training is bit-identical run after run (and, for ``--portable`` runs, on any x86-64 CPU with AVX2 and FMA), so
+every outer iteration of a run follows from the end state of the one before. A run folder fresh from
+training keeps the whole chain of those states (``states/``). :func:`bind` retrains, each alone from the state
+before it (:func:`~barc_bench.benchmark.retrain.iteration_problems`):
+
+- the **fixed points**: the first iteration (from the config), the first one logged as solving and the final
+  one (the record's). A policy relabelled to another seed, a solved policy transplanted into a fresh run, a
+  final policy swapped in and a log whose frames were edited all fail at one of them;
+- ``k`` more iterations **drawn** with a fresh seed. A run spliced from two trainings (its iterations from
+  ``j`` on taken from another run) fails only at ``j``; when ``j`` is none of the fixed points, it escapes the
+  draw with probability :func:`escape_odds` ``= 1 - k / m``, ``m`` the number of other iterations.
+
+The folder then keeps only what later re-checks need (:func:`keep_for_rechecks`): the states before the
+solving and the final iteration and around one drawn iteration, with the ``old_starts`` buffer stored once
+(:func:`barc_bench.experiment.states.thin`), and ``states/binding.json``, what was checked. ``barc-bench verify
+--retrain-sample`` and CI's rotating re-check retrain those iterations again on any CPU.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from barc_bench.experiment.logrow import LogRow
+from barc_bench.experiment.rundir import published_iterations, read_config, read_log
+from barc_bench.experiment.states import STATES, has_chain, thin
+
+BINDING = "binding.json"  # states/binding.json: what the binding retrained and what the folder keeps for re-checks
+SUBMIT_SAMPLE = 3  # iterations ``submit`` draws besides the fixed points (``--retrain-sample``)
+
+
+def fixed_points(rows: Sequence[LogRow], threshold: float) -> list[int]:
+    """The iterations every binding retrains: the first, the first logged as solving and the final one."""
+    return published_iterations(rows, threshold)
+
+
+def check_plan(n_rows: int, fixed: Sequence[int], k: int, seed: int) -> list[int]:
+    """``fixed`` and ``k`` more iterations of ``n_rows`` drawn with ``seed`` (all of them when ``k`` covers the
+    rest), in order."""
+    import numpy as np
+
+    rest = [i for i in range(n_rows) if i not in set(fixed)]
+    drawn = rest if k >= len(rest) else np.random.default_rng(seed).choice(rest, size=k, replace=False).tolist()
+    return sorted({*fixed, *(int(i) for i in drawn)})
+
+
+def escape_odds(n_rows: int, fixed: Sequence[int], k: int) -> float:
+    """The probability that a single splice at an iteration other than the fixed points escapes ``k`` draws."""
+    rest = n_rows - len(set(fixed))
+    return 0.0 if rest <= 0 or k >= rest else 1.0 - k / rest
+
+
+def bind(
+    run_dir: str | Path,
+    threshold: float,
+    k: int = SUBMIT_SAMPLE,
+    seed: int | None = None,
+    require_portable: bool = True,
+    say: Callable[[str], object] = print,
+) -> tuple[list[str], dict[str, Any]]:
+    """(problems, summary) of binding ``run_dir`` (module docstring); empty problems: bound. ``seed`` None
+    draws a fresh one (printed through ``say``). The summary is what :func:`keep_for_rechecks` writes."""
+    if k < 0:
+        raise ValueError(f"the retrain sample must be 0 or more iterations, got {k}")
+    run_dir = Path(run_dir)
+    rows = read_log(run_dir)
+    cfg = read_config(run_dir)
+    if require_portable and not cfg["run"].get("portable"):
+        return [
+            f"{run_dir}: not a portable run (train it with --portable): its training bits hold on its trainer's "
+            "CPU type only, so nobody else could check it"
+        ], {}
+    if not has_chain(run_dir, len(rows)):
+        return [
+            f"{run_dir}: keeps no full chain of end states ({STATES}/iter_NNNN.pt for each of its {len(rows)} "
+            "outer iterations): publish it from its training folder (`barc-bench publish`)"
+        ], {}
+    from barc_bench.benchmark.retrain import iteration_problems
+
+    seed = int.from_bytes(os.urandom(4), "little") if seed is None else int(seed)
+    fixed = fixed_points(rows, threshold)
+    plan = check_plan(len(rows), fixed, k, seed)
+    odds = escape_odds(len(rows), fixed, k)
+    say(
+        f"bind {run_dir}: retraining iterations {', '.join(str(i + 1) for i in plan)} of {len(rows)} (sample seed "
+        f"{seed}); a splice elsewhere escapes with probability {odds:.2f}"
+    )
+    problems = [f"iteration {i + 1}: {p}" for i in plan for p in iteration_problems(run_dir, i)]
+    summary = {"checked": plan, "fixed": fixed, "sample_seed": seed, "escape_odds": odds, "iterations": len(rows)}
+    return problems, summary
+
+
+def keep_for_rechecks(run_dir: str | Path, summary: dict[str, Any]) -> list[int]:
+    """Thin a bound folder to what later re-checks retrain (module docstring) and write ``binding.json``;
+    returns the kept iterations. The drawn iteration kept is the first of the checked ones after the fixed
+    points' (none when everything checked is fixed)."""
+    run_dir = Path(run_dir)
+    fixed, checked = summary["fixed"], summary["checked"]
+    drawn = [i for i in checked if i not in fixed]
+    rechecks = sorted({*fixed, *drawn[:1]})
+    keep = {i - 1 for i in rechecks if i > 0} | set(drawn[:1])  # the drawn one keeps its end state (no policy)
+    kept = thin(run_dir, keep)
+    record = {**summary, "rechecks": rechecks, "kept_states": kept}
+    from barc_bench.experiment.checkpoint import atomic_write_json
+
+    atomic_write_json(run_dir / STATES / BINDING, record)
+    return kept
+
+
+def is_bound(run_dir: str | Path) -> bool:
+    """Whether ``run_dir`` was bound to its training (``states/binding.json``, written once the binding passed)."""
+    return (Path(run_dir) / STATES / BINDING).is_file()
+
+
+def read_binding(run_dir: str | Path) -> dict[str, Any] | None:
+    """``states/binding.json`` of a bound folder (None when the folder was never bound)."""
+    path = Path(run_dir) / STATES / BINDING
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text())
+        if not isinstance(data, dict) or not all(isinstance(i, int) for i in data.get("rechecks", [None])):
+            raise TypeError("rechecks must be a list of iterations")
+    except (json.JSONDecodeError, TypeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: malformed binding summary ({exc})") from None
+    return data
