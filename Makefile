@@ -39,7 +39,8 @@ test: $(STAMP) gl  ## gl again: a .venv made before a package joined the lists g
 	MUJOCO_GL=egl $(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 recheck: $(STAMP)  ## CI's rotating re-check: one bound board record, one kept iteration retrained, drawn by date
-	$(BIN)/barc-bench verify --records 1 --retrain-sample 1 --sample-seed $$(date -u +%Y%m%d)
+	$(BIN)/barc-bench verify leaderboard/results tests/fixtures/portable/results --records 1 --retrain-sample 1 \
+	    --sample-seed $$(date -u +%Y%m%d)
 
 lint: $(STAMP)
 	$(BIN)/ruff check barc_bench tests bench studies examples

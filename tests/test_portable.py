@@ -26,6 +26,23 @@ def test_committed_portable_runs_verify_and_retrain_bit_for_bit():
     assert len(lines) == 2 and all(line.startswith("ok") for line in lines), lines
 
 
+def test_committed_portable_runs_are_bound_and_retrain_from_their_kept_state():
+    """Each fixture keeps the end state before its final iteration (bound, then thinned): the final iteration
+    retrains alone from it, on whatever CPU this is, bit for bit; this is what CI's rotating re-check does."""
+    from barc_bench.benchmark.binding import read_binding
+    from barc_bench.experiment.states import kept_iterations
+
+    for task in ("Car", "PlanarQuad"):
+        run = FIXTURES / "runs" / task / "barc" / "seed0"
+        assert kept_iterations(run) == [0] and read_binding(run)["rechecks"] == [0, 1]
+    lines = []
+    assert verify([FIXTURES / "results"], root=REPO, out=lines.append, retrain_sample=2, sample_seed=0) == 0, lines
+    assert [line.split(":")[0] for line in lines] == [
+        "ok   Car.jsonl record 1 (barc, seed 0)",
+        "ok   PlanarQuad.jsonl record 1 (barc, seed 0)",
+    ], lines
+
+
 def test_retrain_of_a_portable_run_catches_an_edited_first_policy(tmp_path):
     runs = tmp_path / "tests" / "fixtures" / "portable"
     shutil.copytree(FIXTURES, runs)
