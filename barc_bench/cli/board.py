@@ -7,7 +7,7 @@ import argparse
 from barc_bench.cli import ITERATION_HELP, Runner, command
 
 
-@command("publish", "copy a finished run folder for the leaderboard: config, log, first, solving and final policies")
+@command("publish", "copy a finished run folder for the leaderboard: config, log, 3 policies, the chain of end states")
 def _publish(p: argparse.ArgumentParser):
     p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder (with its checkpoint)")
     p.add_argument("dest", metavar="DEST", help="new folder to create, e.g. leaderboard/runs/mine/Car/barc/seed0")
@@ -23,7 +23,11 @@ def _publish(p: argparse.ArgumentParser):
         if dst.exists() and (not dst.is_dir() or any(dst.iterdir())):
             raise ValueError(f"{dst} exists and is not an empty folder; publishing never overwrites")
         copied = publish_run(src, dst)
-        print(f"publish: {dst}: config.json, log.jsonl, " + ", ".join(f"policies/{p.name}" for p in copied))
+        from barc_bench.experiment.states import kept_iterations
+
+        states = kept_iterations(dst)
+        chain = f", states/ ({len(states)} end states)" if states else ", no end states (submit cannot bind it)"
+        print(f"publish: {dst}: config.json, log.jsonl, " + ", ".join(f"policies/{p.name}" for p in copied) + chain)
         return 0
 
     return run
