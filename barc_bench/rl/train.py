@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol, cast
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -40,13 +40,6 @@ and, with ``log_extremes``, the per-component lists ``max_abs_action`` and ``max
 # a batch's rollout buffers in _update's order (obs, next_obs, action, eps, reward, terminated, done)
 Buffers = tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]
 _SET_BY_RESET: Any = None  # _Episodes.obs until train_policy's first reset
-
-
-class _PlacesStarts(Protocol):
-    """What TrainPolicy's resets need of the simulator's physics: every task kind's physics places env rows at
-    curriculum states (``BatchedPhysics``, their common base, does not declare it)."""
-
-    def set_curriculum_state(self, rows: np.ndarray, cs: np.ndarray) -> None: ...
 
 
 @dataclass
@@ -262,7 +255,7 @@ class PopulationTrainer:
             idx, s = dists[j].sample(r, [self.sim.rngs[i] for i in r])
             start_index[pos[sel]] = idx
             states[sel] = s
-        cast(_PlacesStarts, self.sim.physics).set_curriculum_state(rows[pos], states)
+        self.sim.physics.set_curriculum_state(rows[pos], states)
         return self.sim.observe(rows[pos])
 
     def _update(

@@ -113,6 +113,15 @@ class BatchedPhysics:
             self.state[rows] = out_s[:, -1]
         return out_s
 
+    def curriculum_state(self, state: np.ndarray | None = None) -> np.ndarray:
+        """Curriculum states ``(N, n)`` of full physics states (default: :attr:`state`): each task kind's
+        physics defines its layout (``kinds/<kind>/layout.py``)."""
+        raise NotImplementedError(f"{type(self).__name__} does not map physics states to curriculum states")
+
+    def set_curriculum_state(self, rows: np.ndarray, cs: np.ndarray) -> None:
+        """Place env ``rows`` exactly at curriculum states ``cs`` ``(k, n)`` (each task kind's physics)."""
+        raise NotImplementedError(f"{type(self).__name__} does not place curriculum states")
+
     def close(self) -> None:
         if self._pool is not None:
             self._pool.close()
