@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from barc_bench.benchmark import submit as submit_module
-from barc_bench.benchmark.binding import bind, check_plan, escape_odds, keep_for_rechecks, read_binding
+from barc_bench.benchmark.binding import bind, check_plan, escape_odds, is_bound, keep_for_rechecks, read_binding
 from barc_bench.benchmark.page import bound_digests
 from barc_bench.benchmark.publish import publish_run
 from barc_bench.benchmark.results import read_all, read_results
@@ -93,6 +93,12 @@ def test_binding_passes_an_honest_run_and_keeps_what_rechecks_need(tmp_path, run
     assert binding["rechecks"] == sorted({0, 3, drawn}) and binding["kept_states"] == kept
     assert set(binding["rechecks"]) <= set(checkable_iterations(run, 4))
     assert all(iteration_problems(run, i) == [] for i in binding["rechecks"])
+    # the page counts a folder as bound only while it keeps what its re-checks need, and its summary parses
+    assert is_bound(run)
+    state_path(run, 2).unlink()  # the state the final iteration retrains from
+    assert not is_bound(run)
+    (run / "states" / "binding.json").write_text('{"rechecks": "all", "iterations": 4}')
+    assert not is_bound(run)
 
 
 def test_binding_refuses_a_run_without_its_chain_or_not_portable(tmp_path, runs):

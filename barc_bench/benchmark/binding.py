@@ -113,8 +113,19 @@ def keep_for_rechecks(run_dir: str | Path, summary: dict[str, Any]) -> list[int]
 
 
 def is_bound(run_dir: str | Path) -> bool:
-    """Whether ``run_dir`` was bound to its training (``states/binding.json``, written once the binding passed)."""
-    return (Path(run_dir) / STATES / BINDING).is_file()
+    """Whether ``run_dir`` was bound to its training (``states/binding.json``, written once the binding passed)
+    and still keeps what its re-checks retrain from: every iteration the summary lists for re-checks (its
+    first, solving and final ones among them) can be retrained alone. A summary without those states binds
+    nothing anyone could check, so it does not count (a malformed one neither)."""
+    from barc_bench.benchmark.retrain import checkable_iterations
+
+    try:
+        summary = read_binding(run_dir)
+    except ValueError:
+        return False
+    if summary is None or not isinstance(summary.get("iterations"), int):
+        return False
+    return set(summary.get("rechecks", [])) <= set(checkable_iterations(run_dir, summary["iterations"]))
 
 
 def read_binding(run_dir: str | Path) -> dict[str, Any] | None:
@@ -124,7 +135,9 @@ def read_binding(run_dir: str | Path) -> dict[str, Any] | None:
         return None
     try:
         data = json.loads(path.read_text())
-        if not isinstance(data, dict) or not all(isinstance(i, int) for i in data.get("rechecks", [None])):
+        if not isinstance(data, dict) or not isinstance(data.get("rechecks"), list):
+            raise TypeError("rechecks must be a list of iterations")
+        if not all(isinstance(i, int) and not isinstance(i, bool) for i in data["rechecks"]):
             raise TypeError("rechecks must be a list of iterations")
     except (json.JSONDecodeError, TypeError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: malformed binding summary ({exc})") from None
