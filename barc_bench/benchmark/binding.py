@@ -8,9 +8,11 @@ before it (:func:`~barc_bench.benchmark.retrain.iteration_problems`):
 - the **fixed points**: the first iteration (from the config), the first one logged as solving and the final
   one (the record's). A policy relabelled to another seed, a solved policy transplanted into a fresh run, a
   final policy swapped in and a log whose frames were edited all fail at one of them;
-- ``k`` more iterations **drawn** with a fresh seed. A run spliced from two trainings (its iterations from
-  ``j`` on taken from another run) fails only at ``j``; when ``j`` is none of the fixed points, it escapes the
-  draw with probability :func:`escape_odds` ``= 1 - k / m``, ``m`` the number of other iterations.
+- the other iterations: all of them (``submit``'s default: a splice anywhere fails), or ``k`` **drawn** with a
+  fresh seed. A run spliced from two trainings (trained on from an edited state at iteration ``j``) fails
+  only at ``j``; when ``j`` is none of the fixed points, it escapes the draw with probability
+  :func:`escape_odds` ``= 1 - k / m``, ``m`` the number of other iterations. The studies' own ``publish``
+  draws :data:`PUBLISH_SAMPLE` (retraining whole reference studies would cost what training them did).
 
 The folder then keeps only what later re-checks need (:func:`keep_for_rechecks`): the states before the
 solving and the final iteration and around one drawn iteration, with the ``old_starts`` buffer stored once
@@ -31,7 +33,7 @@ from barc_bench.experiment.rundir import published_iterations, read_config, read
 from barc_bench.experiment.states import STATES, has_chain, thin
 
 BINDING = "binding.json"  # states/binding.json: what the binding retrained and what the folder keeps for re-checks
-SUBMIT_SAMPLE = 3  # iterations ``submit`` draws besides the fixed points (``--retrain-sample``)
+PUBLISH_SAMPLE = 3  # iterations the studies' ``publish`` draws besides the fixed points (``submit``: all of them)
 
 
 def fixed_points(rows: Sequence[LogRow], threshold: float) -> list[int]:
@@ -39,33 +41,39 @@ def fixed_points(rows: Sequence[LogRow], threshold: float) -> list[int]:
     return published_iterations(rows, threshold)
 
 
-def check_plan(n_rows: int, fixed: Sequence[int], k: int, seed: int) -> list[int]:
-    """``fixed`` and ``k`` more iterations of ``n_rows`` drawn with ``seed`` (all of them when ``k`` covers the
-    rest), in order."""
+def check_plan(n_rows: int, fixed: Sequence[int], k: int | None, seed: int) -> list[int]:
+    """``fixed`` and ``k`` more iterations of ``n_rows`` drawn with ``seed`` (all of them when ``k`` is None or
+    covers the rest), in order."""
     import numpy as np
 
     rest = [i for i in range(n_rows) if i not in set(fixed)]
-    drawn = rest if k >= len(rest) else np.random.default_rng(seed).choice(rest, size=k, replace=False).tolist()
+    drawn = (
+        rest
+        if k is None or k >= len(rest)
+        else np.random.default_rng(seed).choice(rest, size=k, replace=False).tolist()
+    )
     return sorted({*fixed, *(int(i) for i in drawn)})
 
 
-def escape_odds(n_rows: int, fixed: Sequence[int], k: int) -> float:
-    """The probability that a single splice at an iteration other than the fixed points escapes ``k`` draws."""
+def escape_odds(n_rows: int, fixed: Sequence[int], k: int | None) -> float:
+    """The probability that a single splice at an iteration other than the fixed points escapes ``k`` draws
+    (None: every iteration is retrained)."""
     rest = n_rows - len(set(fixed))
-    return 0.0 if rest <= 0 or k >= rest else 1.0 - k / rest
+    return 0.0 if rest <= 0 or k is None or k >= rest else 1.0 - k / rest
 
 
 def bind(
     run_dir: str | Path,
     threshold: float,
-    k: int = SUBMIT_SAMPLE,
+    k: int | None = None,
     seed: int | None = None,
     require_portable: bool = True,
     say: Callable[[str], object] = print,
 ) -> tuple[list[str], dict[str, Any]]:
     """(problems, summary) of binding ``run_dir`` (module docstring); empty problems: bound. ``seed`` None
-    draws a fresh one (printed through ``say``). The summary is what :func:`keep_for_rechecks` writes."""
-    if k < 0:
+    draws a fresh one (printed through ``say``); ``k`` None retrains every iteration. The summary is what
+    :func:`keep_for_rechecks` writes."""
+    if k is not None and k < 0:
         raise ValueError(f"the retrain sample must be 0 or more iterations, got {k}")
     run_dir = Path(run_dir)
     rows = read_log(run_dir)
@@ -97,13 +105,16 @@ def bind(
 
 def keep_for_rechecks(run_dir: str | Path, summary: dict[str, Any]) -> list[int]:
     """Thin a bound folder to what later re-checks retrain (module docstring) and write ``binding.json``;
-    returns the kept iterations. The drawn iteration kept is the first of the checked ones after the fixed
-    points' (none when everything checked is fixed)."""
+    returns the kept iterations. The one other iteration kept for re-checks is drawn, with the binding's seed,
+    among the checked ones that are not fixed points (none when there are none)."""
+    import numpy as np
+
     run_dir = Path(run_dir)
     fixed, checked = summary["fixed"], summary["checked"]
-    drawn = [i for i in checked if i not in fixed]
-    rechecks = sorted({*fixed, *drawn[:1]})
-    keep = {i - 1 for i in rechecks if i > 0} | set(drawn[:1])  # the drawn one keeps its end state (no policy)
+    others = [i for i in checked if i not in fixed]
+    drawn = [int(np.random.default_rng(summary["sample_seed"]).choice(others))] if others else []
+    rechecks = sorted({*fixed, *drawn})
+    keep = {i - 1 for i in rechecks if i > 0} | set(drawn)  # the drawn one keeps its end state (no policy)
     kept = thin(run_dir, keep)
     record = {**summary, "rechecks": rechecks, "kept_states": kept}
     from barc_bench.experiment.checkpoint import atomic_write_json

@@ -22,7 +22,7 @@ import shutil
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
-from barc_bench.benchmark.binding import bind, keep_for_rechecks
+from barc_bench.benchmark.binding import PUBLISH_SAMPLE, bind, keep_for_rechecks
 from barc_bench.benchmark.protocol import benchmark_task
 from barc_bench.benchmark.record import Record, is_agent_record, run_record
 from barc_bench.experiment.job import Job
@@ -82,7 +82,7 @@ def publish_runs(
             publish_run(src, dst, rows)
             threshold = benchmark_task(load_spec(read_config(src)["run"]["task"]))["protocol"]["solved_threshold"]
             if has_chain(dst, len(rows)):
-                problems, summary = bind(dst, threshold, require_portable=False, say=say)
+                problems, summary = bind(dst, threshold, PUBLISH_SAMPLE, require_portable=False, say=say)
                 if problems:
                     say(f"FAIL {run_dir}: not bound to its training, not evaluated: " + "; ".join(problems))
                     continue

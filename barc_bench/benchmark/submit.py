@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from barc_bench.benchmark.agents import policy_file_path
-from barc_bench.benchmark.binding import SUBMIT_SAMPLE, bind, keep_for_rechecks
+from barc_bench.benchmark.binding import bind, keep_for_rechecks
 from barc_bench.benchmark.record import AgentRecord, AnyRecord, is_agent_record, run_record
 from barc_bench.benchmark.results import latest, read_results, validate_record
 
@@ -110,7 +110,7 @@ def submit(
     board: str | Path = "leaderboard",
     root: Path | None = None,
     out: Callable[[str], object] = print,
-    retrain_sample: int = SUBMIT_SAMPLE,
+    retrain_sample: int | None = None,
     sample_seed: int | None = None,
 ) -> int:
     """Append the latest record per (task, method, seed) of ``results`` (files or folders) to
@@ -120,9 +120,10 @@ def submit(
     so that any checkout verifies the record. The appended records are listed in ``verified.json``.
 
     A record of our curricula is bound to its training first (:func:`barc_bench.benchmark.binding.bind`: its
-    first, solving and final iterations and ``retrain_sample`` drawn ones retrained from its kept states, drawn
-    with ``sample_seed``, None: a fresh one); once it is on the board its folder keeps only what re-checks need
-    (:func:`~barc_bench.benchmark.binding.keep_for_rechecks`). Returns the number refused."""
+    first, solving and final iterations and then every other one (``retrain_sample`` None) or that many drawn
+    with ``sample_seed`` (None: a fresh one), each retrained from its kept states); once it is on the board,
+    its folder keeps only what re-checks need (:func:`~barc_bench.benchmark.binding.keep_for_rechecks`).
+    Returns the number refused."""
     from barc_bench.benchmark.results import commit_files, encode, recover, results_path
     from barc_bench.benchmark.verify import VERIFIED_NAME, read_verified, record_digest, results_files
 
@@ -213,7 +214,7 @@ def _bind_all(
     todo: list[tuple[str, AnyRecord]],
     board: Path,
     root: Path,
-    k: int,
+    k: int | None,
     seed: int | None,
     out: Callable[[str], object],
 ) -> tuple[int, list[tuple[Path, dict[str, Any]]]]:

@@ -94,16 +94,13 @@ def _submit(p: argparse.ArgumentParser):
     p.add_argument("results", nargs="+", metavar="RESULTS", help="results files or folders, e.g. results/Car.jsonl")
     p.add_argument("--board", default="leaderboard", help="leaderboard folder (results/, runs/, submissions/)")
     p.add_argument("--root", help="folder that relative run_dir / policy_file fields start from (default: here)")
-    from barc_bench.benchmark.binding import SUBMIT_SAMPLE
-
     p.add_argument(
         "--retrain-sample",
         type=int,
-        default=SUBMIT_SAMPLE,
         metavar="K",
-        help="outer iterations drawn for retraining, besides the first, solving and final ones, which every run "
-        f"of our curricula retrains (default {SUBMIT_SAMPLE}; a splice elsewhere escapes with probability "
-        "1 - K/m, m the other iterations)",
+        help="retrain only K drawn outer iterations besides the first, solving and final ones (default: every "
+        "iteration of each run of our curricula; a splice elsewhere escapes K draws with probability 1 - K/m, "
+        "m the other iterations, printed)",
     )
     p.add_argument("--sample-seed", type=int, help="the seed of --retrain-sample's draw (default: a fresh one)")
 
@@ -112,7 +109,7 @@ def _submit(p: argparse.ArgumentParser):
 
         from barc_bench.benchmark.submit import submit
 
-        if args.retrain_sample < 0:
+        if args.retrain_sample is not None and args.retrain_sample < 0:
             raise ValueError(f"--retrain-sample takes a number of iterations >= 0, got {args.retrain_sample}")
         root = Path(args.root) if args.root else None
         return (
