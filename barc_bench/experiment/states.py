@@ -45,7 +45,7 @@ def kept_iterations(run_dir: str | Path) -> list[int]:
 def has_chain(run_dir: str | Path, n_rows: int) -> bool:
     """Whether ``run_dir`` keeps the end state of every one of its ``n_rows`` outer iterations (the full chain
     a training leaves, not a thinned folder)."""
-    return n_rows > 0 and kept_iterations(run_dir)[-n_rows:] == list(range(n_rows)) and not is_thinned(run_dir)
+    return n_rows > 0 and set(range(n_rows)) <= set(kept_iterations(run_dir)) and not is_thinned(run_dir)
 
 
 def is_thinned(run_dir: str | Path) -> bool:
