@@ -70,6 +70,7 @@ def test_a_thinned_folder_reads_back_bit_for_bit_with_old_starts_stored_once(tmp
     shared = checkpoint.load(run / "states" / SHARED, "old-starts")["old_starts"]
     assert torch.equal(shared, full[3]["curriculum"]["old_starts"])
     assert not has_chain(run, 4) and has_chain(runs[0], 4)
+    assert has_chain(runs[0], 3)  # one state more than the log has rows (a kill between the two): still a chain
 
 
 def test_a_drawn_plan_always_holds_the_fixed_points_and_states_its_odds():
