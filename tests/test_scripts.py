@@ -166,3 +166,17 @@ def test_progress_carries_unfinished_runs_and_drops_finished_ones(tmp_path):
     assert (root / "Task" / "method" / "seed0" / "checkpoint.pt").read_bytes() == b"checkpoint.pt 3"
     progress["save"](root, into)
     assert not (saved / "checkpoint.pt").exists() and (saved / "log.jsonl").is_file()  # finished now
+
+
+def test_the_reference_status_counts_solved_unsolved_and_open_seeds(tmp_path):
+    """``studies/reference/experiments.py status``: a line per seed, then per started job the seeds that
+    solved, finished unsolved and are still open."""
+    study = runpy.run_path(str(REPO / "studies" / "reference" / "experiments.py"))
+    job = study["JOBS"]["car_reference"]
+    solved = REPO / "leaderboard" / "runs" / "reproduce" / "Car" / "barc" / "seed1"  # a finished run that solved
+    shutil.copytree(solved, job.run_dir(tmp_path, 1))
+    lines = study["status"](tmp_path)
+    assert any(line.startswith("car_reference seed 1:") and line.endswith("(finished)") for line in lines)
+    others = [s for s in job.seed_list() if s != 1]
+    assert f"car_reference: 15 seeds, solved [1], finished unsolved [], open {others}" in lines
+    assert not any(line.startswith("car_released:") for line in lines)  # a job with no seed started

@@ -56,26 +56,34 @@ for variant in ("VelocityNoise", "ControlBias", "Oversteer"):
 
 
 def status(root: Path) -> list[str]:
-    """One line per seed: outer iterations, frames, best and last test success, and whether it has finished."""
+    """One line per seed: outer iterations, frames, best and last test success, and whether it has finished;
+    then one line per started job: how many seeds solved, finished unsolved, and are still open."""
     from barc_bench.benchmark.publish import is_finished
     from barc_bench.experiment.rundir import read_log
 
-    lines = []
+    lines, totals = [], []
     for name, job in JOBS.items():
+        solved, unsolved, open_ = [], [], []
         for seed in job.seed_list():
             run = job.run_dir(root, seed)
             rows = read_log(run, missing_ok=True, live=True)
             if not rows:
                 lines.append(f"{name} seed {seed}: not started")
+                open_.append(seed)
                 continue
             best = max(r["test_success"] for r in rows)
-            state = "finished" if is_finished(run) else "running or stopped"
+            finished = is_finished(run)
+            (solved if any(r["solved"] for r in rows) else unsolved if finished else open_).append(seed)
             lines.append(
                 f"{name} seed {seed}: {len(rows)} outer iterations, {rows[-1]['frames'] / 1e6:.2f} M frames, "
                 f"best {best:.2f}, last {rows[-1]['test_success']:.2f}, rounds max {max(r['rounds'] for r in rows)}"
-                f" ({state})"
+                f" ({'finished' if finished else 'running or stopped'})"
             )
-    return lines
+        if solved or unsolved or len(open_) < len(job.seed_list()):
+            totals.append(
+                f"{name}: {len(job.seed_list())} seeds, solved {solved}, finished unsolved {unsolved}, open {open_}"
+            )
+    return lines + totals
 
 
 REPO = Path(__file__).resolve().parents[2]
