@@ -204,6 +204,15 @@ def test_submit_binds_a_portable_run_thins_it_and_the_board_rechecks_it(tmp_path
     lines = []
     assert submit([tmp_path / "results"], board, tmp_path, out=lines.append) == 0
     assert not any(line.startswith("bind ") for line in lines) and "already on the board" in lines[-1], lines
+    # a kill after the append, before the thinning (the folder keeps its whole chain, no binding.json): the next
+    # submit of the same record binds and thins it, and appends nothing
+    publish_run(src, dst)
+    assert has_chain(dst, 2) and read_binding(dst) is None
+    lines = []
+    assert submit([tmp_path / "results"], board, tmp_path, out=lines.append) == 0
+    assert any(line.startswith("bind ") for line in lines) and any("already on the board" in x for x in lines)
+    assert kept_iterations(dst) == [0] and read_binding(dst)["rechecks"] == [0, 1]
+    assert len(read_all(board / "results")["PlanarQuad"]) == 1
     # an edited kept state fails the re-check of the iteration that starts from it (the final)
     state = checkpoint.load(state_path(dst, 0), "run")
     key = next(k for k in sorted(state["trainer"]["agent"]) if k.endswith("net.0.weight"))  # a trained weight

@@ -220,17 +220,23 @@ def _bind_all(
 ) -> tuple[int, list[tuple[Path, dict[str, Any]]]]:
     """(refused, [(run folder, binding summary)]) of binding every record of ours in ``todo`` that is not on the
     board yet (:func:`~barc_bench.benchmark.binding.bind`)."""
+    from barc_bench.benchmark.binding import is_bound
     from barc_bench.benchmark.protocol import benchmark_task
     from barc_bench.benchmark.results import encode, results_path
+    from barc_bench.experiment.states import has_chain
     from barc_bench.spec import load_spec
 
     refused, bound = 0, []
     for name, r in todo:
-        path = results_path(board / "results", r["task"])
-        if is_agent_record(r) or (path.is_file() and encode(_relative(r, root)) in path.read_bytes().splitlines(True)):
-            continue  # an outside agent (nothing to retrain), or already on the board
+        if is_agent_record(r):
+            continue  # an outside agent: nothing to retrain
         given = Path(run_record(r)["run_dir"])
         run_dir = given if given.is_absolute() else root / given
+        path = results_path(board / "results", r["task"])
+        on_board = path.is_file() and encode(_relative(r, root)) in path.read_bytes().splitlines(True)
+        if on_board and (is_bound(run_dir) or not has_chain(run_dir, r["total_iterations"])):
+            continue  # bound when it went on, or on the board from before binding existed
+        # new, or on the board with its chain still whole (a kill came before the thinning): bind it now
         threshold = benchmark_task(load_spec(r["task"]))["protocol"]["solved_threshold"]
         problems, summary = bind(run_dir, threshold, k, seed, say=out)
         if problems:
