@@ -31,7 +31,7 @@ def submission_problems(record: AnyRecord, board: Path, root: Path) -> list[str]
     """Why ``record`` may not go onto ``board`` (empty: it may): the protocol's budget (our runs: trained under at
     least the protocol's budget; outside agents: declared frames within its ``max_frames``), a run folder
     published inside the board (``barc-bench publish``), and a record that verifies."""
-    from barc_bench.benchmark.verify import rederive
+    from barc_bench.benchmark.verify import rederive, run_dir_of
     from barc_bench.spec import load_spec
 
     proto = load_spec(record["task"])["protocol"]
@@ -59,8 +59,7 @@ def submission_problems(record: AnyRecord, board: Path, root: Path) -> list[str]
                 f"trained under a budget below the protocol's ({proto['max_outer_iters']} outer iterations, "
                 f"{proto['max_frames']:,} frames) or stopped before spending it"
             )
-        run_dir = Path(record["run_dir"])
-        run_dir = run_dir if run_dir.is_absolute() else root / run_dir
+        run_dir = run_dir_of(record, root)
         if not _inside(run_dir, board):
             problems.append(
                 f"run folder {record['run_dir']} is outside {board}: `barc-bench publish` it into {board / 'runs'} "
@@ -223,6 +222,7 @@ def _bind_all(
     from barc_bench.benchmark.binding import is_bound
     from barc_bench.benchmark.protocol import benchmark_task
     from barc_bench.benchmark.results import encode, results_path
+    from barc_bench.benchmark.verify import run_dir_of
     from barc_bench.experiment.states import has_chain
     from barc_bench.spec import load_spec
 
@@ -230,8 +230,7 @@ def _bind_all(
     for name, r in todo:
         if is_agent_record(r):
             continue  # an outside agent: nothing to retrain
-        given = Path(run_record(r)["run_dir"])
-        run_dir = given if given.is_absolute() else root / given
+        run_dir = run_dir_of(run_record(r), root)
         path = results_path(board / "results", r["task"])
         on_board = path.is_file() and encode(_relative(r, root)) in path.read_bytes().splitlines(True)
         if on_board and (is_bound(run_dir) or not has_chain(run_dir, r["total_iterations"])):

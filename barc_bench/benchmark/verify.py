@@ -74,7 +74,7 @@ def results_files(paths: list[str | Path]) -> list[Path]:
 EVALUATED = ("success_rate", "mean_return", "solved", "iterations_to_solve", "frames_to_solve")
 
 
-def _run_dir(record: Record, root: Path) -> Path:
+def run_dir_of(record: Record, root: Path) -> Path:
     """The record's run folder; a relative ``run_dir`` starts from ``root``."""
     run_dir = Path(record["run_dir"])
     return run_dir if run_dir.is_absolute() else root / run_dir
@@ -90,7 +90,7 @@ def rederive(record: AnyRecord, root: Path) -> tuple[AnyRecord | None, list[str]
         from barc_bench.benchmark.agents import rederive_agent
 
         return rederive_agent(record, root)
-    run_dir = _run_dir(record, root)
+    run_dir = run_dir_of(record, root)
     policy = run_dir / "policies" / f"iter_{record['evaluated_iteration']:04d}.pt"
     if not policy.is_file():
         return None, [f"policy file {policy} is missing"], []
@@ -137,9 +137,9 @@ def _training_problems(
     if retrain:
         from barc_bench.benchmark.retrain import retrain_problems
 
-        problems = [f"retrain: {p}" for p in retrain_problems(_run_dir(record, root), retrain)]
+        problems = [f"retrain: {p}" for p in retrain_problems(run_dir_of(record, root), retrain)]
     if not problems and retrain_sample:
-        problems, bound = _sample_problems(_run_dir(record, root), retrain_sample, sample_seed, record)
+        problems, bound = _sample_problems(run_dir_of(record, root), retrain_sample, sample_seed, record)
         if not bound:
             out(f"eval {name}: checked by evaluation only (its run keeps no per-iteration states)")
     return problems
@@ -162,7 +162,7 @@ def _drawn_records(
         last = {(r["task"], r["method"], r["seed"]): i for i, r in enumerate(records)}
         for i, r in enumerate(records):
             key = (r["task"], r["method"], r["seed"])
-            if last[key] == i and not is_agent_record(r) and is_bound(_run_dir(r, root)):
+            if last[key] == i and not is_agent_record(r) and is_bound(run_dir_of(r, root)):
                 pool.append((path, i + 1))
     take = sorted(np.random.default_rng(seed).permutation(len(pool))[:n].tolist())
     out(f"re-checking {len(take)} of the {len(pool)} records bound to their training")
