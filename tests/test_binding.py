@@ -27,7 +27,6 @@ from barc_bench.experiment.states import SHARED, has_chain, is_thinned, kept_ite
 PPO = {"num_envs": 4, "frames_per_iter": 128, "epochs": 1, "minibatch_size": 64}
 CUR = {"ppo_iters": 1, "max_rounds": 2, "n_new": 20, "n_old": 10, "c_pass": 0.0}  # every stage passes: old_starts grows
 CFG = dict(task="barc_bench/Car-v0", curriculum="barc", max_iters=4, ppo=PPO, curriculum_config=CUR, threads=1)
-THRESHOLD = 0.95
 
 
 def _train(out: Path, seed: int = 0, **kw) -> Path:
@@ -84,7 +83,7 @@ def test_a_drawn_plan_always_holds_the_fixed_points_and_states_its_odds():
 def test_binding_passes_an_honest_run_and_keeps_what_rechecks_need(tmp_path, runs):
     run = _copy(runs[0], tmp_path / "run")
     lines = []
-    problems, summary = bind(run, THRESHOLD, k=1, seed=0, require_portable=False, say=lines.append)
+    problems, summary = bind(run, k=1, seed=0, require_portable=False, say=lines.append)
     assert problems == [] and {0, 3} <= set(summary["checked"]) and len(summary["checked"]) == 3, summary
     assert "retraining iterations" in lines[0] and "escapes with probability 0.50" in lines[0], lines
     kept = keep_for_rechecks(run, summary)
@@ -104,10 +103,10 @@ def test_binding_passes_an_honest_run_and_keeps_what_rechecks_need(tmp_path, run
 
 def test_binding_refuses_a_run_without_its_chain_or_not_portable(tmp_path, runs):
     run = _copy(runs[0], tmp_path / "run")
-    problems, _ = bind(run, THRESHOLD, k=1, seed=0)
+    problems, _ = bind(run, k=1, seed=0)
     assert len(problems) == 1 and "not a portable run" in problems[0]
     state_path(run, 2).unlink()
-    problems, _ = bind(run, THRESHOLD, k=1, seed=0, require_portable=False)
+    problems, _ = bind(run, k=1, seed=0, require_portable=False)
     assert "keeps no full chain of end states" in problems[0] and "barc-bench publish" in problems[0]
 
 
@@ -133,7 +132,7 @@ def test_binding_catches_the_four_forgeries_at_a_fixed_point(tmp_path, runs, cas
         run = _copy(ours, tmp_path / "run")
         rows = read_log(run)
         (run / "log.jsonl").write_text("".join(json.dumps({**r, "frames": r["frames"] // 10}) + "\n" for r in rows))
-    problems, summary = bind(run, THRESHOLD, k=0, seed=0, require_portable=False, say=lambda s: None)
+    problems, summary = bind(run, k=0, seed=0, require_portable=False, say=lambda s: None)
     fixed = sorted({0, len(read_log(run)) - 1})
     assert summary["checked"] == fixed
     assert problems and all(p.startswith(tuple(f"iteration {i + 1}:" for i in fixed)) for p in problems), problems
@@ -163,9 +162,9 @@ def test_a_splice_in_the_middle_escapes_only_when_not_drawn(tmp_path, runs):
     plans = {seed: check_plan(4, [0, 3], 1, seed) for seed in range(20)}
     caught = next(s for s, plan in plans.items() if 2 in plan)
     missed = next(s for s, plan in plans.items() if 2 not in plan)
-    problems, _ = bind(run, THRESHOLD, k=1, seed=caught, require_portable=False, say=lambda s: None)
+    problems, _ = bind(run, k=1, seed=caught, require_portable=False, say=lambda s: None)
     assert problems and all(p.startswith("iteration 3:") for p in problems), problems
-    problems, _ = bind(run, THRESHOLD, k=1, seed=missed, require_portable=False, say=lambda s: None)
+    problems, _ = bind(run, k=1, seed=missed, require_portable=False, say=lambda s: None)
     assert problems == [] and escape_odds(4, [0, 3], 1) == 0.5
 
 

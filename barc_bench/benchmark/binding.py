@@ -44,15 +44,11 @@ def fixed_points(rows: Sequence[LogRow], threshold: float) -> list[int]:
 def check_plan(n_rows: int, fixed: Sequence[int], k: int | None, seed: int) -> list[int]:
     """``fixed`` and ``k`` more iterations of ``n_rows`` drawn with ``seed`` (all of them when ``k`` is None or
     covers the rest), in order."""
-    import numpy as np
+    from barc_bench.benchmark.retrain import sample_iterations
 
     rest = [i for i in range(n_rows) if i not in set(fixed)]
-    drawn = (
-        rest
-        if k is None or k >= len(rest)
-        else np.random.default_rng(seed).choice(rest, size=k, replace=False).tolist()
-    )
-    return sorted({*fixed, *(int(i) for i in drawn)})
+    drawn = rest if k is None else [rest[j] for j in sample_iterations(len(rest), k, seed)]
+    return sorted({*fixed, *drawn})
 
 
 def escape_odds(n_rows: int, fixed: Sequence[int], k: int | None) -> float:
@@ -64,7 +60,6 @@ def escape_odds(n_rows: int, fixed: Sequence[int], k: int | None) -> float:
 
 def bind(
     run_dir: str | Path,
-    threshold: float,
     k: int | None = None,
     seed: int | None = None,
     require_portable: bool = True,
@@ -88,10 +83,11 @@ def bind(
             f"{run_dir}: keeps no full chain of end states ({STATES}/iter_NNNN.pt for each of its {len(rows)} "
             "outer iterations): publish it from its training folder (`barc-bench publish`)"
         ], {}
+    from barc_bench.benchmark.protocol import solved_threshold
     from barc_bench.benchmark.retrain import iteration_problems
 
     seed = int.from_bytes(os.urandom(4), "little") if seed is None else int(seed)
-    fixed = fixed_points(rows, threshold)
+    fixed = fixed_points(rows, solved_threshold(cfg["run"]["task"]))
     plan = check_plan(len(rows), fixed, k, seed)
     odds = escape_odds(len(rows), fixed, k)
     say(
@@ -107,12 +103,12 @@ def keep_for_rechecks(run_dir: str | Path, summary: dict[str, Any]) -> list[int]
     """Thin a bound folder to what later re-checks retrain (module docstring) and write ``binding.json``;
     returns the kept iterations. The one other iteration kept for re-checks is drawn, with the binding's seed,
     among the checked ones that are not fixed points (none when there are none)."""
-    import numpy as np
+    from barc_bench.benchmark.retrain import sample_iterations
 
     run_dir = Path(run_dir)
     fixed, checked = summary["fixed"], summary["checked"]
     others = [i for i in checked if i not in fixed]
-    drawn = [int(np.random.default_rng(summary["sample_seed"]).choice(others))] if others else []
+    drawn = [others[j] for j in sample_iterations(len(others), 1, summary["sample_seed"])]
     rechecks = sorted({*fixed, *drawn})
     keep = {i - 1 for i in rechecks if i > 0} | set(drawn)  # the drawn one keeps its end state (no policy)
     kept = thin(run_dir, keep)

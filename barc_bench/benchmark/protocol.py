@@ -21,6 +21,11 @@ def benchmark_task(spec: TaskSpec) -> TaskSpec:
     return load_spec(load_spec_file(spec.path.parent / parent).name) if parent else spec
 
 
+def solved_threshold(task: str) -> float:
+    """The solved threshold a run trained on ``task`` (id or name) is judged by: its benchmark task's."""
+    return float(benchmark_task(load_spec(task))["protocol"]["solved_threshold"])
+
+
 def method_name(curriculum: str, train: TaskSpec, bench: TaskSpec) -> str:
     return curriculum if train.id == bench.id else f"{curriculum}@{train.name}"
 

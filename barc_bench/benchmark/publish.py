@@ -23,13 +23,12 @@ from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 from barc_bench.benchmark.binding import PUBLISH_SAMPLE, bind, keep_for_rechecks
-from barc_bench.benchmark.protocol import benchmark_task
+from barc_bench.benchmark.protocol import solved_threshold
 from barc_bench.benchmark.record import Record, is_agent_record, run_record
 from barc_bench.experiment.job import Job
 from barc_bench.experiment.logrow import LogRow
 from barc_bench.experiment.rundir import policy_path, published_iterations, read_config, read_log
 from barc_bench.experiment.states import STATES, has_chain, state_path
-from barc_bench.spec import load_spec
 
 
 def is_finished(run_dir: Path, rows: Sequence[LogRow] | None = None) -> bool:
@@ -80,9 +79,8 @@ def publish_runs(
             if (str(run_dir), hashlib.sha256(final.read_bytes()).hexdigest()) in known:
                 continue  # on the board already (and its folder thinned)
             publish_run(src, dst, rows)
-            threshold = benchmark_task(load_spec(read_config(src)["run"]["task"]))["protocol"]["solved_threshold"]
             if has_chain(dst, len(rows)):
-                problems, summary = bind(dst, threshold, PUBLISH_SAMPLE, require_portable=False, say=say)
+                problems, summary = bind(dst, PUBLISH_SAMPLE, require_portable=False, say=say)
                 if problems:
                     say(f"FAIL {run_dir}: not bound to its training, not evaluated: " + "; ".join(problems))
                     continue
@@ -122,8 +120,7 @@ def publish_run(src: Path, dst: Path, rows: Sequence[LogRow] | None = None, stat
     the board; ``states=False`` leaves them out); never the checkpoint. Returns the copied policy files."""
     src, dst = Path(src), Path(dst)
     rows = read_log(src) if rows is None else rows
-    spec = load_spec(read_config(src)["run"]["task"])
-    threshold = benchmark_task(spec)["protocol"]["solved_threshold"]
+    threshold = solved_threshold(read_config(src)["run"]["task"])
     (dst / "policies").mkdir(parents=True, exist_ok=True)
     shutil.copy2(src / "config.json", dst / "config.json")
     (dst / "log.jsonl").write_text("".join(json.dumps(r, sort_keys=True) + "\n" for r in rows))

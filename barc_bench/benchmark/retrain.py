@@ -28,7 +28,7 @@ from typing import Any
 import torch
 
 from barc_bench.experiment import checkpoint
-from barc_bench.experiment.rundir import EvaluationError, policy_path, read_config, read_log
+from barc_bench.experiment.rundir import EvaluationError, policy_file, policy_path, read_config, read_log
 from barc_bench.experiment.states import kept_iterations, load_state, same, state_bytes, state_path
 
 _POLICY_IDENTITY = ("task", "iteration", "goal", "curriculum", "seed", "frames", "obs_dim", "act_dim", "ppo")
@@ -136,9 +136,7 @@ def checkable_iterations(run_dir: str | Path, n_rows: int) -> list[int]:
     compare with."""
     kept = set(kept_iterations(run_dir))
     return [
-        i
-        for i in range(n_rows)
-        if (i == 0 or i - 1 in kept) and (i in kept or (Path(run_dir) / "policies" / f"iter_{i:04d}.pt").is_file())
+        i for i in range(n_rows) if (i == 0 or i - 1 in kept) and (i in kept or policy_file(Path(run_dir), i).is_file())
     ]
 
 

@@ -220,11 +220,9 @@ def _bind_all(
     """(refused, [(run folder, binding summary)]) of binding every record of ours in ``todo`` that is not on the
     board yet (:func:`~barc_bench.benchmark.binding.bind`)."""
     from barc_bench.benchmark.binding import is_bound
-    from barc_bench.benchmark.protocol import benchmark_task
     from barc_bench.benchmark.results import encode, results_path
     from barc_bench.benchmark.verify import run_dir_of
     from barc_bench.experiment.states import has_chain
-    from barc_bench.spec import load_spec
 
     refused, bound = 0, []
     for name, r in todo:
@@ -236,8 +234,7 @@ def _bind_all(
         if on_board and (is_bound(run_dir) or not has_chain(run_dir, r["total_iterations"])):
             continue  # bound when it went on, or on the board from before binding existed
         # new, or on the board with its chain still whole (a kill came before the thinning): bind it now
-        threshold = benchmark_task(load_spec(r["task"]))["protocol"]["solved_threshold"]
-        problems, summary = bind(run_dir, threshold, k, seed, say=out)
+        problems, summary = bind(run_dir, k, seed, say=out)
         if problems:
             refused += 1
             out(f"refused {name}: not bound to its training: " + "; ".join(problems))

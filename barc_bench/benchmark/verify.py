@@ -84,14 +84,14 @@ def rederive(record: AnyRecord, root: Path) -> tuple[AnyRecord | None, list[str]
     """(fresh record or None, problems, keys that differ) of one record; ``root`` resolves a relative
     ``run_dir``. The fresh record keeps the recorded ``run_dir`` string."""
     from barc_bench.benchmark.scoring import build_record
-    from barc_bench.experiment.rundir import EvaluationError
+    from barc_bench.experiment.rundir import EvaluationError, policy_file
 
     if is_agent_record(record):  # an outside agent: its policy file, no run folder
         from barc_bench.benchmark.agents import rederive_agent
 
         return rederive_agent(record, root)
     run_dir = run_dir_of(record, root)
-    policy = run_dir / "policies" / f"iter_{record['evaluated_iteration']:04d}.pt"
+    policy = policy_file(run_dir, record["evaluated_iteration"])
     if not policy.is_file():
         return None, [f"policy file {policy} is missing"], []
     digest = hashlib.sha256(policy.read_bytes()).hexdigest()

@@ -236,7 +236,7 @@ class Member:
         checkpoint.atomic_write_bytes(path, (self.out / "checkpoint.pt").read_bytes())
 
     def policy_path(self, iteration: int) -> Path:
-        return self.out / "policies" / f"iter_{iteration:04d}.pt"
+        return rundir.policy_file(self.out, iteration)
 
     def save_policy(self, trainer: PopulationTrainer, j: int, row: LogRow) -> None:
         """The policy of the outer iteration ``row`` just ended (``trainer`` holds its weights as seed ``j``)."""

@@ -138,11 +138,16 @@ def read_log(run_dir: Path, *, missing_ok: bool = False, live: bool = False) -> 
     return rows
 
 
+def policy_file(run_dir: Path, iteration: int) -> Path:
+    """Where the policy of outer iteration ``iteration`` is kept (``policies/iter_NNNN.pt``), present or not."""
+    return Path(run_dir) / "policies" / f"iter_{int(iteration):04d}.pt"
+
+
 def policy_path(run_dir: Path, iteration: int | None = None) -> Path:
     """``policies/iter_NNNN.pt`` of ``iteration`` (default: the highest iteration present)."""
     folder = run_dir / "policies"
     if iteration is not None:
-        path = folder / f"iter_{int(iteration):04d}.pt"
+        path = policy_file(run_dir, iteration)
         if not path.is_file():
             have = sorted(p.name for p in folder.glob("iter_*.pt")) if folder.is_dir() else []
             raise EvaluationError(f"{path}: no policy for iteration {iteration}; the run has {have or 'none'}")

@@ -69,10 +69,15 @@ def load_state(run_dir: str | Path, iteration: int) -> dict[str, Any]:
 
 def state_bytes(run_dir: str | Path, iteration: int) -> bytes:
     """The full end state of ``iteration`` as the bytes of a checkpoint file (what a resume reads)."""
+    return _encode(load_state(run_dir, iteration))
+
+
+def _encode(state: dict[str, Any]) -> bytes:
+    """A loaded state (format tag and kind included) as the bytes of its checkpoint file."""
     import torch
 
     buf = io.BytesIO()
-    torch.save(load_state(run_dir, iteration), buf)
+    torch.save(state, buf)
     return buf.getvalue()
 
 
@@ -109,9 +114,7 @@ def thin(run_dir: str | Path, keep: Iterable[int]) -> list[int]:
             b = tensors[i]
             state["curriculum"] = {**state["curriculum"], "old_starts": b[:0].clone()}
             state[PREFIX] = len(b)
-            buf = io.BytesIO()
-            torch.save(state, buf)
-            checkpoint.atomic_write_bytes(state_path(run_dir, i), buf.getvalue())
+            checkpoint.atomic_write_bytes(state_path(run_dir, i), _encode(state))
         if not same(load_state(run_dir, i), full[i]):
             raise checkpoint.CheckpointError(f"{state_path(run_dir, i)}: the thinned state does not read back")
     for i in sorted(have - set(keep)):
