@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from barc_bench.curricula import CURRICULA, RELEASED_PPO
@@ -38,6 +39,10 @@ EXPERIMENTS: dict[str, str] = {
     "barc_released_goals": "barc_bench/CarReleasedGoals-v0",
     "quad_released": "barc_bench/PlanarQuadReleased-v1",
 }
+
+# trained before runs were portable: its published records retrain bit for bit on the CPU kind that trained
+# them only; every later experiment trains --portable
+NOT_PORTABLE = frozenset({"barc_released_goals"})
 
 RELEASED = "barc_bench/CarReleased-v1"
 SEEDS = tuple(range(10))
@@ -113,10 +118,16 @@ ABLATIONS: dict[str, Job] = {
 }
 
 
+def experiment(name: str) -> Job:
+    """The job of a published experiment: the profile on its task's protocol seeds and budget."""
+    portable = name not in NOT_PORTABLE
+    return Job(EXPERIMENTS[name], "barc", ppo=PPO, curriculum_config=BARC, portable=portable, name=name)
+
+
 def command(name: str, root: Path) -> list[str]:
     if name in ABLATIONS:
         return ABLATIONS[name].command(root)
-    return Job(EXPERIMENTS[name], "barc", ppo=PPO, curriculum_config=BARC, name=name).command(root)
+    return experiment(name).command(root)
 
 
 def run(names: list[str], root: Path) -> int:
@@ -142,7 +153,7 @@ def publish(names: list[str], root: Path, repo: Path = REPO) -> int:
     for name in names:
         if name not in EXPERIMENTS:
             raise SystemExit(f"{name} is an ablation; only {list(EXPERIMENTS)} are published")
-        job = Job(EXPERIMENTS[name], "barc", ppo=PPO, curriculum_config=BARC)
+        job = replace(experiment(name), name=None)  # the board's layout: <Task>/barc
         open_seeds = [s for s in job.seed_list() if not is_finished(root / name / f"seed{s}")]
         if open_seeds:
             raise SystemExit(f"{name}: seeds {open_seeds} have not finished (under {root / name}); nothing published")
