@@ -10,7 +10,7 @@ protocol's 8 M frames), trained ``--portable``; its count is compared with the p
 
 The published experiments (``EXPERIMENTS``) are the profile on the protocol's five goals (its runs are on
 the board, ``leaderboard/runs/released``) and on the quadrotor as released (``PlanarQuadReleased-v1``: the
-released action scale and BRS ranges; its ten protocol seeds are still to run).
+released action scale and BRS ranges; its ten protocol seeds are on the board, ``leaderboard/runs/released``).
 
 Usage::
 
