@@ -153,15 +153,15 @@ def publish(names: list[str], root: Path, repo: Path = REPO) -> int:
     for name in names:
         if name not in EXPERIMENTS:
             raise SystemExit(f"{name} is an ablation; only {list(EXPERIMENTS)} are published")
-        job = replace(experiment(name), name=None)  # the board's layout: <Task>/barc
-        open_seeds = [s for s in job.seed_list() if not is_finished(root / name / f"seed{s}")]
+        job = experiment(name)
+        open_seeds = [s for s in job.seed_list() if not is_finished(job.run_dir(root, s))]
         if open_seeds:
             raise SystemExit(f"{name}: seeds {open_seeds} have not finished (under {root / name}); nothing published")
-        jobs.append((name, job))
+        jobs.append((root / job.folder(), replace(job, name=None)))  # on the board: the layout <Task>/barc
     with tempfile.TemporaryDirectory() as tmp:  # the sweep layout <Task>/barc over the lane's <name> folders
-        for name, job in jobs:
+        for trained, job in jobs:
             (Path(tmp) / job.folder()).parent.mkdir(parents=True, exist_ok=True)
-            (Path(tmp) / job.folder()).symlink_to((root / name).resolve())
+            (Path(tmp) / job.folder()).symlink_to(trained.resolve())
         return publish_jobs([job for _, job in jobs], Path(tmp), repo / "leaderboard", "runs/released", repo)
 
 
