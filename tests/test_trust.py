@@ -87,6 +87,36 @@ def test_verify_catches_a_swapped_policy_file(tmp_path, quad_run):
     assert verify([path], out=lines.append) == 1 and "SHA-256" in lines[0]
 
 
+def test_verify_per_row_re_evaluates_drawn_records_and_checks_the_files_of_the_others(tmp_path, quad_run):
+    runs = {0: tmp_path / "seed0", 1: tmp_path / "seed1"}
+    shutil.copytree(quad_run, runs[0])
+    _train(runs[1], seed=1)
+    for run in runs.values():
+        evaluate_run(run, results_dir=tmp_path / "results")
+    path = tmp_path / "results" / "PlanarQuad.jsonl"  # one row (PlanarQuad, none) of two seeds
+    lines: list[str] = []
+    assert verify([path], out=lines.append, per_row=1, sample_seed=3) == 0
+    assert "re-evaluating 1 of the 2 latest records (1 per row of 1 rows, drawn with seed 3)" in lines[0]
+    assert [line.split()[0] for line in lines[1:]].count("ok") == 1
+    (unevaluated,) = [line for line in lines if line.startswith("file ")]
+    other = runs[int(re.search(r"seed (\d)\)", unevaluated).group(1))]
+    # the record it does not re-evaluate still has its files checked: a swapped policy, a log cut short
+    policies = sorted((other / "policies").glob("iter_*.pt"))
+    good = policies[-1].read_bytes()
+    shutil.copy(policies[0], policies[-1])
+    lines = []
+    assert verify([path], out=lines.append, per_row=1, sample_seed=3) == 1
+    assert any(line.startswith("FAIL") and "SHA-256" in line for line in lines)
+    policies[-1].write_bytes(good)
+    log = other / "log.jsonl"
+    log.write_text(log.read_text().splitlines(keepends=True)[0])
+    lines = []
+    assert verify([path], out=lines.append, per_row=1, sample_seed=3) == 1
+    assert any(line.startswith("FAIL") and "total_iterations: recorded 2, the log has 1" in line for line in lines)
+    with pytest.raises(ValueError, match="two ways to draw"):
+        verify([path], out=lines.append, per_row=1, records_sample=1)
+
+
 @pytest.mark.parametrize(
     "fields, message",
     [

@@ -92,12 +92,9 @@ def rederive(record: AnyRecord, root: Path) -> tuple[AnyRecord | None, list[str]
         return rederive_agent(record, root)
     run_dir = run_dir_of(record, root)
     policy = policy_file(run_dir, record["evaluated_iteration"])
-    if not policy.is_file():
-        return None, [f"policy file {policy} is missing"], []
-    digest = hashlib.sha256(policy.read_bytes()).hexdigest()
-    if digest != record["policy_sha256"]:
-        why = f"policy file {policy} has SHA-256 {digest[:12]}..., the record says {record['policy_sha256'][:12]}..."
-        return None, [why], []
+    problem = hash_problem(policy, record["policy_sha256"])
+    if problem:
+        return None, [problem], []
     try:
         fresh = build_record(run_dir, record["evaluated_iteration"])
     except (EvaluationError, ResultsError, ValueError) as exc:
@@ -105,6 +102,43 @@ def rederive(record: AnyRecord, root: Path) -> tuple[AnyRecord | None, list[str]
     fresh["run_dir"] = record["run_dir"]
     keys = [key for key in DERIVED if record[key] != fresh[key]]
     return fresh, [f"{key}: recorded {record[key]!r}, re-derived {fresh[key]!r}" for key in keys], keys
+
+
+def hash_problem(policy: Path, sha256: str) -> str | None:
+    """Why the policy file ``policy`` is not the one a record names by ``sha256`` (None: it is)."""
+    if not policy.is_file():
+        return f"policy file {policy} is missing"
+    digest = hashlib.sha256(policy.read_bytes()).hexdigest()
+    if digest != sha256:
+        return f"policy file {policy} has SHA-256 {digest[:12]}..., the record says {sha256[:12]}..."
+    return None
+
+
+def file_problems(record: AnyRecord, root: Path) -> list[str]:
+    """What a record's files contradict without evaluating anything: its policy file's SHA-256 and, for a run of
+    ours, the run's length in iterations and frames as its log has them (``--per-row``'s check of the records
+    it does not re-evaluate)."""
+    from barc_bench.experiment.rundir import EvaluationError, policy_file, read_log
+
+    if is_agent_record(record):
+        from barc_bench.benchmark.agents import policy_file_path
+
+        problem = hash_problem(policy_file_path(record, root), record["policy_sha256"])
+        return [problem] if problem else []
+    run_dir = run_dir_of(record, root)
+    problem = hash_problem(policy_file(run_dir, record["evaluated_iteration"]), record["policy_sha256"])
+    if problem:
+        return [problem]
+    try:
+        rows = read_log(run_dir)
+    except EvaluationError as exc:
+        return [str(exc)]
+    problems = []
+    if record["total_iterations"] != len(rows):
+        problems.append(f"total_iterations: recorded {record['total_iterations']!r}, the log has {len(rows)}")
+    if record["total_frames"] != int(rows[-1]["frames"]):
+        problems.append(f"total_frames: recorded {record['total_frames']!r}, the log has {int(rows[-1]['frames'])}")
+    return problems
 
 
 def _sample_problems(run_dir: Path, k: int, seed: int | None, record: Record) -> tuple[list[str], bool]:
@@ -169,6 +203,37 @@ def _drawn_records(
     return {pool[i] for i in take}
 
 
+def _per_row_records(paths: list[str | Path], k: int, seed: int, out: Callable[[str], object]) -> set[tuple[Path, int]]:
+    """(results file, line number) of ``k`` latest records per (task, method) row of each results file, drawn
+    with ``seed``: every row of the page is re-evaluated in a time that grows with the rows, not the seeds."""
+    import numpy as np
+
+    if k < 1:
+        raise ValueError(f"--per-row takes a number of records >= 1, got {k}")
+    rng = np.random.default_rng(seed)
+    chosen: set[tuple[Path, int]] = set()
+    n_rows = n_latest = 0
+    for path in results_files(paths):
+        try:
+            records = read_results(path)
+        except ResultsError:
+            continue  # the main loop reports it
+        last = {(r["task"], r["method"], r["seed"]): i for i, r in enumerate(records)}
+        rows: dict[tuple[str, str], list[int]] = {}
+        for i, r in enumerate(records):
+            if last[(r["task"], r["method"], r["seed"])] == i:
+                rows.setdefault((r["task"], r["method"]), []).append(i + 1)
+        for key in sorted(rows):
+            lines = rows[key]
+            chosen.update((path, lines[j]) for j in sorted(rng.permutation(len(lines))[:k].tolist()))
+            n_rows, n_latest = n_rows + 1, n_latest + len(lines)
+    out(
+        f"re-evaluating {len(chosen)} of the {n_latest} latest records ({k} per row of {n_rows} rows, drawn with "
+        f"seed {seed}); the others' policy files and logs are checked against them"
+    )
+    return chosen
+
+
 def verify(
     paths: list[str | Path],
     root: Path | None = None,
@@ -179,6 +244,7 @@ def verify(
     retrain_sample: int = 0,
     sample_seed: int | None = None,
     records_sample: int | None = None,
+    per_row: int | None = None,
 ) -> int:
     """Verify every record of ``paths``; prints one line per record; returns the number that failed (a file
     that does not parse counts as one failure).
@@ -198,18 +264,29 @@ def verify(
 
     With ``records_sample`` N, only N records are verified at all, drawn with ``sample_seed`` among the latest
     records of ours bound to their training (a rotating re-check of the board within a fixed time:
-    CI's, with a seed from the date)."""
-    from barc_bench.benchmark.results import append_record, recover
+    CI's, with a seed from the date).
 
+    With ``per_row`` K, K latest records of each (task, method) row of each results file, drawn with
+    ``sample_seed``, are re-derived in full; every other latest record has only its files checked
+    (:func:`file_problems`: the policy file's hash, the log's iterations and frames). The test suite's check
+    of the committed board, whose cost then follows its rows, not its seeds."""
+    from barc_bench.benchmark.results import recover
+
+    if records_sample is not None and per_row is not None:
+        raise ValueError("--records and --per-row are two ways to draw; give one")
+    if update and (records_sample is not None or per_row is not None):
+        raise ValueError("--update lists what a whole verification found; it does not go with --records or --per-row")
     root = Path.cwd() if root is None else root
     failed = 0
-    if retrain_sample and sample_seed is None:
+    if (retrain_sample or per_row) and sample_seed is None:
         sample_seed = int.from_bytes(__import__("os").urandom(4), "little")
-        out(f"retrain sample seed {sample_seed} (pass --sample-seed {sample_seed} to draw the same iterations)")
+        out(f"sample seed {sample_seed} (pass --sample-seed {sample_seed} to draw the same ones again)")
     for folder in {Path(p).parent for p in results_files(paths)}:
         for done in recover(folder):  # a submission a kill interrupted: finished first
             out(f"recovered {done} (an interrupted submission)")
     chosen = None if records_sample is None else _drawn_records(paths, root, records_sample, sample_seed or 0, out)
+    re_evaluated = None if per_row is None else _per_row_records(paths, per_row, sample_seed or 0, out)
+    check = _RecordCheck(root, retrain, retrain_sample, sample_seed, rederive_records, out)
     for path in results_files(paths):
         try:
             records = read_results(path)
@@ -226,20 +303,12 @@ def verify(
             if last[(record["task"], record["method"], record["seed"])] != lineno - 1:
                 out(f"skip {name}: superseded by a later record of the same task, method and seed")
                 continue
-            fresh, problems, keys = rederive(record, root)
-            if not problems and (retrain or retrain_sample) and not is_agent_record(record):
-                problems = _training_problems(record, root, retrain, retrain_sample, sample_seed, name, out)
-                keys = ["retrain"] if problems else []
-            if problems and rederive_records and fresh is not None and set(keys) <= set(EVALUATED):
-                append_record(path.parent, fresh)
-                good.append(record_digest(fresh))
-                out(f"new  {name}: re-derived and appended: " + "; ".join(problems))
-            elif problems:
+            files_only = re_evaluated is not None and (path, lineno) not in re_evaluated
+            digest = check.files(record, name) if files_only else check.record(record, name, path)
+            if digest is None:
                 failed += 1
-                out(f"FAIL {name}: " + "; ".join(problems))
             else:
-                good.append(record_digest(record))
-                out(f"ok   {name}: success {record['success_rate']:.3f}")
+                good.append(digest)
         if update:
             listing = path.parent / VERIFIED_NAME
             known = read_verified(path.parent)
@@ -248,6 +317,53 @@ def verify(
 
             atomic_write_json(listing, {"records": known})
     return failed
+
+
+class _RecordCheck:
+    """One record's check within :func:`verify`; each method prints its line and returns the digest of the
+    record that verified (None: it failed)."""
+
+    def __init__(
+        self,
+        root: Path,
+        retrain: int,
+        retrain_sample: int,
+        sample_seed: int | None,
+        rederive_records: bool,
+        out: Callable[[str], object],
+    ) -> None:
+        self.root, self.retrain, self.retrain_sample = root, retrain, retrain_sample
+        self.sample_seed, self.rederive_records, self.out = sample_seed, rederive_records, out
+
+    def files(self, record: AnyRecord, name: str) -> str | None:
+        """Its files only (``per_row``'s records not drawn)."""
+        problems = file_problems(record, self.root)
+        if problems:
+            self.out(f"FAIL {name}: " + "; ".join(problems))
+            return None
+        self.out(f"file {name}: its policy file and log match (not re-evaluated)")
+        return record_digest(record)
+
+    def record(self, record: AnyRecord, name: str, path: Path) -> str | None:
+        """Re-derived in full (then retrained as asked); with ``rederive_records`` a record that differs only in
+        its evaluated fields gets its fresh record appended to ``path``'s folder."""
+        from barc_bench.benchmark.results import append_record
+
+        fresh, problems, keys = rederive(record, self.root)
+        if not problems and (self.retrain or self.retrain_sample) and not is_agent_record(record):
+            problems = _training_problems(
+                record, self.root, self.retrain, self.retrain_sample, self.sample_seed, name, self.out
+            )
+            keys = ["retrain"] if problems else []
+        if problems and self.rederive_records and fresh is not None and set(keys) <= set(EVALUATED):
+            append_record(path.parent, fresh)
+            self.out(f"new  {name}: re-derived and appended: " + "; ".join(problems))
+            return record_digest(fresh)
+        if problems:
+            self.out(f"FAIL {name}: " + "; ".join(problems))
+            return None
+        self.out(f"ok   {name}: success {record['success_rate']:.3f}")
+        return record_digest(record)
 
 
 def read_verified(results_dir: Path) -> dict[str, list[str]]:

@@ -203,6 +203,15 @@ def _verify(p: argparse.ArgumentParser):
         "(a rotating re-check; CI draws one a day with --retrain-sample 1)",
     )
 
+    p.add_argument(
+        "--per-row",
+        type=int,
+        metavar="K",
+        help="re-evaluate only K records of each (task, method) row, drawn with --sample-seed, and check the "
+        "others' policy files and logs (a check of a whole board in a time that follows its rows; the test "
+        "suite's)",
+    )
+
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
 
@@ -218,6 +227,8 @@ def _verify(p: argparse.ArgumentParser):
             raise ValueError(f"--retrain-sample takes a number of iterations >= 1, got {args.retrain_sample}")
         if args.records is not None and (args.records < 1 or args.update):
             raise ValueError("--records takes a number of records >= 1 and does not go with --update")
+        if args.per_row is not None and (args.per_row < 1 or args.update):
+            raise ValueError("--per-row takes a number of records >= 1 and does not go with --update")
         results = args.results or [default_results_dir()]
         total = 0
         for path in results_files(results):
@@ -229,7 +240,7 @@ def _verify(p: argparse.ArgumentParser):
 
             def out(line: str) -> None:  # one line per record: above the bar on a terminal
                 bar.say(line)
-                if line.startswith(("ok ", "FAIL ", "new ", "skip ")) and " record " in line:
+                if line.startswith(("ok ", "FAIL ", "new ", "skip ", "file ")) and " record " in line:
                     bar.step()
 
             failed = verify(
@@ -242,6 +253,7 @@ def _verify(p: argparse.ArgumentParser):
                 retrain_sample=args.retrain_sample,
                 sample_seed=args.sample_seed,
                 records_sample=args.records,
+                per_row=args.per_row,
             )
         print(f"verify: {'all records verified' if not failed else f'{failed} record(s) failed'}")
         return 1 if failed else 0
