@@ -201,6 +201,30 @@ def test_committed_results_verify():
     )
 
 
+def test_publish_verifies_the_results_files_its_jobs_are_in(tmp_path):
+    """A publish re-verifies the files holding its jobs' records (an earlier, interrupted publish's included)
+    and any file that does not parse, not the rest of the board."""
+    import json
+
+    from barc_bench.benchmark.publish import results_files_of
+    from barc_bench.experiment.job import Job
+
+    results = tmp_path / "board" / "results"
+    results.mkdir(parents=True)
+    lines = (FIXTURES / "Car.jsonl").read_text().splitlines()
+    moved = [json.loads(line) for line in lines]
+    for r in moved:
+        r["run_dir"] = f"board/runs/x/Car/{r['method']}/seed{r['seed']}"
+    (results / "Car.jsonl").write_text("".join(json.dumps(r) + "\n" for r in moved))
+    shutil.copy(FIXTURES / "PlanarQuad.jsonl", results / "PlanarQuad.jsonl")
+    board, car = tmp_path / "board", Job("barc_bench/Car-v0", "barc")
+    assert results_files_of([car], board, "runs/x", tmp_path) == [results / "Car.jsonl"]
+    assert results_files_of([car], board, "runs/y", tmp_path) == []  # its runs are elsewhere
+    assert results_files_of([Job("barc_bench/PlanarQuad-v0", "barc")], board, "runs/x", tmp_path) == []
+    (results / "PlanarQuad.jsonl").write_text("not a record\n")
+    assert results_files_of([car], board, "runs/x", tmp_path) == [results / "Car.jsonl", results / "PlanarQuad.jsonl"]
+
+
 # -- ranking, provenance, paper column, to-solve, like-with-like, outside agents ------------------------
 TEMPLATE = read_all(FIXTURES)["Car"][1]  # a complete, valid record to vary (Car, barc, seed 0)
 

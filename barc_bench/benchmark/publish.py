@@ -10,8 +10,9 @@
    and some drawn iterations retrained from the states), thinned to what re-checks need, and evaluated on the
    protocol into ``BOARD/results/<Task>.jsonl``. A run that fails the binding gets no record; one that keeps
    no states is evaluated, and the page marks it "checked by evaluation only". Publishing again adds nothing.
-3. **Verify and page.** Every record of ``BOARD/results`` is verified (``barc-bench verify --update``) and the
-   leaderboard page ``BOARD/README.md`` is rebuilt.
+3. **Verify and page.** Every record of the results files the jobs' runs are in is verified (``barc-bench verify
+   --update`` on those files; the other files' records and listings are left as they are, and the test suite
+   re-derives a record of every row) and the leaderboard page ``BOARD/README.md`` is rebuilt.
 """
 
 from __future__ import annotations
@@ -107,10 +108,36 @@ def publish(
     from barc_bench.benchmark.page import write_leaderboard
     from barc_bench.benchmark.verify import verify as verify_records
 
+    jobs = list(jobs)
     publish_runs(jobs, out, board, dest, root, say)
-    failed = verify_records([board / "results"], root=root, update=True, out=say) if verify else 0
+    files: list[str | Path] = list(results_files_of(jobs, board, dest, root))
+    failed = verify_records(files, root=root, update=True, out=say) if verify and files else 0
     write_leaderboard(board / "results", board / "README.md")
     return failed
+
+
+def results_files_of(jobs: Iterable[Job], board: Path, dest: str | Path, root: Path) -> list[Path]:
+    """The results files of ``board`` holding a record of a run of ``jobs`` (published under ``board/dest``),
+    whether this publish or an earlier, interrupted one wrote it (and any that does not parse)."""
+    from barc_bench.benchmark.record import ResultsError
+    from barc_bench.benchmark.results import read_results
+
+    folders = {job.run_dir(board / dest, seed).parent.resolve() for job in jobs for seed in job.seed_list()}
+
+    def ours(record: Record) -> bool:
+        run_dir = Path(record["run_dir"])
+        return (run_dir if run_dir.is_absolute() else root / run_dir).resolve().parent in folders
+
+    files = []
+    for path in sorted((board / "results").glob("*.jsonl")):
+        try:
+            records = read_results(path)
+        except ResultsError:
+            files.append(path)  # verify names what is wrong with it
+            continue
+        if any(not is_agent_record(r) and ours(run_record(r)) for r in records):
+            files.append(path)
+    return files
 
 
 def publish_run(src: Path, dst: Path, rows: Sequence[LogRow] | None = None, states: bool = True) -> list[Path]:
