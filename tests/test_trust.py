@@ -714,6 +714,8 @@ def test_bad_command_lines_fail_with_one_line(tmp_path, quad_run, capsys):
         ([*train, "--ppo", '{"epochs": 1000000000}'], "PPO epochs = 1000000000 exceeds 1,000"),
         ([*train, "--ppo", '{"hidden": [100000]}'], "PPO hidden must be at most 16 layers"),
         (["verify", "--retrain", "0"], "--retrain takes a number of iterations >= 1"),
+        (["verify", "--per-row", "0"], "--per-row takes a number of records >= 1"),
+        (["verify", "--per-row", "1", "--update"], "does not go with --update"),
         (
             ["sweep", "--tasks", "barc_bench/PlanarQuad-v0", "--curricula", "none", "--workers", "0"],
             "--workers must be at least 1",
