@@ -28,6 +28,23 @@ def test_the_engine_regenerates_the_committed_claims_table_byte_for_byte(tmp_pat
     assert (tmp_path / "README.md").read_bytes() == (REPO / "README.md").read_bytes()
 
 
+def test_the_claims_command_rebuilds_the_table_and_its_figures(tmp_path, capsys):
+    """``barc-bench claims`` (what a board that gained records runs): the same table, and one Kaplan-Meier and
+    performance-profile figure per task of a claim with a horizon that has records."""
+    from barc_bench.cli import main
+
+    shutil.copytree(REPO / "leaderboard", tmp_path / "leaderboard", ignore=shutil.ignore_patterns("*.mp4", "*.png"))
+    shutil.copy(REPO / "README.md", tmp_path / "README.md")
+    assert main(["claims", "--board", str(tmp_path / "leaderboard")]) == 0
+    assert (tmp_path / "leaderboard" / "claims.md").read_bytes() == (REPO / "leaderboard" / "claims.md").read_bytes()
+    assert (tmp_path / "README.md").read_bytes() == (REPO / "README.md").read_bytes()
+    made = sorted(p.name for p in (tmp_path / "leaderboard" / "figures").glob("claims_*.png"))
+    assert made and made == sorted(p.name for p in (REPO / "leaderboard" / "figures").glob("claims_*.png"))
+    capsys.readouterr()
+    assert main(["claims", "--board", str(tmp_path / "nowhere")]) == 2
+    assert "no results folder" in capsys.readouterr().err
+
+
 def test_every_claim_of_the_barc_paper_names_its_task_methods_and_a_rule():
     paper = load_paper()
     assert len({c.id for c in paper.claims}) == len(paper.claims) >= 12

@@ -213,7 +213,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 # the commands register themselves on import (cli/training.py, board.py, viewing.py); --help lists them so:
 HELP_ORDER = (
     "tasks", "train", "sweep", "reproduce", "demo", "publish", "evaluate", "evaluate-agent", "submit",
-    "leaderboard", "verify", "video", "view", "plot", "log-csv",
+    "leaderboard", "claims", "verify", "video", "view", "plot", "log-csv",
 )  # fmt: skip
 from barc_bench.cli import board as _board  # noqa: E402, F401
 from barc_bench.cli import training as _training  # noqa: E402, F401

@@ -155,6 +155,36 @@ def _leaderboard(p: argparse.ArgumentParser) -> Runner:
     return run
 
 
+@command("claims", "rebuild the paper's claims table (claims.md, the README's table) and its figures from a board")
+def _claims(p: argparse.ArgumentParser) -> Runner:
+    p.add_argument("--board", default="leaderboard", help="leaderboard folder: results, runs, figures, claims.md")
+    p.add_argument(
+        "--root",
+        help="folder that the records' relative run_dir fields start from, whose README.md gets the compact "
+        "table between its claims markers (default: the board's parent folder)",
+    )
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from barc_bench.paper.figures import claim_figures
+        from barc_bench.paper.report import write_claims
+        from barc_bench.paper.spec import load_paper
+
+        board = Path(args.board).resolve()
+        if not (board / "results").is_dir():
+            raise ValueError(f"{board}: no results folder (a board holds results/<Task>.jsonl)")
+        root = Path(args.root).resolve() if args.root else board.parent
+        paper = load_paper()
+        for path in claim_figures(board, root, paper):
+            print(f"figure: {path}")
+        readme = root / "README.md"
+        print(f"claims: {write_claims(board, root, readme if readme.is_file() else None, paper)}")
+        return 0
+
+    return run
+
+
 @command("verify", "re-derive every result record from its run folder and policy file; non-zero exit on a mismatch")
 def _verify(p: argparse.ArgumentParser):
     p.add_argument(
