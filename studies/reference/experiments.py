@@ -6,6 +6,9 @@ configurations told apart on the board.
 - ``barc-reference``: the same with Algorithm 1's pass test (Evaluate(rho) >= C_pass, at most 10 rounds).
 - The paper's mismatch experiment (velocity noise, control bias, oversteer) on the released car, with
   ``barc-reference`` against ``random-released`` and ``none-released`` (the baselines with the same learner).
+  Seeds 0-4 of every job first; a variant whose claim ("BaRC has the highest success", the Holm-corrected
+  one-sided Mann-Whitney tests of ``barc_bench/paper/rules.py``) reads inconclusive on them gets seeds 5-9 of
+  its three jobs, and its verdict is then the one on 10 seeds. The rule is fixed before the first record.
 
 Every job trains ``--portable`` at its task's protocol budget from the start (one budget, no extension), so
 each seed's record can be retrained bit for bit on any CPU. The runs live outside the repository
@@ -47,7 +50,7 @@ JOBS: dict[str, Job] = {
 for task in ("barc_bench/Car-v0", CAR, "barc_bench/PlanarQuad-v0"):
     JOBS[f"alpgmm_{task.split('/')[1].split('-')[0]}"] = Job(task, "alp-gmm", portable=True, what=f"ALP-GMM on {task}")
 # the paper's robustness claims (Fig. 5) under the reference configuration, against the baselines with the same
-# learner: seeds 0-4 of each variant first, 5-9 where those do not separate the methods
+# learner: seeds 0-4 of each variant first, 5-9 where the claim reads inconclusive on those (module docstring)
 for variant in ("VelocityNoise", "ControlBias", "Oversteer"):
     for method in ("barc-reference", "random-released", "none-released"):
         JOBS[f"mismatch_{variant}_{method}"] = Job(
