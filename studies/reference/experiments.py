@@ -6,9 +6,10 @@ configurations told apart on the board.
 - ``barc-reference``: the same with Algorithm 1's pass test (Evaluate(rho) >= C_pass, at most 10 rounds).
 - The paper's mismatch experiment (velocity noise, control bias, oversteer) on the released car, with
   ``barc-reference`` against ``random-released`` and ``none-released`` (the baselines with the same learner).
-  Seeds 0-4 of every job first; a variant whose claim ("BaRC has the highest success", the Holm-corrected
-  one-sided Mann-Whitney tests of ``barc_bench/paper/rules.py``) reads inconclusive on them gets seeds 5-9 of
-  its three jobs, and its verdict is then the one on 10 seeds. The rule is fixed before the first record.
+  The variants' protocols list ten seeds: every job trains all ten (seeds 0-4 of every job first, then 5-9),
+  since the board ranks a method only at the protocol's seed count and the claim ("BaRC has the highest
+  success", Holm-corrected one-sided Mann-Whitney tests, ``barc_bench/paper/rules.py``) reads "in progress"
+  until every protocol seed has finished. The claims table reads them at ten seeds only.
 
 Every job trains ``--portable`` at its task's protocol budget from the start (one budget, no extension), so
 each seed's record can be retrained bit for bit on any CPU. The runs live outside the repository
@@ -50,7 +51,7 @@ JOBS: dict[str, Job] = {
 for task in ("barc_bench/Car-v0", CAR, "barc_bench/PlanarQuad-v0"):
     JOBS[f"alpgmm_{task.split('/')[1].split('-')[0]}"] = Job(task, "alp-gmm", portable=True, what=f"ALP-GMM on {task}")
 # the paper's robustness claims (Fig. 5) under the reference configuration, against the baselines with the same
-# learner: seeds 0-4 of each variant first, 5-9 where the claim reads inconclusive on those (module docstring)
+# learner: the protocol's ten seeds of every job, 0-4 of each variant first (module docstring)
 for variant in ("VelocityNoise", "ControlBias", "Oversteer"):
     for method in ("barc-reference", "random-released", "none-released"):
         JOBS[f"mismatch_{variant}_{method}"] = Job(
