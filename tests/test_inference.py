@@ -1,6 +1,6 @@
 """The claims' statistics (``barc_bench.benchmark.inference``) against textbook values and reference
-implementations: rliable's probability of improvement and performance profile, statsmodels' Kaplan-Meier
-and log-rank test."""
+implementations: rliable's probability of improvement and performance profile, statsmodels' Kaplan-Meier,
+log-rank and McNemar tests."""
 
 import numpy as np
 import pytest
@@ -77,3 +77,14 @@ def test_kaplan_meier_and_log_rank_match_statsmodels():
     _, p_ref = survdiff(np.array(a_t + b_t, float), np.array(a_e + b_e), np.array([0] * 7 + [1] * 6))
     assert inf.log_rank([a_t, b_t], [a_e, b_e]) == pytest.approx(p_ref)
     assert inf.log_rank([[30, 30], [30, 30]], [[0, 0], [0, 0]]) == 1.0  # nothing solved: nothing to tell
+
+
+def test_paired_tests_match_statsmodels_and_the_exact_tables():
+    from statsmodels.stats.contingency_tables import mcnemar
+
+    for only_a, only_b in [(6, 0), (4, 1), (2, 7), (3, 3)]:
+        table = [[2, only_a], [only_b, 5]]  # the concordant cells do not enter the test
+        assert inf.mcnemar_exact(only_a, only_b) == pytest.approx(mcnemar(table, exact=True).pvalue)
+    assert inf.mcnemar_floor(6) == pytest.approx(1 / 32) and inf.mcnemar_floor(5) == pytest.approx(1 / 16)
+    # five differences of one sign: the signed-rank statistic's smallest two-sided p, 2 / 2^5
+    assert inf.wilcoxon_signed_rank([0.9, 0.8, 0.7, 0.95, 0.6], [0.1, 0.2, 0.0, 0.3, 0.05]) == pytest.approx(2 / 32)

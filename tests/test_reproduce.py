@@ -101,10 +101,17 @@ def test_reproduce_end_to_end_resumes_and_publishes_once(tmp_path):
 
 
 def _fake_run(
-    board: Path, task: str, curriculum: str, seed: int, successes: list[float], seconds: float, max_iters: int = 100
+    board: Path,
+    task: str,
+    curriculum: str,
+    seed: int,
+    successes: list[float],
+    seconds: float,
+    max_iters: int = 100,
+    runs: str = "reproduce",
 ) -> None:
     spec = load_spec(task)
-    d = board / "runs" / "reproduce" / spec.name / curriculum / f"seed{seed}"
+    d = board / "runs" / runs / spec.name / curriculum / f"seed{seed}"
     d.mkdir(parents=True)
     threshold = spec["protocol"]["solved_threshold"]
     cfg = {
@@ -165,6 +172,29 @@ def test_claims_follow_the_logs(tmp_path):
     assert by_pop[("CarOversteer", "none")][2] == "0/5" and by_pop[("PlanarQuadDense", "none")][2] == "0/10"
     total = costs[-1]
     assert total[0] == "all" and total[4] == f"{(10 * 5 * 60 + 5 * 30 * 30 + 5 * 30 * 10) / 3600:.2f} h"
+
+
+def test_arms_on_the_same_seeds_are_compared_seed_for_seed(tmp_path):
+    """On CarReleased (15 protocol seeds), the reference configuration solves seeds 0-5 by iteration 30 and the
+    released profile none: 6 discordant seeds, McNemar p = 0.031 (the smallest 6 allow). Seed 6 of the
+    reference has not reached the horizon, so it is left out of the pairs."""
+    from barc_bench.benchmark import inference
+    from barc_bench.paper.evidence import Board
+    from barc_bench.paper.report import paired_rows
+
+    board, task = tmp_path / "board", "barc_bench/CarReleased-v1"
+    for seed in range(6):
+        _fake_run(board, task, "barc-reference", seed, [0.5] * 9 + [0.96], 30.0, 30, runs="reference")
+        _fake_run(board, task, "barc-released", seed, [0.1 * (seed % 2)] * 30, 10.0, 30, runs="reference")
+    _fake_run(board, task, "barc-reference", 6, [0.5] * 12, 30.0, 30, runs="reference")  # still training
+    _fake_run(board, task, "barc-released", 6, [0.0] * 30, 10.0, 30, runs="reference")
+    (row,) = paired_rows(Board(board, tmp_path, load_paper()))
+    assert row[:4] == ["CarReleased", "barc-released vs barc-reference", "6", "0 / 0 / 6 / 0 (by iteration 30)"]
+    assert row[4] == "p = 0.031 (6 discordant: at least 0.031)"
+    assert row[5].startswith("-0.91 [") and row[6] == "p = 0.031" and row[7].startswith("p = ")
+    assert inference.mcnemar_exact(5, 0) == pytest.approx(0.0625) and inference.mcnemar_floor(5) > 0.05
+    assert inference.mcnemar_exact(3, 3) == 1.0 and inference.mcnemar_exact(0, 0) == 1.0
+    assert inference.wilcoxon_signed_rank([1, 2, 3], [1, 2, 3]) == 1.0
 
 
 @pytest.mark.parametrize(

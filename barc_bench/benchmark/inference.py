@@ -12,6 +12,8 @@ is the same on every machine.
   log-rank test between arms.
 - Performance profiles: the fraction of seeds whose score exceeds each threshold (rliable's run-score
   distribution).
+- Two arms on the same seeds (matched by seed): the exact McNemar test of the seeds on which only one arm
+  succeeded, and the Wilcoxon signed-rank test of the per-seed differences.
 """
 
 from __future__ import annotations
@@ -183,3 +185,30 @@ def performance_profile(scores: Scores, thresholds: Scores) -> np.ndarray:
     s = np.asarray(scores, float)[:, None]
     fractions: np.ndarray = (s > np.asarray(thresholds, float)[None, :]).mean(axis=0)
     return fractions
+
+
+# -- two arms on the same seeds ----------------------------------------------------------------------------
+def mcnemar_exact(only_a: int, only_b: int) -> float:
+    """Two-sided exact McNemar p-value: among the seeds on which exactly one of two arms succeeded
+    (``only_a`` + ``only_b`` discordant seeds), a binomial test of an even split; 1 without discordant seeds."""
+    from scipy.stats import binomtest
+
+    n = only_a + only_b
+    return 1.0 if n == 0 else float(binomtest(only_a, n, 0.5).pvalue)
+
+
+def mcnemar_floor(discordant: int) -> float:
+    """The smallest p-value :func:`mcnemar_exact` can give with ``discordant`` discordant seeds (all on one
+    side): above 0.05 (five or fewer), the seeds cannot tell the arms apart whatever they show."""
+    return min(1.0, 2.0 * 0.5**discordant)
+
+
+def wilcoxon_signed_rank(x: Scores, y: Scores) -> float:
+    """Two-sided p-value of the Wilcoxon signed-rank test of the paired differences ``x - y`` (seeds with no
+    difference dropped; exact without ties, the normal approximation otherwise); 1 when every pair ties."""
+    from scipy.stats import wilcoxon
+
+    d = np.asarray(x, float) - np.asarray(y, float)
+    if not np.any(d):
+        return 1.0
+    return float(wilcoxon(d, zero_method="wilcox", method="auto").pvalue)

@@ -116,7 +116,7 @@ def brs_figures(exp: Experiment, board_dir: Path) -> list[Path]:
 
 
 # -- the claims' figures: times to solve and performance profiles -------------------------------------------
-def _time_to_solve(rows: list[dict], threshold: float, horizon: int) -> tuple[int, bool]:
+def time_to_solve(rows: list[dict], threshold: float, horizon: int) -> tuple[int, bool]:
     """The outer iterations (1-based) until test success first reaches ``threshold``, and whether it did
     within ``horizon``; else censored at its last iteration within the horizon (the frame budget may end a
     run sooner)."""
@@ -163,7 +163,7 @@ def claim_figures(board_dir: Path, root: Path, paper: Paper) -> list[Path]:
         taus = np.linspace(0.0, 1.0, 101)
         times, events = [], []
         for pop in pops:
-            t, e = zip(*(_time_to_solve(run.rows, threshold, horizon) for run in pop.runs), strict=True)
+            t, e = zip(*(time_to_solve(run.rows, threshold, horizon) for run in pop.runs), strict=True)
             times.append(t)
             events.append(e)
             steps, surv = inference.kaplan_meier(t, e)

@@ -7,7 +7,7 @@ import re
 from pathlib import Path
 
 from barc_bench.paper.claims import evaluate
-from barc_bench.paper.evidence import Board, Population
+from barc_bench.paper.evidence import Board, Population, SeedRun
 from barc_bench.paper.spec import Paper, load_paper
 from barc_bench.spec import load_spec
 
@@ -87,6 +87,63 @@ def claim_tables(board_dir: Path, root: Path, paper: Paper | None = None) -> tup
     return evaluate(board), cost_rows(pops, budgets)
 
 
+PAIRED_HEADER = [
+    "Task",
+    "a vs b",
+    "Seeds",
+    "Solved by the horizon: both / a only / b only / neither",
+    "McNemar (exact)",
+    "Best success by the horizon: a - b",
+    "Wilcoxon",
+    "Log-rank",
+]
+
+
+def paired_rows(board: Board) -> list[list[str]]:
+    """Every pair of arms of a task with a horizon claim (:func:`~barc_bench.paper.figures.survival_populations`),
+    matched by seed on the seeds both have decided by the horizon (finished, or past it): the solved-by-the-
+    horizon table with its exact McNemar p (and the smallest p its discordant seeds allow), the mean per-seed
+    difference in best success by the horizon with its bootstrap interval and Wilcoxon p, and the log-rank p."""
+    from barc_bench.paper.figures import survival_populations
+
+    rows = []
+    for task, (horizon, pops) in survival_populations(board).items():
+        threshold = load_spec(task)["protocol"]["solved_threshold"]
+        decided = [{r.seed: r for r in pop.runs if r.finished or len(r.rows) >= horizon} for pop in pops]
+        for i in range(len(pops)):
+            for j in range(i + 1, len(pops)):
+                seeds = sorted(decided[i].keys() & decided[j].keys())
+                if len(seeds) >= 2:
+                    pair = [[d[s] for s in seeds] for d in (decided[i], decided[j])]
+                    rows.append([task, f"{pops[i].method} vs {pops[j].method}", *_pair(pair, threshold, horizon)])
+    return rows
+
+
+def _pair(pair: list[list[SeedRun]], threshold: float, horizon: int) -> list[str]:
+    """The cells of :func:`paired_rows` for two arms' runs on the same seeds, in seed order."""
+    from barc_bench.benchmark import inference
+    from barc_bench.paper.figures import time_to_solve
+    from barc_bench.paper.rules import interval
+
+    times = [[time_to_solve(run.rows, threshold, horizon) for run in arm] for arm in pair]
+    solved = [[e for _, e in arm] for arm in times]
+    cells = list(zip(*solved, strict=True))
+    both, only_a = sum(x and y for x, y in cells), sum(x and not y for x, y in cells)
+    only_b, neither = sum(y and not x for x, y in cells), sum(not (x or y) for x, y in cells)
+    floor = inference.mcnemar_floor(only_a + only_b)
+    can = "can never reach 0.05" if floor > inference.ALPHA else f"at least {inference.p_text(floor)}"
+    best = [[max(r["test_success"] for r in run.rows[:horizon]) for run in arm] for arm in pair]
+    log_rank = inference.log_rank([[t for t, _ in arm] for arm in times], solved)
+    return [
+        str(len(cells)),
+        f"{both} / {only_a} / {only_b} / {neither} (by iteration {horizon})",
+        f"p = {inference.p_text(inference.mcnemar_exact(only_a, only_b))} ({only_a + only_b} discordant: {can})",
+        interval([x - y for x, y in zip(*best, strict=True)]),
+        f"p = {inference.p_text(inference.wilcoxon_signed_rank(*best))}",
+        f"p = {inference.p_text(log_rank)}",
+    ]
+
+
 def _md(header: list[str], rows: list[list[str]]) -> list[str]:
     return ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"] + [
         "| " + " | ".join(c.replace("|", "/") for c in r) + " |" for r in rows
@@ -107,6 +164,7 @@ def claims_markdown(board_dir: Path, root: Path, paper: Paper | None = None) -> 
         "",
         *_md(["Claim", "Paper", "Measured here", "Verdict"], rows),
         "",
+        *_paired_section(Board(Path(board_dir), Path(root), paper)),
         "What the grid cost (one CPU thread per population, wall time as logged; work shared by a population's",
         "seeds is split evenly between them), and the frames its protocol budget still allows (at most: a seed",
         "that solves stops sooner):",
@@ -115,6 +173,24 @@ def claims_markdown(board_dir: Path, root: Path, paper: Paper | None = None) -> 
         "",
     ]
     return "\n".join(lines)
+
+
+def _paired_section(board: Board) -> list[str]:
+    """The section on arms run on the same seeds (nothing without such arms)."""
+    rows = paired_rows(board)
+    if not rows:
+        return []
+    return [
+        "Arms on the same seeds, matched by seed (the seeds both arms have decided by the claim's horizon:",
+        "finished, or past it). The exact McNemar test of the seeds only one arm solved by the horizon, with the",
+        "smallest p its discordant seeds allow (five or fewer can never reach 0.05); the mean per-seed difference",
+        "in best success by the horizon with its 95 % percentile-bootstrap interval and the Wilcoxon signed-rank",
+        "test; the log-rank test of the times to solve. All two-sided, at 5 %; no verdict words: these compare",
+        "arms with each other, not with a value of the paper.",
+        "",
+        *_md(PAIRED_HEADER, rows),
+        "",
+    ]
 
 
 def _short(measured: str) -> str:
