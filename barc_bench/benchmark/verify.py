@@ -104,6 +104,12 @@ def rederive(record: AnyRecord, root: Path) -> tuple[AnyRecord | None, list[str]
     return fresh, [f"{key}: recorded {record[key]!r}, re-derived {fresh[key]!r}" for key in keys], keys
 
 
+def latest_lines(records: Sequence[AnyRecord]) -> set[int]:
+    """The indices of the records the page shows: the last of each (task, method, seed); an earlier one is
+    superseded."""
+    return set({(r["task"], r["method"], r["seed"]): i for i, r in enumerate(records)}.values())
+
+
 def hash_problem(policy: Path, sha256: str) -> str | None:
     """Why the policy file ``policy`` is not the one a record names by ``sha256`` (None: it is)."""
     if not policy.is_file():
@@ -193,10 +199,9 @@ def _drawn_records(
     pool = []
     for path in results_files(paths):
         records = read_results(path)
-        last = {(r["task"], r["method"], r["seed"]): i for i, r in enumerate(records)}
+        current = latest_lines(records)
         for i, r in enumerate(records):
-            key = (r["task"], r["method"], r["seed"])
-            if last[key] == i and not is_agent_record(r) and is_bound(run_dir_of(r, root)):
+            if i in current and not is_agent_record(r) and is_bound(run_dir_of(r, root)):
                 pool.append((path, i + 1))
     take = sorted(np.random.default_rng(seed).permutation(len(pool))[:n].tolist())
     out(f"re-checking {len(take)} of the {len(pool)} records bound to their training")
@@ -218,11 +223,9 @@ def _per_row_records(paths: list[str | Path], k: int, seed: int, out: Callable[[
             records = read_results(path)
         except ResultsError:
             continue  # the main loop reports it
-        last = {(r["task"], r["method"], r["seed"]): i for i, r in enumerate(records)}
         rows: dict[tuple[str, str], list[int]] = {}
-        for i, r in enumerate(records):
-            if last[(r["task"], r["method"], r["seed"])] == i:
-                rows.setdefault((r["task"], r["method"]), []).append(i + 1)
+        for i in sorted(latest_lines(records)):
+            rows.setdefault((records[i]["task"], records[i]["method"]), []).append(i + 1)
         for key in sorted(rows):
             lines = rows[key]
             chosen.update((path, lines[j]) for j in sorted(rng.permutation(len(lines))[:k].tolist()))
@@ -295,12 +298,12 @@ def verify(
             failed += 1
             continue
         good = []
-        last = {(r["task"], r["method"], r["seed"]): i for i, r in enumerate(records)}
+        current = latest_lines(records)
         for lineno, record in enumerate(records, start=1):
             name = f"{path.name} record {lineno} ({record['method']}, seed {record['seed']})"
             if chosen is not None and (path, lineno) not in chosen:
                 continue
-            if last[(record["task"], record["method"], record["seed"])] != lineno - 1:
+            if lineno - 1 not in current:
                 out(f"skip {name}: superseded by a later record of the same task, method and seed")
                 continue
             files_only = re_evaluated is not None and (path, lineno) not in re_evaluated
