@@ -192,12 +192,15 @@ def rederive_agent(record: AgentRecord, root: Path) -> tuple[AgentRecord | None,
     """(fresh record or None, problems, keys that differ) of an outside agent's record, as
     :func:`barc_bench.benchmark.verify.rederive` for ours: the file's hash, then a fresh evaluation compared
     field by field (success and return exactly)."""
-    from barc_bench.benchmark.verify import hash_problem
+    from barc_bench.rl.mlp_file import file_sha256
 
     path = policy_file_path(record, root)
-    problem = hash_problem(path, record["policy_sha256"])
-    if problem:
-        return None, [problem], []
+    if not path.is_file():
+        return None, [f"policy file {path} is missing"], []
+    digest = file_sha256(path)
+    if digest != record["policy_sha256"]:
+        why = f"policy file {path} has SHA-256 {digest[:12]}..., the record says {record['policy_sha256'][:12]}..."
+        return None, [why], []
     agent = record["agent"]
     try:
         fresh = build_agent_record(
