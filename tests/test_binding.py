@@ -10,7 +10,15 @@ import pytest
 import torch
 
 from barc_bench.benchmark import submit as submit_module
-from barc_bench.benchmark.binding import bind, check_plan, escape_odds, is_bound, keep_for_rechecks, read_binding
+from barc_bench.benchmark.binding import (
+    bind,
+    check_plan,
+    drop_progress,
+    escape_odds,
+    is_bound,
+    keep_for_rechecks,
+    read_binding,
+)
 from barc_bench.benchmark.page import bound_digests
 from barc_bench.benchmark.publish import publish_run
 from barc_bench.benchmark.results import read_all, read_results
@@ -239,3 +247,72 @@ def test_submit_refuses_an_unbound_run_and_appends_nothing(tmp_path, monkeypatch
     assert not (board / "results" / "Car.jsonl").exists()
     assert sorted(p.name for p in (dst / "states").iterdir()) == before
     assert read_results(tmp_path / "results" / "Car.jsonl")
+
+
+class _Killed(Exception):
+    """Stands in for a kill of the publishing process."""
+
+
+def test_a_killed_binding_goes_on_with_its_draw_and_the_retrain_in_progress(tmp_path, monkeypatch):
+    """``bind(resume=True)``, which publishing uses: killed in the middle of a retrain (right after one of its
+    between-round checkpoints), it keeps the draw, skips nothing it did not match and goes on from that
+    checkpoint; the result is the binding an unbroken call gives (same plan, no problems)."""
+    from barc_bench.benchmark import retrain
+    from barc_bench.experiment.runner import Population
+
+    # stages that never pass run to their 2-round cap, so every outer iteration checkpoints between rounds
+    src = _train(tmp_path / "src", max_iters=2, curriculum_config={**CUR, "c_pass": 1.01})
+    run = _copy(src, tmp_path / "run")
+    save_open, opened = Population._save_open, []
+
+    def killed_after_checkpoint(self, j):
+        save_open(self, j)
+        opened.append(j)
+        if len(opened) == 2:  # the second outer iteration retrained: iteration 1 matched before it
+            raise _Killed
+
+    monkeypatch.setattr(Population, "_save_open", killed_after_checkpoint)
+    lines = []
+    with pytest.raises(_Killed):
+        bind(run, k=None, seed=7, require_portable=False, say=lines.append, resume=True)
+    progress = json.loads((run / ".binding" / "progress.json").read_text())
+    assert progress["sample_seed"] == 7 and progress["matched"] == [0], progress
+    left = run / ".binding" / "iter_0001" / "run" / "checkpoint.pt"
+    assert checkpoint.load(left, ("run", "run-open"))["kind"] == "run-open"  # the kill came between two rounds
+    monkeypatch.setattr(Population, "_save_open", save_open)
+
+    replayed = []
+    replay = retrain._replay
+
+    def counted(out, portable):
+        replayed.append((out.parent.name, checkpoint.load(out / "checkpoint.pt", ("run", "run-open"))["kind"]))
+        return replay(out, portable)
+
+    monkeypatch.setattr(retrain, "_replay", counted)
+    lines = []
+    problems, summary = bind(run, k=None, seed=99, require_portable=False, say=lines.append, resume=True)
+    assert problems == [] and summary["sample_seed"] == 7 and summary["checked"] == [0, 1], (problems, summary)
+    assert "going on from a killed binding: 1 matched" in lines[0], lines
+    assert replayed == [("iter_0001", "run-open")], replayed  # iteration 1 not redone, iteration 2 went on
+    assert not (run / ".binding" / "iter_0001").exists()  # each retrain folder goes once compared
+    drop_progress(run)
+    assert not (run / ".binding").exists()
+
+
+def test_a_binding_starts_over_when_its_folder_changed_or_its_progress_is_unreadable(tmp_path, runs):
+    """The progress holds for the folder's contents it was made from (and its sample size): an edited log starts
+    the binding over, and the forgery is caught as without progress; so does an unreadable progress file."""
+    run = _copy(runs[0], tmp_path / "run")
+    progress = run / ".binding" / "progress.json"
+    problems, _ = bind(run, k=0, seed=0, require_portable=False, say=lambda s: None, resume=True)
+    assert problems == [] and json.loads(progress.read_text())["matched"] == [0, 3]
+    rows = read_log(run)
+    (run / "log.jsonl").write_text("".join(json.dumps({**r, "frames": r["frames"] // 10}) + "\n" for r in rows))
+    lines = []
+    problems, _ = bind(run, k=0, seed=0, require_portable=False, say=lines.append, resume=True)
+    assert "other contents of the folder" in lines[0] and problems, (lines, problems)
+    assert json.loads(progress.read_text())["matched"] == []  # nothing of the forged run matched
+    progress.write_text("{not json")
+    lines = []
+    bind(run, k=0, seed=0, require_portable=False, say=lines.append, resume=True)
+    assert "unreadable" in lines[0] and "starting over" in lines[0], lines

@@ -14,6 +14,12 @@ before it (:func:`~barc_bench.benchmark.retrain.iteration_problems`):
   :func:`escape_odds` ``= 1 - k / m``, ``m`` the number of other iterations. The studies' own ``publish``
   draws :data:`PUBLISH_SAMPLE` (retraining whole reference studies would cost what training them did).
 
+A binding that may be killed (``resume=True``, the studies' ``publish``, which binds for hours) keeps its
+progress in ``.binding/`` inside the run folder: the draw, the iterations already matched and the retrain in
+progress. Called again on the same folder (same config, log, states and policies), it keeps the draw, skips the
+matched iterations and goes on with the retrain from its last checkpoint; :func:`drop_progress` removes the
+folder once the record is written.
+
 The folder then keeps only what later re-checks need (:func:`keep_for_rechecks`): the states before the
 solving and the final iteration and around one drawn iteration, with the ``old_starts`` buffer stored once
 (:func:`barc_bench.experiment.states.thin`), and ``states/binding.json``, what was checked. ``barc-bench verify
@@ -22,8 +28,10 @@ solving and the final iteration and around one drawn iteration, with the ``old_s
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import shutil
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -32,6 +40,7 @@ from barc_bench.experiment.logrow import LogRow
 from barc_bench.experiment.rundir import published_iterations, read_config, read_log
 from barc_bench.experiment.states import STATES, has_chain, thin
 
+PROGRESS = ".binding"  # in the run folder while a resumable binding runs (module docstring)
 BINDING = "binding.json"  # states/binding.json: what the binding retrained and what the folder keeps for re-checks
 PUBLISH_SAMPLE = 3  # iterations the studies' ``publish`` draws besides the fixed points (``submit``: all of them)
 
@@ -64,10 +73,12 @@ def bind(
     seed: int | None = None,
     require_portable: bool = True,
     say: Callable[[str], object] = print,
+    resume: bool = False,
 ) -> tuple[list[str], dict[str, Any]]:
     """(problems, summary) of binding ``run_dir`` (module docstring); empty problems: bound. ``seed`` None
-    draws a fresh one (printed through ``say``); ``k`` None retrains every iteration. The summary is what
-    :func:`keep_for_rechecks` writes."""
+    draws a fresh one (printed through ``say``); ``k`` None retrains every iteration. ``resume``: keep the
+    progress in ``run_dir/.binding`` and go on from a killed binding's (its draw replaces ``seed``). The
+    summary is what :func:`keep_for_rechecks` writes."""
     if k is not None and k < 0:
         raise ValueError(f"the retrain sample must be 0 or more iterations, got {k}")
     run_dir = Path(run_dir)
@@ -86,17 +97,94 @@ def bind(
     from barc_bench.benchmark.protocol import solved_threshold
     from barc_bench.benchmark.retrain import iteration_problems
 
+    progress = _Progress(run_dir, k, say) if resume else None
+    if progress is not None and progress.seed is not None:
+        seed = progress.seed
     seed = int.from_bytes(os.urandom(4), "little") if seed is None else int(seed)
+    if progress is not None:
+        progress.save(seed)
     fixed = fixed_points(rows, solved_threshold(cfg["run"]["task"]))
     plan = check_plan(len(rows), fixed, k, seed)
     odds = escape_odds(len(rows), fixed, k)
+    done = [] if progress is None else [i for i in plan if i in progress.matched]
     say(
         f"bind {run_dir}: retraining iterations {', '.join(str(i + 1) for i in plan)} of {len(rows)} (sample seed "
         f"{seed}); a splice elsewhere escapes with probability {odds:.2f}"
+        + (f"; going on from a killed binding: {', '.join(str(i + 1) for i in done)} matched" if done else "")
     )
-    problems = [f"iteration {i + 1}: {p}" for i in plan for p in iteration_problems(run_dir, i)]
+    problems = []
+    for i in plan:
+        if i in done:
+            continue
+        work = None if progress is None else progress.work(i)
+        found = iteration_problems(run_dir, i, work)
+        problems += [f"iteration {i + 1}: {p}" for p in found]
+        if progress is not None and not found:
+            progress.matched.add(i)
+            progress.save(seed)
     summary = {"checked": plan, "fixed": fixed, "sample_seed": seed, "escape_odds": odds, "iterations": len(rows)}
     return problems, summary
+
+
+class _Progress:
+    """A resumable binding's ``.binding/progress.json``: the draw and the iterations matched so far, valid for
+    the folder's contents it was made from (a fingerprint of its config, log, states and policies)."""
+
+    def __init__(self, run_dir: Path, k: int | None, say: Callable[[str], object]) -> None:
+        self.folder = run_dir / PROGRESS
+        self.path = self.folder / "progress.json"
+        self.key = {"format": "barc-bench-binding-progress-v1", "k": k, "fingerprint": _fingerprint(run_dir)}
+        self.seed: int | None = None
+        self.matched: set[int] = set()
+        if not self.path.is_file():
+            shutil.rmtree(self.folder, ignore_errors=True)
+            return
+        try:
+            data = json.loads(self.path.read_text())
+            if not isinstance(data, dict):
+                raise TypeError("not a JSON object")
+            if any(data.get(key) != value for key, value in self.key.items()):
+                say(f"{self.path}: made from other contents of the folder or another sample: starting over")
+                shutil.rmtree(self.folder, ignore_errors=True)
+                return
+            seed, matched = data["sample_seed"], data["matched"]
+            if not isinstance(seed, int) or not all(isinstance(i, int) for i in matched):
+                raise TypeError("sample_seed and matched must be integers")
+        except (json.JSONDecodeError, KeyError, TypeError, UnicodeDecodeError) as exc:
+            say(f"{self.path}: unreadable ({exc}): starting over")
+            shutil.rmtree(self.folder, ignore_errors=True)
+            return
+        self.seed, self.matched = seed, set(matched)
+
+    def work(self, iteration: int) -> Path:
+        """Where iteration ``iteration`` is retrained (a killed retrain goes on there)."""
+        return self.folder / f"iter_{iteration:04d}"
+
+    def save(self, seed: int) -> None:
+        """Write the draw and the iterations matched so far (before any retrain starts, then after each match)."""
+        from barc_bench.experiment.checkpoint import atomic_write_json
+
+        self.seed = seed
+        self.folder.mkdir(exist_ok=True)
+        atomic_write_json(self.path, {**self.key, "sample_seed": seed, "matched": sorted(self.matched)})
+
+
+def _fingerprint(run_dir: Path) -> str:
+    """SHA-256 over the names and contents of a run folder's config, log, states and policies."""
+    digest = hashlib.sha256()
+    paths = [run_dir / "config.json", run_dir / "log.jsonl"]
+    paths += sorted(p for sub in (STATES, "policies") for p in (run_dir / sub).glob("*") if p.is_file())
+    for path in paths:
+        if path.name == BINDING or not path.is_file():
+            continue
+        digest.update(str(path.relative_to(run_dir)).encode() + b"\0")
+        digest.update(hashlib.sha256(path.read_bytes()).digest())
+    return digest.hexdigest()
+
+
+def drop_progress(run_dir: str | Path) -> None:
+    """Remove a resumable binding's progress (``.binding/``) from ``run_dir``, once its record is written."""
+    shutil.rmtree(Path(run_dir) / PROGRESS, ignore_errors=True)
 
 
 def keep_for_rechecks(run_dir: str | Path, summary: dict[str, Any]) -> list[int]:

@@ -7,7 +7,8 @@
    never a checkpoint).
 2. **Bind and evaluate once.** A finished run whose final policy has no record yet (same ``run_dir`` and
    policy hash) is bound to its training (:func:`barc_bench.benchmark.binding.bind`: its first, solving, final
-   and some drawn iterations retrained from the states), thinned to what re-checks need, and evaluated on the
+   and some drawn iterations retrained from the states; a publish killed mid-binding goes on where it stopped),
+   thinned to what re-checks need, and evaluated on the
    protocol into ``BOARD/results/<Task>.jsonl``. A run that fails the binding gets no record; one that keeps
    no states is evaluated, and the page marks it "checked by evaluation only". Publishing again adds nothing.
 3. **Verify and page.** Every record of the results files the jobs' runs are in is verified (``barc-bench verify
@@ -23,7 +24,7 @@ import shutil
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
-from barc_bench.benchmark.binding import PUBLISH_SAMPLE, bind, keep_for_rechecks
+from barc_bench.benchmark.binding import PUBLISH_SAMPLE, bind, drop_progress, keep_for_rechecks
 from barc_bench.benchmark.protocol import solved_threshold
 from barc_bench.benchmark.record import Record, is_agent_record, run_record
 from barc_bench.experiment.job import Job
@@ -81,14 +82,17 @@ def publish_runs(
                 continue  # on the board already (and its folder thinned)
             publish_run(src, dst, rows)
             if has_chain(dst, len(rows)):
-                problems, summary = bind(dst, PUBLISH_SAMPLE, require_portable=False, say=say)
+                # resumable: a kill (publishing binds for hours) loses at most a retrain's last round
+                problems, summary = bind(dst, PUBLISH_SAMPLE, require_portable=False, say=say, resume=True)
                 if problems:
+                    drop_progress(dst)
                     say(f"FAIL {run_dir}: not bound to its training, not evaluated: " + "; ".join(problems))
                     continue
                 keep_for_rechecks(dst, summary)
             else:  # trained before runs kept their states, or carried without them: the page says so
                 say(f"note {run_dir}: keeps no chain of end states to bind; its training is checked by evaluation only")
             rec = evaluate_run(run_dir, results_dir=board / "results")
+            drop_progress(dst)
             say(f"evaluated {run_dir}: success {rec['success_rate']:.3f}, return {rec['mean_return']:.1f}")
             new.append(rec)
     return new

@@ -19,6 +19,7 @@ The limit depends on how the run was trained:
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -28,6 +29,7 @@ from typing import Any
 import torch
 
 from barc_bench.experiment import checkpoint
+from barc_bench.experiment.logrow import LogRow
 from barc_bench.experiment.rundir import EvaluationError, policy_file, policy_path, read_config, read_log
 from barc_bench.experiment.states import kept_iterations, load_state, same, state_bytes, state_path
 
@@ -140,13 +142,15 @@ def checkable_iterations(run_dir: str | Path, n_rows: int) -> list[int]:
     ]
 
 
-def iteration_problems(run_dir: str | Path, iteration: int) -> list[str]:
+def iteration_problems(run_dir: str | Path, iteration: int, work: str | Path | None = None) -> list[str]:
     """Problems of re-running outer iteration ``iteration`` of ``run_dir`` alone: from the kept end state of
     the iteration before (from the config for the first), in a fresh folder, then its log row (timing aside),
     its policy and its own end state (each where the folder keeps it) compared bit for bit with the published
-    ones. A splice (a policy, row or state put in from elsewhere) fails at the iteration where it went in."""
-    from barc_bench.experiment.runner import strip_timing
+    ones. A splice (a policy, row or state put in from elsewhere) fails at the iteration where it went in.
 
+    ``work``: a folder to retrain in that outlives a kill (default: a temporary one). Called again with the
+    same ``work`` after a kill, the retrain goes on from its last checkpoint (training resumes bit for bit, so
+    the comparison is the same); the folder is removed once the comparison is done."""
     run_dir = Path(run_dir)
     cfg, rows = read_config(run_dir), read_log(run_dir)
     if not 0 <= iteration < len(rows):
@@ -164,28 +168,53 @@ def iteration_problems(run_dir: str | Path, iteration: int) -> list[str]:
         own_policy = None
     if not own_state and own_policy is None:
         return [f"{run_dir}: keeps neither the policy nor the end state of iteration {iteration + 1} to compare"]
-    with tempfile.TemporaryDirectory(prefix="barc-bench-iteration-") as tmp:
-        out = Path(tmp) / "run"
-        out.mkdir()
-        run = {**cfg["run"], "max_iters": iteration + 1}
-        (out / "config.json").write_text(json.dumps({**cfg, "run": run}))
+    if work is None:
+        with tempfile.TemporaryDirectory(prefix="barc-bench-iteration-") as tmp:
+            return _retrained_problems(run_dir, cfg, rows, iteration, Path(tmp), own_state, own_policy)
+    work = Path(work)
+    problems = _retrained_problems(run_dir, cfg, rows, iteration, work, own_state, own_policy)
+    shutil.rmtree(work, ignore_errors=True)  # not on a kill: the next call goes on from its checkpoint
+    return problems
+
+
+def _retrained_problems(
+    run_dir: Path,
+    cfg: dict[str, Any],
+    rows: list[LogRow],
+    iteration: int,
+    work: Path,
+    own_state: bool,
+    own_policy: Path | None,
+) -> list[str]:
+    """:func:`iteration_problems` once its inputs are checked: retrain in ``work/run`` (going on from the
+    folder a killed call left there) and compare."""
+    from barc_bench.experiment.runner import strip_timing
+
+    out = work / "run"
+    run = {**cfg["run"], "max_iters": iteration + 1}
+    if not out.is_dir():  # built beside it and renamed, so a kill never leaves half a folder to go on from
+        new = work / "run.new"
+        shutil.rmtree(new, ignore_errors=True)
+        new.mkdir(parents=True)
+        (new / "config.json").write_text(json.dumps({**cfg, "run": run}))
         if iteration:
-            (out / "log.jsonl").write_text("".join(json.dumps(r, sort_keys=True) + "\n" for r in rows[:iteration]))
+            (new / "log.jsonl").write_text("".join(json.dumps(r, sort_keys=True) + "\n" for r in rows[:iteration]))
             try:
-                (out / "checkpoint.pt").write_bytes(state_bytes(run_dir, iteration - 1))
+                (new / "checkpoint.pt").write_bytes(state_bytes(run_dir, iteration - 1))
             except checkpoint.CheckpointError as exc:
                 return [f"{run_dir}: {exc}"]
-        problems = _replay(out, bool(run.get("portable")))
-        if problems:
-            return [f"{run_dir}: {p}" for p in problems]
-        fresh = read_log(out)[iteration]
-        want, got = strip_timing(dict(rows[iteration])), strip_timing(dict(fresh))
-        keys = sorted(k for k in set(want) | set(got) if want.get(k) != got.get(k))
-        problems = [f"log row {iteration}: {', '.join(keys)} differ from the retrained row"] if keys else []
-        if own_policy is not None:
-            problems += _policy_problems(own_policy, policy_path(out, iteration))
-        if own_state and not _same_state(run_dir, out, iteration):
-            problems.append(f"{state_path(run_dir, iteration).name}: differs from the retrained end state")
+        new.rename(out)
+    problems = _replay(out, bool(run.get("portable")))
+    if problems:
+        return [f"{run_dir}: {p}" for p in problems]
+    fresh = read_log(out)[iteration]
+    want, got = strip_timing(dict(rows[iteration])), strip_timing(dict(fresh))
+    keys = sorted(k for k in set(want) | set(got) if want.get(k) != got.get(k))
+    problems = [f"log row {iteration}: {', '.join(keys)} differ from the retrained row"] if keys else []
+    if own_policy is not None:
+        problems += _policy_problems(own_policy, policy_path(out, iteration))
+    if own_state and not _same_state(run_dir, out, iteration):
+        problems.append(f"{state_path(run_dir, iteration).name}: differs from the retrained end state")
     return problems
 
 
