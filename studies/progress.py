@@ -4,7 +4,10 @@
 needs: ``config.json``, ``log.jsonl``, ``checkpoint.pt`` (the latest full state) and the first policy
 ``policies/iter_0000.pt`` (publishing keeps it); of a finished seed it keeps what publishing needs
 (config, log, first, solving and final policies: ``barc_bench.benchmark.publish.publish_run``).
-``restore`` copies them back under ``--root`` where the root has no newer run; then the study's own ``run``
+With ``--published BOARD_RUNS`` (the board folder the study publishes into, e.g.
+``leaderboard/runs/reference``), a finished seed that is on the board with the same log is dropped from
+``progress/`` instead: the board holds it. ``restore`` copies them back under ``--root`` where the root has no
+newer run; then the study's own ``run``
 command resumes every unfinished seed bit for bit (and skips the finished ones). The per-iteration
 ``states/`` and the other policies stay behind (a 100-iteration car run keeps 51 MB of states). So a finished
 seed restored this way cannot be bound to its training when it is published
@@ -13,7 +16,8 @@ states still are; a restored one is published "checked by evaluation only".
 
 Usage::
 
-    python studies/progress.py save --root /work/runs/reference --into progress/reference
+    python studies/progress.py save --root /work/runs/reference --into progress/reference \
+        --published leaderboard/runs/reference
     python studies/progress.py restore --root /work/runs/reference --into progress/reference
 """
 
@@ -35,14 +39,19 @@ def seed_dirs(root: Path) -> list[Path]:
     return sorted(p.parent.relative_to(root) for p in Path(root).rglob("seed*/config.json"))
 
 
-def save(root: Path, into: Path) -> list[str]:
-    """Copy the unfinished runs' resume files from ``root`` into ``into``; drop copies of finished runs."""
+def save(root: Path, into: Path, published: Path | None = None) -> list[str]:
+    """Copy the unfinished runs' resume files from ``root`` into ``into``; keep of a finished run what publishing
+    keeps, or nothing when it is under ``published`` with the same log (module docstring)."""
     lines = []
     for rel in seed_dirs(root):
         src, dst = root / rel, into / rel
         if is_finished(src):
             if dst.exists():
                 shutil.rmtree(dst)
+            on_board = published is not None and (published / rel / "log.jsonl").is_file()
+            if on_board and read_log(published / rel) == read_log(src):
+                lines.append(f"{rel}: finished and on the board, dropped")
+                continue
             publish_run(src, dst, states=False)
             lines.append(f"{rel}: finished, kept as publishing keeps it")
             continue
@@ -78,8 +87,15 @@ def main() -> int:
     ap.add_argument("action", choices=["save", "restore"])
     ap.add_argument("--root", type=Path, required=True, help="the study's run root (outside the repository)")
     ap.add_argument("--into", type=Path, required=True, help="the progress folder in the repository")
+    ap.add_argument("--published", type=Path, help="save: the board folder the study publishes into")
     args = ap.parse_args()
-    print("\n".join((save if args.action == "save" else restore)(args.root, args.into)) or "nothing to do")
+    if args.action == "save":
+        lines = save(args.root, args.into, args.published)
+    elif args.published is not None:
+        ap.error("--published goes with save")
+    else:
+        lines = restore(args.root, args.into)
+    print("\n".join(lines) or "nothing to do")
     return 0
 
 

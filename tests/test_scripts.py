@@ -131,8 +131,8 @@ def test_the_released_publish_refuses_ablations_and_unfinished_runs(tmp_path):
 
 def test_progress_carries_unfinished_runs_and_drops_finished_ones(tmp_path):
     """``studies/progress.py``: ``save`` copies an unfinished seed's resume files (not its other policies or
-    per-iteration states) and keeps of a finished seed what publishing keeps; ``restore`` puts them back and
-    never over a run that has come further."""
+    per-iteration states) and keeps of a finished seed what publishing keeps, or nothing once the board holds it;
+    ``restore`` puts them back and never over a run that has come further."""
     from log_rows import log_row
 
     progress = runpy.run_path(str(REPO / "studies" / "progress.py"))
@@ -166,6 +166,14 @@ def test_progress_carries_unfinished_runs_and_drops_finished_ones(tmp_path):
     assert (root / "Task" / "method" / "seed0" / "checkpoint.pt").read_bytes() == b"checkpoint.pt 3"
     progress["save"](root, into)
     assert not (saved / "checkpoint.pt").exists() and (saved / "log.jsonl").is_file()  # finished now
+    board = tmp_path / "board"  # published with this log: the board holds it, progress drops it
+    progress["publish_run"](root / "Task" / "method" / "seed0", board / "Task" / "method" / "seed0")
+    run(1, 2)  # seed 1's board copy (below) has a shorter log than the root's: it stays in progress
+    progress["publish_run"](root / "Task" / "method" / "seed1", board / "Task" / "method" / "seed1")
+    run(1, 3)
+    lines = progress["save"](root, into, board)
+    assert "Task/method/seed0: finished and on the board, dropped" in lines and not saved.exists(), lines
+    assert (into / "Task" / "method" / "seed1" / "log.jsonl").is_file()
 
 
 def test_the_reference_status_counts_solved_unsolved_and_open_seeds(tmp_path):
