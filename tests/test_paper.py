@@ -9,34 +9,25 @@ from pathlib import Path
 import pytest
 from test_reproduce import _fake_run
 
-from barc_bench.paper.report import CLAIMS_BEGIN, CLAIMS_END, claim_tables, write_claims
+from barc_bench.paper.report import CLAIMS_BEGIN, CLAIMS_END, claim_tables
 from barc_bench.paper.spec import load_paper
 from barc_bench.spec import SpecError
 
 REPO = Path(__file__).resolve().parents[1]
 
 
-def test_the_engine_regenerates_the_committed_claims_table_byte_for_byte(tmp_path):
-    """``leaderboard/claims.md`` and the README's claims section, as committed, are exactly what the engine
-    writes from the committed runs and records (the claims table was captured before the claims became data)."""
-    shutil.copytree(REPO / "leaderboard", tmp_path / "leaderboard", ignore=shutil.ignore_patterns("*.mp4", "*.png"))
-    shutil.copy(REPO / "README.md", tmp_path / "README.md")
-    path = write_claims(tmp_path / "leaderboard", tmp_path, tmp_path / "README.md")
-    assert path.read_bytes() == (REPO / "leaderboard" / "claims.md").read_bytes()
-    readme = (tmp_path / "README.md").read_text()
-    assert readme.count(CLAIMS_BEGIN) == readme.count(CLAIMS_END) == 1
-    assert (tmp_path / "README.md").read_bytes() == (REPO / "README.md").read_bytes()
-
-
 def test_the_claims_command_rebuilds_the_table_and_its_figures(tmp_path, capsys):
-    """``barc-bench claims`` (what a board that gained records runs): the same table, and one Kaplan-Meier and
-    performance-profile figure per task of a claim with a horizon that has records."""
+    """``barc-bench claims`` (what a board that gained records runs) regenerates ``leaderboard/claims.md`` and the
+    README's claims section, as committed, byte for byte from the committed runs and records, and one
+    Kaplan-Meier and performance-profile figure per task of a claim with a horizon that has records."""
     from barc_bench.cli import main
 
     shutil.copytree(REPO / "leaderboard", tmp_path / "leaderboard", ignore=shutil.ignore_patterns("*.mp4", "*.png"))
     shutil.copy(REPO / "README.md", tmp_path / "README.md")
     assert main(["claims", "--board", str(tmp_path / "leaderboard")]) == 0
     assert (tmp_path / "leaderboard" / "claims.md").read_bytes() == (REPO / "leaderboard" / "claims.md").read_bytes()
+    readme = (tmp_path / "README.md").read_text()
+    assert readme.count(CLAIMS_BEGIN) == readme.count(CLAIMS_END) == 1
     assert (tmp_path / "README.md").read_bytes() == (REPO / "README.md").read_bytes()
     made = sorted(p.name for p in (tmp_path / "leaderboard" / "figures").glob("claims_*.png"))
     assert made and made == sorted(p.name for p in (REPO / "leaderboard" / "figures").glob("claims_*.png"))
