@@ -79,8 +79,12 @@ def cost_rows(pops: list[Population], budgets: dict[tuple[str, str], int] | None
 def claim_tables(board_dir: Path, root: Path, paper: Paper | None = None) -> tuple[list[list[str]], list[list[str]]]:
     """(claim rows, cost rows) of ``paper`` (default the BaRC paper) from the leaderboard folder ``board_dir``;
     ``root`` resolves the records' relative run folders."""
-    paper = load_paper() if paper is None else paper
-    return _tables(Board(Path(board_dir), Path(root), paper))
+    return _tables(_board(board_dir, root, paper))
+
+
+def _board(board_dir: Path, root: Path, paper: Paper | None) -> Board:
+    """The leaderboard folder ``board_dir`` read for ``paper``'s claims (default the BaRC paper)."""
+    return Board(Path(board_dir), Path(root), load_paper() if paper is None else paper)
 
 
 def _tables(board: Board) -> tuple[list[list[str]], list[list[str]]]:
@@ -156,8 +160,7 @@ def _md(header: list[str], rows: list[list[str]]) -> list[str]:
 
 def claims_markdown(board_dir: Path, root: Path, paper: Paper | None = None) -> str:
     """The claims table and the cost table as markdown (the text between the README's markers)."""
-    paper = load_paper() if paper is None else paper
-    return _markdown(Board(Path(board_dir), Path(root), paper))[0]
+    return _markdown(_board(board_dir, root, paper))[0]
 
 
 def _markdown(board: Board) -> tuple[str, list[list[str]]]:
@@ -227,8 +230,7 @@ def compact_markdown(rows: list[list[str]]) -> str:
 def write_claims(board_dir: Path, root: Path, readme: Path | None, paper: Paper | None = None) -> Path:
     """Write ``board_dir/claims.md`` and, when ``readme`` has the claims markers, its compact table between
     them; returns the path of ``claims.md``."""
-    paper = load_paper() if paper is None else paper
-    text, rows = _markdown(Board(Path(board_dir), Path(root), paper))
+    text, rows = _markdown(_board(board_dir, root, paper))
     path = Path(board_dir) / "claims.md"
     path.write_text("# The paper's claims, measured\n\n" + text)
     if readme is not None and readme.is_file():
