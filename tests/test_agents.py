@@ -55,7 +55,9 @@ def sb3_policy(tmp_path_factory):
         seed=0,
         device="cpu",
     )
-    model.learn(total_timesteps=256)
+    with pytest.MonkeyPatch.context() as patch:  # SB3's logger makes a folder, by default in the system's temp
+        patch.setenv("SB3_LOGDIR", str(tmp_path_factory.mktemp("sb3_log")))
+        model.learn(total_timesteps=256)
     path = export_sb3(model, tmp_path_factory.mktemp("agent") / "policy.npz")
     obs = np.stack([env.observation_space.sample() for _ in range(64)])
     return model, path, obs

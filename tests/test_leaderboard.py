@@ -178,22 +178,26 @@ def test_committed_page_matches_committed_results():
 
 def test_committed_results_verify():
     """Every committed record the page shows is in the committed verification list, its policy file has the
-    recorded hash and its log the recorded length; one record of each (task, method) row, drawn by the date,
-    is re-derived from its committed run folder and policy (all of them: ``barc-bench verify
-    leaderboard/results``, which the studies' ``publish`` runs)."""
+    recorded hash and its log the recorded length; one record in each of ``ROWS`` (task, method) rows, drawn
+    by the date (every row comes round), is re-derived from its committed run folder and policy (all of them:
+    ``barc-bench verify leaderboard/results``, which the studies' ``publish`` runs). A fixed number of rows, so
+    the check does not grow with the board."""
     import datetime
 
     from barc_bench.benchmark.verify import read_verified, record_digest, verify
 
     repo = Path(__file__).resolve().parent.parent
     seed = int(datetime.datetime.now(datetime.UTC).strftime("%Y%m%d"))
+    rows = 8
     lines: list[str] = []
-    assert verify([repo / "leaderboard" / "results"], root=repo, out=lines.append, per_row=1, sample_seed=seed) == 0, (
-        f"barc-bench verify leaderboard/results --per-row 1 --sample-seed {seed}:",
+    got = verify(
+        [repo / "leaderboard" / "results"], root=repo, out=lines.append, per_row=1, rows_sample=rows, sample_seed=seed
+    )
+    assert got == 0, (
+        f"barc-bench verify leaderboard/results --per-row 1 --rows {rows} --sample-seed {seed}:",
         [line for line in lines if line.startswith("FAIL")],
     )
-    n_rows = len({(r["task"], r["method"]) for rs in read_all(repo / "leaderboard" / "results").values() for r in rs})
-    assert sum(line.startswith("ok ") for line in lines) == n_rows
+    assert sum(line.startswith("ok ") for line in lines) == rows
     listed = {d for ds in read_verified(repo / "leaderboard" / "results").values() for d in ds}
     # every record the page shows (the latest per task, method and seed) is listed; superseded ones are skipped
     assert all(

@@ -115,6 +115,43 @@ def test_verify_per_row_re_evaluates_drawn_records_and_checks_the_files_of_the_o
     assert any(line.startswith("FAIL") and "total_iterations: recorded 2, the log has 1" in line for line in lines)
     with pytest.raises(ValueError, match="two ways to draw"):
         verify([path], out=lines.append, per_row=1, records_sample=1)
+    with pytest.raises(ValueError, match="give --per-row too"):
+        verify([path], out=lines.append, rows_sample=1)
+
+
+def test_verify_rows_draws_a_fixed_number_of_rows_and_every_row_comes_round():
+    """``--per-row K --rows N`` re-evaluates K records in each of N drawn (task, method) rows: a fixed cost
+    whatever the board's size. The row draw does not depend on K, and over the seeds (the dates) every row
+    of the committed board is drawn."""
+    from barc_bench.benchmark.results import read_results
+    from barc_bench.benchmark.verify import _per_row_records, latest_lines, results_files
+
+    board = [Path(__file__).resolve().parent.parent / "leaderboard" / "results"]
+    row_of = {}
+    for path in results_files(board):
+        records = read_results(path)
+        for i in latest_lines(records):
+            row_of[(path, i + 1)] = (path.name, records[i]["task"], records[i]["method"])
+    n_rows = len(set(row_of.values()))
+    assert n_rows > 4
+
+    def rows(chosen):
+        return sorted({row_of[c] for c in chosen})
+
+    lines: list[str] = []
+    one = _per_row_records(board, 1, 20261225, lines.append, n_rows=3)
+    assert len(one) == 3 and len(rows(one)) == 3
+    assert f"(1 per row of 3 of the {n_rows} rows, drawn with seed 20261225)" in lines[0]
+    two = _per_row_records(board, 2, 20261225, lines.append, n_rows=3)
+    assert rows(two) == rows(one) and len(two) == 6 and one <= set(row_of)
+    everyone = _per_row_records(board, 1, 20261225, lines.append)
+    assert len(rows(everyone)) == n_rows == len(everyone)
+    seen: set = set()
+    for day in range(20261201, 20261201 + 4 * n_rows):
+        seen.update(rows(_per_row_records(board, 1, day, lines.append, n_rows=3)))
+    assert len(seen) == n_rows
+    with pytest.raises(ValueError, match="--rows takes a number of rows >= 1"):
+        _per_row_records(board, 1, 0, lines.append, n_rows=0)
 
 
 @pytest.mark.parametrize(
@@ -716,6 +753,8 @@ def test_bad_command_lines_fail_with_one_line(tmp_path, quad_run, capsys):
         (["verify", "--retrain", "0"], "--retrain takes a number of iterations >= 1"),
         (["verify", "--per-row", "0"], "--per-row takes a number of records >= 1"),
         (["verify", "--per-row", "1", "--update"], "does not go with --update"),
+        (["verify", "--rows", "2"], "--rows takes a number of rows >= 1 and goes with --per-row"),
+        (["verify", "--per-row", "1", "--rows", "0"], "--rows takes a number of rows >= 1"),
         (
             ["sweep", "--tasks", "barc_bench/PlanarQuad-v0", "--curricula", "none", "--workers", "0"],
             "--workers must be at least 1",

@@ -208,31 +208,45 @@ def _drawn_records(
     return {pool[i] for i in take}
 
 
-def _per_row_records(paths: list[str | Path], k: int, seed: int, out: Callable[[str], object]) -> set[tuple[Path, int]]:
+def _per_row_records(
+    paths: list[str | Path], k: int, seed: int, out: Callable[[str], object], n_rows: int | None = None
+) -> set[tuple[Path, int]]:
     """(results file, line number) of ``k`` latest records per (task, method) row of each results file, drawn
-    with ``seed``: every row of the page is re-evaluated in a time that grows with the rows, not the seeds."""
+    with ``seed``: every row of the page is re-evaluated in a time that grows with the rows, not the seeds.
+    With ``n_rows``, only that many rows, drawn with ``seed`` too, are re-evaluated at all: a fixed time
+    whatever the board's size, every row re-evaluated in turn as the seed changes (the test suite's, by date)."""
     import numpy as np
 
     if k < 1:
         raise ValueError(f"--per-row takes a number of records >= 1, got {k}")
+    if n_rows is not None and n_rows < 1:
+        raise ValueError(f"--rows takes a number of rows >= 1, got {n_rows}")
     rng = np.random.default_rng(seed)
-    chosen: set[tuple[Path, int]] = set()
-    n_rows = n_latest = 0
+    rows: list[list[tuple[Path, int]]] = []  # each file's rows in (task, method) order, the files in turn
+    n_latest = 0
     for path in results_files(paths):
         try:
             records = read_results(path)
         except ResultsError:
             continue  # the main loop reports it
-        rows: dict[tuple[str, str], list[int]] = {}
+        of_file: dict[tuple[str, str], list[tuple[Path, int]]] = {}
         for i in sorted(latest_lines(records)):
-            rows.setdefault((records[i]["task"], records[i]["method"]), []).append(i + 1)
-        for key in sorted(rows):
-            lines = rows[key]
-            chosen.update((path, lines[j]) for j in sorted(rng.permutation(len(lines))[:k].tolist()))
-            n_rows, n_latest = n_rows + 1, n_latest + len(lines)
+            of_file.setdefault((records[i]["task"], records[i]["method"]), []).append((path, i + 1))
+            n_latest += 1
+        rows += [of_file[key] for key in sorted(of_file)]
+    keys = list(range(len(rows)))
+    if n_rows is not None:  # the row draw first, so that K does not change which rows a seed picks
+        keys = [keys[j] for j in sorted(rng.permutation(len(keys))[:n_rows].tolist())]
+    chosen: set[tuple[Path, int]] = set()
+    for key in keys:
+        lines = rows[key]
+        chosen.update(lines[j] for j in sorted(rng.permutation(len(lines))[:k].tolist()))
+    which = (
+        f"{k} per row of {len(rows)} rows" if n_rows is None else f"{k} per row of {len(keys)} of the {len(rows)} rows"
+    )
     out(
-        f"re-evaluating {len(chosen)} of the {n_latest} latest records ({k} per row of {n_rows} rows, drawn with "
-        f"seed {seed}); the others' policy files and logs are checked against them"
+        f"re-evaluating {len(chosen)} of the {n_latest} latest records ({which}, drawn with seed {seed}); the "
+        "others' policy files and logs are checked against them"
     )
     return chosen
 
@@ -248,6 +262,7 @@ def verify(
     sample_seed: int | None = None,
     records_sample: int | None = None,
     per_row: int | None = None,
+    rows_sample: int | None = None,
 ) -> int:
     """Verify every record of ``paths``; prints one line per record; returns the number that failed (a file
     that does not parse counts as one failure).
@@ -271,12 +286,16 @@ def verify(
 
     With ``per_row`` K, K latest records of each (task, method) row of each results file, drawn with
     ``sample_seed``, are re-derived in full; every other latest record has only its files checked
-    (:func:`file_problems`: the policy file's hash, the log's iterations and frames). The test suite's check
-    of the committed board, whose cost then follows its rows, not its seeds."""
+    (:func:`file_problems`: the policy file's hash, the log's iterations and frames): a check of a whole board
+    whose cost follows its rows, not its seeds. With ``rows_sample`` N as well, only N rows drawn with
+    ``sample_seed`` are re-derived, so the cost is fixed (the test suite's check of the committed board, drawn
+    by date, so that every row comes round)."""
     from barc_bench.benchmark.results import recover
 
     if records_sample is not None and per_row is not None:
         raise ValueError("--records and --per-row are two ways to draw; give one")
+    if rows_sample is not None and per_row is None:
+        raise ValueError("--rows draws the rows of --per-row; give --per-row too")
     if update and (records_sample is not None or per_row is not None):
         raise ValueError("--update lists what a whole verification found; it does not go with --records or --per-row")
     root = Path.cwd() if root is None else root
@@ -288,7 +307,7 @@ def verify(
         for done in recover(folder):  # a submission a kill interrupted: finished first
             out(f"recovered {done} (an interrupted submission)")
     chosen = None if records_sample is None else _drawn_records(paths, root, records_sample, sample_seed or 0, out)
-    re_evaluated = None if per_row is None else _per_row_records(paths, per_row, sample_seed or 0, out)
+    re_evaluated = None if per_row is None else _per_row_records(paths, per_row, sample_seed or 0, out, rows_sample)
     check = _RecordCheck(root, retrain, retrain_sample, sample_seed, rederive_records, out)
     for path in results_files(paths):
         try:

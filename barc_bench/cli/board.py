@@ -241,6 +241,13 @@ def _verify(p: argparse.ArgumentParser):
         "others' policy files and logs (a check of a whole board in a time that follows its rows; the test "
         "suite's)",
     )
+    p.add_argument(
+        "--rows",
+        type=int,
+        metavar="N",
+        help="with --per-row: re-evaluate only N (task, method) rows, drawn with --sample-seed (a fixed time "
+        "whatever the board's size; the test suite draws by the date, so every row comes round)",
+    )
 
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
@@ -259,6 +266,8 @@ def _verify(p: argparse.ArgumentParser):
             raise ValueError("--records takes a number of records >= 1 and does not go with --update")
         if args.per_row is not None and (args.per_row < 1 or args.update):
             raise ValueError("--per-row takes a number of records >= 1 and does not go with --update")
+        if args.rows is not None and (args.rows < 1 or args.per_row is None):
+            raise ValueError("--rows takes a number of rows >= 1 and goes with --per-row")
         results = args.results or [default_results_dir()]
         total = 0
         for path in results_files(results):
@@ -284,6 +293,7 @@ def _verify(p: argparse.ArgumentParser):
                 sample_seed=args.sample_seed,
                 records_sample=args.records,
                 per_row=args.per_row,
+                rows_sample=args.rows,
             )
         print(f"verify: {'all records verified' if not failed else f'{failed} record(s) failed'}")
         return 1 if failed else 0
