@@ -411,6 +411,7 @@ def test_to_solve_medians_count_solved_seeds_only():
 
 def test_all_tasks_table_compares_like_with_like():
     from barc_bench.benchmark.alltasks import compared_tasks
+    from barc_bench.benchmark.ranking import method_key
 
     board = _board(
         _seeds("Car", "barc", [1.0] * 5),
@@ -434,6 +435,14 @@ def test_all_tasks_table_compares_like_with_like():
     disjoint["CarReleased"]["none"] = []
     assert compared_tasks(disjoint) == (["barc"], ["Car", "CarOversteer"])
     assert compared_tasks({"Car": {"barc": []}}) == ([], [])
+    # a method on two of five tasks does not shrink the others' comparison to two tasks (15 cells beat 8) ...
+    five = ["Car", "CarControlBias", "CarOversteer", "CarVelocityNoise", "PlanarQuad"]
+    wide = {t: {m: [] for m in ("barc", "random", "none")} for t in five}
+    wide["Car"]["alp-gmm"] = wide["PlanarQuad"]["alp-gmm"] = []
+    assert compared_tasks(wide) == (sorted(["barc", "random", "none"], key=method_key), sorted(five))
+    # ... but joins when its cells outnumber what leaving costs (4 methods x 2 tasks beat 2 x 3)
+    few = {"Car": {m: [] for m in "abcd"}, "PlanarQuad": {m: [] for m in "abcd"}, "CarOversteer": {"a": [], "b": []}}
+    assert compared_tasks(few) == (["a", "b", "c", "d"], ["Car", "PlanarQuad"])
 
 
 def _external(task: str, method: str, seed: int, success: float, source: str, cpu_hours: float | None) -> dict:

@@ -14,9 +14,11 @@ ByTask = Mapping[str, Mapping[str, Sequence[Mapping[str, Any]]]]
 
 
 def compared_tasks(by_task: ByTask) -> tuple[list[str], list[str]]:
-    """(methods, tasks) of the all-tasks comparison: the methods with records on two or more tasks and the tasks
-    where each of them has records; while fewer than two such tasks remain, the method with the fewest tasks
-    (the last in method order among equals) leaves."""
+    """(methods, tasks) of the all-tasks comparison. It starts from the methods with records on two or more
+    tasks, over the tasks where each of them has records; then the method with the fewest tasks (the last in
+    method order among equals) leaves, one at a time. Of the method sets met on the way whose common tasks
+    number two or more, the table compares the one with the most (method, task) cells, ties going to the one
+    with more tasks: a method run on a few tasks only does not shrink the comparison of the others."""
     tasks_of: dict[str, set[str]] = {}
     for task, by_method in by_task.items():
         for m in by_method:
@@ -26,11 +28,13 @@ def compared_tasks(by_task: ByTask) -> tuple[list[str], list[str]]:
     def common(ms: list[str]) -> set[str]:
         return set.intersection(*(tasks_of[m] for m in ms)) if ms else set()
 
-    while len(methods) > 1 and len(common(methods)) < 2:
-        drop = min(reversed(methods), key=lambda m: len(tasks_of[m]))
-        methods.remove(drop)
-    tasks = sorted(common(methods))
-    return (methods, tasks) if len(tasks) >= 2 else ([], [])
+    best: tuple[list[str], list[str]] = ([], [])
+    while methods:
+        tasks = sorted(common(methods))
+        if len(tasks) >= 2 and (len(methods) * len(tasks), len(tasks)) > (len(best[0]) * len(best[1]), len(best[1])):
+            best = (list(methods), tasks)
+        methods.remove(min(reversed(methods), key=lambda m: len(tasks_of[m])))
+    return best
 
 
 def aggregate(by_task: ByTask) -> list[dict[str, str]]:
@@ -73,8 +77,9 @@ def aggregate_section(by_task: ByTask) -> list[str]:
         f"Success rate over the runs of each method on the same {len(tasks)} tasks, those where every method below",
         f"has records: {', '.join(tasks)}. Averaging each method over the tasks it happens to have would",
         "mix easy and hard tasks differently per method (a method run only on the easier tasks would look",
-        "better), so methods are compared on a common task set instead. Methods with records on two or more",
-        "tasks take part; while fewer than two common tasks remain, the method with the fewest tasks leaves.",
+        "better), so methods are compared on a common task set instead. From the methods with records on two",
+        "or more tasks, the method with the fewest tasks leaves, one at a time; of the sets met on the way with",
+        "two or more common tasks, the one with the most (method, task) cells is compared (ties: more tasks).",
         "The bootstrap resamples runs within each task separately (stratified, as rliable); ranks and ties as",
         "in the task tables. The success rate is the one metric every task has (returns differ in scale).",
         "",

@@ -27,9 +27,11 @@ Conventions (the pages state each of them too):
   relative to the repository root; the links assume the pages are in ``leaderboard/``).
 - **Paper** (details page). The paper's statement for the method (``[paper]`` of the task's spec,
   :func:`barc_bench.spec.paper_claims`) beside ours, with the section and figure once per task.
-- **All tasks.** Methods are compared on the same tasks only: the methods with records on two or more tasks,
-  over the tasks where every one of them has records (when fewer than two tasks remain, the method with the
-  fewest tasks leaves the comparison, repeatedly); the page lists the tasks and the methods left out.
+- **All tasks.** Methods are compared on the same tasks only, the tasks where every one of them has records:
+  from the methods with records on two or more tasks, the method with the fewest tasks leaves, one at a time,
+  and of the sets met on the way with two or more common tasks the one with the most (method, task) cells is
+  compared (ties: more tasks; :func:`~barc_bench.benchmark.alltasks.compared_tasks`); the page lists the
+  tasks and the methods left out.
 - **Outside agents.** Records with ``curriculum`` "external" (or an ``agent`` block) come from agents trained
   elsewhere: their frames and CPU-hours are the ``agent.declared`` ones, marked "(declared)", their run
   folder is the agent's ``source`` (a link when it is a URL), and their training fields may be absent.
