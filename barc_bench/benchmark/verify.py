@@ -234,15 +234,14 @@ def _per_row_records(
             of_file.setdefault((records[i]["task"], records[i]["method"]), []).append((path, i + 1))
             n_latest += 1
         rows += [of_file[key] for key in sorted(of_file)]
-    keys = list(range(len(rows)))
-    if n_rows is not None:  # the row draw first, so that K does not change which rows a seed picks
-        keys = [keys[j] for j in sorted(rng.permutation(len(keys))[:n_rows].tolist())]
+    drawn = rows  # the row draw first, so that K does not change which rows a seed picks
+    if n_rows is not None:
+        drawn = [rows[j] for j in sorted(rng.permutation(len(rows))[:n_rows].tolist())]
     chosen: set[tuple[Path, int]] = set()
-    for key in keys:
-        lines = rows[key]
+    for lines in drawn:
         chosen.update(lines[j] for j in sorted(rng.permutation(len(lines))[:k].tolist()))
     which = (
-        f"{k} per row of {len(rows)} rows" if n_rows is None else f"{k} per row of {len(keys)} of the {len(rows)} rows"
+        f"{k} per row of {len(rows)} rows" if n_rows is None else f"{k} per row of {len(drawn)} of the {len(rows)} rows"
     )
     out(
         f"re-evaluating {len(chosen)} of the {n_latest} latest records ({which}, drawn with seed {seed}); the "
